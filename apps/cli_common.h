@@ -1,0 +1,34 @@
+#pragma once
+// Shared plumbing of the mrf3d subcommands: common options, the command registry, JSON output.
+#include <CLI/CLI.hpp>
+#include <cstdint>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace mrf3d::cli {
+
+// Options every subcommand takes.
+struct CommonOptions {
+  bool json = false;        // print machine-readable results on stdout
+  int threads = 0;          // worker threads, 0 = all cores
+  std::uint64_t seed = 0;   // seed of every random choice
+};
+
+// Adds --json, --threads, --seed to a subcommand.
+void add_common_options(CLI::App& sub, CommonOptions& common);
+
+// A subcommand registers itself with the root app and sets `run` to its body when chosen.
+using Runner = std::function<int()>;
+struct Registration {
+  CLI::App& root;           // the mrf3d app
+  CommonOptions& common;    // filled by the parser
+  Runner& run;              // set by the chosen subcommand's callback
+};
+
+// Prints `result` as JSON (when --json) or as "key: value" lines.
+void print_result(const CommonOptions& common, const nlohmann::json& result);
+
+// One function per subcommand, each defined in apps/cmd_<name>.cpp.
+
+}  // namespace mrf3d::cli

@@ -1,0 +1,63 @@
+// mrf3d command-line tool. Exit codes: 0 success, 1 runtime error, 2 usage error.
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+#include <tbb/global_control.h>
+
+#include <iostream>
+#include <memory>
+#include <thread>
+
+#include "cli_common.h"
+#include "mrf3d/util/error.h"
+
+namespace mrf3d::cli {
+
+void add_common_options(CLI::App& sub, CommonOptions& common) {
+  sub.add_flag("--json", common.json, "Print machine-readable results (JSON) on stdout");
+  sub.add_option("--threads", common.threads, "Worker threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  sub.add_option("--seed", common.seed, "Seed of every random choice");
+}
+
+void print_result(const CommonOptions& common, const nlohmann::json& result) {
+  if (common.json) {
+    std::cout << result.dump(2) << "\n";
+    return;
+  }
+  for (const auto& [key, value] : result.items())
+    std::cout << key << ": " << (value.is_string() ? value.get<std::string>() : value.dump()) << "\n";
+}
+
+}  // namespace mrf3d::cli
+
+int main(int argc, char** argv) {
+  using namespace mrf3d::cli;
+  spdlog::set_default_logger(spdlog::stderr_color_st("mrf3d"));
+  spdlog::set_pattern("mrf3d: %^%l%$: %v");
+
+  CLI::App app{"mrf3d: 3D object search, scene understanding and pose estimation with low-cost depth sensors"};
+  app.set_version_flag("--version", std::string("mrf3d ") + MRF3D_VERSION);
+  app.require_subcommand(1);
+  CommonOptions common;
+  Runner run;
+  [[maybe_unused]] Registration reg{app, common, run};
+  // One line per subcommand (apps/cmd_<name>.cpp).
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+  std::unique_ptr<tbb::global_control> threads;
+  if (common.threads > 0)
+    threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, common.threads);
+  try {
+    return run ? run() : 2;
+  } catch (const mrf3d::UsageError& e) {
+    spdlog::error("{}", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return 1;
+  }
+}

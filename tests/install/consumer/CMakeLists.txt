@@ -1,0 +1,6 @@
+cmake_minimum_required(VERSION 3.22)
+project(mrf3d_consumer CXX)
+set(CMAKE_CXX_STANDARD 20)
+find_package(mrf3d REQUIRED)
+add_executable(consumer main.cpp)
+target_link_libraries(consumer PRIVATE mrf3d::mrf3d)

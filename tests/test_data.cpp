@@ -1,0 +1,55 @@
+#include "test_data.h"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace mrf3d::test {
+namespace fs = std::filesystem;
+
+namespace {
+fs::path env_path(const char* name, const fs::path& fallback) {
+  const char* v = std::getenv(name);
+  return v && *v ? fs::path(v) : fallback;
+}
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+}  // namespace
+
+fs::path repo_root() { return env_path("MRF3D_REPO", fs::current_path()); }
+fs::path shared_data() { return env_path("MRF3D_DATA", repo_root() / ".." / "shared" / "data"); }
+
+fs::path fresh_temp_dir(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("mrf3d_test_" + std::to_string(::getpid()) + "_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+CliResult run_cli(const std::vector<std::string>& args) {
+  const char* cli = std::getenv("MRF3D_CLI");
+  if (!cli) throw std::runtime_error("MRF3D_CLI is not set");
+  const fs::path dir = fresh_temp_dir("cli_io");
+  std::string cmd = quote(cli);
+  for (const auto& a : args) cmd += " " + quote(a);
+  cmd += " >" + quote((dir / "out").string()) + " 2>" + quote((dir / "err").string()) + " </dev/null";
+  const int status = std::system(cmd.c_str());
+  CliResult r{WIFEXITED(status) ? WEXITSTATUS(status) : 128, slurp(dir / "out"), slurp(dir / "err")};
+  fs::remove_all(dir);
+  return r;
+}
+
+}  // namespace mrf3d::test
