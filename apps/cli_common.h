@@ -31,4 +31,10 @@ void print_result(const CommonOptions& common, const nlohmann::json& result);
 
 // One function per subcommand, each defined in apps/cmd_<name>.cpp.
 
+// One function per subcommand, each defined in apps/cmd_<name>.cpp.
+void register_capture(Registration r);
+void register_fuse(Registration r);
+void register_scan(Registration r);
+void register_compare(Registration r);
+
 }  // namespace mrf3d::cli

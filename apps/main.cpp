@@ -39,8 +39,12 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   CommonOptions common;
   Runner run;
-  [[maybe_unused]] Registration reg{app, common, run};
+  Registration reg{app, common, run};
   // One line per subcommand (apps/cmd_<name>.cpp).
+  register_capture(reg);
+  register_fuse(reg);
+  register_scan(reg);
+  register_compare(reg);
 
   try {
     app.parse(argc, argv);
