@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The README's demo, on data embedded in the repository: simulate a user's depth-sensor scan of a real mesh
+# (3 noisy partial Kinect-class views, fused), then report how close and how complete the scan is.
+# Usage: scripts/demo.sh [path/to/mrf3d]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+MRF3D=${1:-build/mrf3d}
+OUT=out/demo
+MESH=data/embedded/meshes/milk.ply
+mkdir -p "$OUT"
+
+echo "== 1. scan: 3 noisy partial views of $MESH (a 25 cm milk carton), fused into a TSDF mesh"
+"$MRF3D" scan --mesh "$MESH" --views 3 --size 0.25 --seed 7 --out "$OUT/milk_scan.ply"
+echo
+echo "== 2. compare the scan with its source (A = source, B = scan; tolerance 1 % of the source's diagonal)"
+"$MRF3D" compare "$MESH" "$OUT/milk_scan.ply" --seed 7 --json > "$OUT/milk_compare.json"
+python3 - "$OUT/milk_compare.json" <<'PY' 2>/dev/null || cat "$OUT/milk_compare.json"
+import json, sys
+r = json.load(open(sys.argv[1]))
+print(f"  Chamfer distance : {r['chamfer']*1000:.2f} mm  ({r['chamfer_relative']*100:.2f} % of the diagonal)")
+print(f"  Hausdorff        : {r['hausdorff']*1000:.2f} mm")
+print(f"  coverage         : {r['coverage']*100:.1f} % of the source within {r['tolerance']*1000:.2f} mm of the scan")
+PY
+echo
+echo "== 3. capture: a 40-frame hand-held orbit (depth + colour), then fuse it with ICP tracking"
+"$MRF3D" capture "$MESH" --mode orbit --frames 40 --size 0.25 --seed 7 --out "$OUT/milk_orbit"
+"$MRF3D" fuse "$OUT/milk_orbit" --track --out "$OUT/milk_orbit_fused.ply"
+echo
+echo "Outputs are in $OUT/ (PLY meshes open in MeshLab or Open3D)."
