@@ -94,9 +94,14 @@ TEST(MarchingCubes, SphereIsClosedAndOnTheSphere) {
   ASSERT_EQ(scaled.num_vertices(), mesh.num_vertices());
   ASSERT_EQ(scaled.num_triangles(), mesh.num_triangles());
   EXPECT_EQ(scaled.triangles(), mesh.triangles());
-  for (Eigen::Index v = 0; v < mesh.num_vertices(); ++v)
-    ASSERT_LT((scaled.vertices().row(v) - (mesh.vertices().row(v) * 0.5f + Eigen::RowVector3f(1, 2, 3))).norm(),
-              5e-3f);  // int16 quantisation of the distances
+  // int16 quantisation (1e-3) moves vertices little, except on edges nearly tangent to the surface.
+  double sum = 0;
+  for (Eigen::Index v = 0; v < mesh.num_vertices(); ++v) {
+    const float err = (scaled.vertices().row(v) - (mesh.vertices().row(v) * 0.5f + Eigen::RowVector3f(1, 2, 3))).norm();
+    ASSERT_LT(err, 0.05f);
+    sum += err;
+  }
+  EXPECT_LT(sum / mesh.num_vertices(), 1e-3);
   // Zero crossings: the same points as the mesh vertices when everything is observed.
   const PointCloud cloud = extract_zero_crossings(s.view());
   EXPECT_EQ(cloud.size(), mesh.num_vertices());
