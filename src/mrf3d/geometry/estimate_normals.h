@@ -6,6 +6,12 @@
 
 namespace mrf3d {
 
+// Inputs:
+//   points     N×3 positions, finite, N ≥ 3
+//   k          neighbours per point (the point itself included), 3 ≤ k; clamped to N
+//   viewpoint  every normal n at p is flipped so that n · (viewpoint − p) ≥ 0
+// Output: N×3 unit normals, the eigenvector of the smallest eigenvalue of each neighbourhood's covariance.
+// Throws mrf3d::Error if N < 3, k < 3, or a coordinate is not finite. Runs in parallel; deterministic.
 Points3f estimate_normals(const Points3f& points, int k, const Eigen::Vector3f& viewpoint);
 
 }  // namespace mrf3d

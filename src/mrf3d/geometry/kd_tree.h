@@ -11,16 +11,21 @@ namespace mrf3d {
 
 class KdTree3f {
  public:
-  explicit KdTree3f(const Points3f& points);  // builds the tree; throws mrf3d::Error if points is empty
+  // Builds the tree (leaf size 12); throws mrf3d::Error if points is empty, has more than INT_MAX rows or holds a
+  // non-finite coordinate. All queries are const and may run concurrently from several threads.
+  explicit KdTree3f(const Points3f& points);
   ~KdTree3f();
   KdTree3f(const KdTree3f&) = delete;
   KdTree3f& operator=(const KdTree3f&) = delete;
 
   // Index of the nearest point and its squared distance.
   std::pair<int, float> nearest(const Eigen::Vector3f& query) const;
+  // The nearest point closer than `max_distance`, or (-1, +inf) if there is none; prunes the search, so it is
+  // much faster than nearest() for queries far from every point (ICP correspondence search).
+  std::pair<int, float> nearest(const Eigen::Vector3f& query, float max_distance) const;
   // The k nearest (fewer if the tree is smaller), sorted by distance; returns their count.
   int knn(const Eigen::Vector3f& query, int k, int* indices, float* squared_distances) const;
-  // All points within `radius`, as (index, squared distance).
+  // All points closer than `radius`, as (index, squared distance), sorted by distance.
   std::vector<std::pair<int, float>> radius_search(const Eigen::Vector3f& query, float radius) const;
 
   const Points3f& points() const noexcept { return points_; }

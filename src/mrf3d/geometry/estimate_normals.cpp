@@ -1,0 +1,54 @@
+#include "mrf3d/geometry/estimate_normals.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "mrf3d/geometry/kd_tree.h"
+#include "mrf3d/util/error.h"
+
+namespace mrf3d {
+
+Points3f estimate_normals(const Points3f& points, int k, const Eigen::Vector3f& viewpoint) {
+  const Eigen::Index n = points.rows();
+  if (n < 3) throw Error("estimate_normals: need at least 3 points, got " + std::to_string(n));
+  if (k < 3) throw Error("estimate_normals: k = " + std::to_string(k) + " neighbours, need at least 3");
+  if (!viewpoint.allFinite()) throw Error("estimate_normals: viewpoint is not finite");
+  const KdTree3f tree(points);  // checks finiteness
+  const int kk = static_cast<int>(std::min<Eigen::Index>(k, n));
+
+  Points3f normals(n, 3);
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    std::vector<int> idx(kk);
+    std::vector<float> d2(kk);
+    for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
+      const Eigen::Vector3f p = points.row(i).transpose();
+      const int found = tree.knn(p, kk, idx.data(), d2.data());
+      // Covariance in double about the neighbourhood mean, shifted by p for precision far from the origin.
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d sq = Eigen::Matrix3d::Zero();
+      for (int j = 0; j < found; ++j) {
+        const Eigen::Vector3d q = (points.row(idx[j]).transpose() - p).cast<double>();
+        sum += q;
+        sq.noalias() += q * q.transpose();
+      }
+      const Eigen::Vector3d mean = sum / found;
+      const Eigen::Matrix3d cov = sq / found - mean * mean.transpose();
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver;
+      solver.computeDirect(cov, Eigen::ComputeEigenvectors);
+      Eigen::Vector3d normal = solver.eigenvectors().col(0);  // eigenvalues ascending
+      const double len = normal.norm();
+      normal = (len > 0 && std::isfinite(len)) ? Eigen::Vector3d(normal / len) : Eigen::Vector3d::UnitZ();
+      if (normal.dot((viewpoint - p).cast<double>()) < 0) normal = -normal;
+      normals.row(i) = normal.cast<float>().transpose();
+    }
+  });
+  return normals;
+}
+
+}  // namespace mrf3d

@@ -1,0 +1,109 @@
+#include "mrf3d/geometry/kd_tree.h"
+
+#include <algorithm>
+#include <climits>
+#include <cstdint>
+#include <limits>
+#include <nanoflann.hpp>
+#include <string>
+
+#include "mrf3d/geometry/validate.h"
+#include "mrf3d/util/error.h"
+
+namespace mrf3d {
+
+namespace {
+
+// nanoflann dataset adaptor over the flat xyzxyz… storage of a row-major Points3f.
+struct PointsAdaptor {
+  const float* xyz;   // first coordinate of row 0
+  std::size_t count;  // rows
+
+  std::size_t kdtree_get_point_count() const { return count; }
+  float kdtree_get_pt(std::uint32_t index, std::size_t dim) const { return xyz[3 * std::size_t{index} + dim]; }
+  template <class BBox>
+  bool kdtree_get_bbox(BBox&) const {
+    return false;
+  }
+};
+
+using Index = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, PointsAdaptor, float>,
+                                                  PointsAdaptor, 3, std::uint32_t>;
+
+// Keeps only the single nearest point closer than an initial bound.
+class NearestResultSet {
+ public:
+  explicit NearestResultSet(float max_squared_distance) : best_(max_squared_distance) {}
+  bool full() const { return true; }
+  bool addPoint(float squared_distance, std::uint32_t index) {
+    if (squared_distance < best_) {
+      best_ = squared_distance;
+      index_ = static_cast<int>(index);
+    }
+    return true;
+  }
+  float worstDist() const { return best_; }
+  int index() const { return index_; }
+
+ private:
+  float best_;      // squared distance of the best point so far (or the bound)
+  int index_ = -1;  // best point so far, -1 if none
+};
+
+const nanoflann::SearchParams kSearch(32, 0.0f, true);
+
+}  // namespace
+
+struct KdTree3f::Impl {
+  explicit Impl(const Points3f& points)
+      : adaptor{points.data(), static_cast<std::size_t>(points.rows())},
+        index(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(12)) {}
+  PointsAdaptor adaptor;  // must be constructed before (and outlive) index
+  Index index;            // the tree
+};
+
+KdTree3f::KdTree3f(const Points3f& points) : points_(points) {
+  if (points.rows() == 0) throw Error("kd-tree: the point set is empty");
+  if (points.rows() > INT_MAX)
+    throw Error("kd-tree: " + std::to_string(points.rows()) + " points is more than the supported " +
+                std::to_string(INT_MAX));
+  require_finite(points, "kd-tree: point");
+  impl_ = std::make_unique<Impl>(points);
+}
+
+KdTree3f::~KdTree3f() = default;
+
+std::pair<int, float> KdTree3f::nearest(const Eigen::Vector3f& query) const {
+  NearestResultSet result(std::numeric_limits<float>::infinity());
+  impl_->index.findNeighbors(result, query.data(), kSearch);
+  return {result.index(), result.worstDist()};
+}
+
+std::pair<int, float> KdTree3f::nearest(const Eigen::Vector3f& query, float max_distance) const {
+  if (!(max_distance > 0)) return {-1, std::numeric_limits<float>::infinity()};
+  NearestResultSet result(max_distance * max_distance);
+  impl_->index.findNeighbors(result, query.data(), kSearch);
+  if (result.index() < 0) return {-1, std::numeric_limits<float>::infinity()};
+  return {result.index(), result.worstDist()};
+}
+
+int KdTree3f::knn(const Eigen::Vector3f& query, int k, int* indices, float* squared_distances) const {
+  if (k <= 0) return 0;
+  nanoflann::KNNResultSet<float, int, std::size_t> result(static_cast<std::size_t>(k));
+  result.init(indices, squared_distances);
+  impl_->index.findNeighbors(result, query.data(), kSearch);
+  return static_cast<int>(result.size());
+}
+
+std::vector<std::pair<int, float>> KdTree3f::radius_search(const Eigen::Vector3f& query, float radius) const {
+  std::vector<std::pair<int, float>> out;
+  if (!(radius > 0)) return out;
+  nanoflann::RadiusResultSet<float, int> result(radius * radius, out);
+  impl_->index.findNeighbors(result, query.data(), kSearch);
+  std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) {
+    return a.second < b.second || (a.second == b.second && a.first < b.first);
+  });
+  return out;
+}
+
+}  // namespace mrf3d
