@@ -8,14 +8,20 @@
 namespace mrf3d {
 
 struct SurfaceComparison {
-  double chamfer = 0;       // symmetric mean distance
-  double hausdorff = 0;     // symmetric max distance
-  double mean_a_to_b = 0;   // mean over A of distance to B
-  double mean_b_to_a = 0;   // mean over B of distance to A
-  double coverage = 0;      // fraction of A within tolerance of B, in [0,1]
-  double tolerance = 0;     // the tolerance used
+  double chamfer = 0;      // symmetric mean distance
+  double hausdorff = 0;    // symmetric max distance
+  double mean_a_to_b = 0;  // mean over A of distance to B
+  double mean_b_to_a = 0;  // mean over B of distance to A
+  double coverage = 0;     // fraction of A within tolerance of B, in [0,1]
+  double tolerance = 0;    // the tolerance used
 };
 
+// Inputs:
+//   a, b       non-empty point samples of the two surfaces (finite coordinates)
+//   tolerance  coverage distance, ≥ 0 (a sample of A counts as covered if d(a,B) ≤ tolerance)
+// Output: the figures above. Distances are point-to-nearest-sample, so they overestimate point-to-surface
+// distances by about the sample spacing: sample densely. Throws mrf3d::Error if a or b is empty, holds a non-finite
+// coordinate, or tolerance is negative or not finite. Runs in parallel; deterministic.
 SurfaceComparison compare_surfaces(const Points3f& a, const Points3f& b, double tolerance);
 
 }  // namespace mrf3d
