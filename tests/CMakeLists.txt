@@ -2,14 +2,7 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 # One test executable per module: tests/<module>/*.cpp.
-# MRF3D_DATA (shared data) and MRF3D_REPO (embedded data) reach the tests as environment variables.
-set(MRF3D_TEST_ENV "MRF3D_REPO=${PROJECT_SOURCE_DIR}")
-if(DEFINED ENV{MRF3D_DATA})
-  list(APPEND MRF3D_TEST_ENV "MRF3D_DATA=$ENV{MRF3D_DATA}")
-else()
-  list(APPEND MRF3D_TEST_ENV "MRF3D_DATA=${PROJECT_SOURCE_DIR}/../shared/data")
-endif()
-list(APPEND MRF3D_TEST_ENV "MRF3D_CLI=$<TARGET_FILE:mrf3d_cli>")
+# MRF3D_DATA (shared data, default ../shared/data beside the repository) reaches the tests from the environment.
 
 file(GLOB MRF3D_TEST_MODULES LIST_DIRECTORIES true RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(module ${MRF3D_TEST_MODULES})
@@ -18,11 +11,13 @@ foreach(module ${MRF3D_TEST_MODULES})
     if(test_sources)
       add_executable(test_${module} ${test_sources} ${CMAKE_CURRENT_SOURCE_DIR}/test_data.cpp)
       target_include_directories(test_${module} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+      # Defaults for test_data.cpp; the environment variables MRF3D_CLI / MRF3D_REPO / MRF3D_DATA override them.
+      target_compile_definitions(test_${module} PRIVATE MRF3D_TEST_CLI="$<TARGET_FILE:mrf3d_cli>"
+                                 MRF3D_TEST_REPO="${PROJECT_SOURCE_DIR}")
       target_compile_options(test_${module} PRIVATE ${MRF3D_WARNINGS})
       target_link_libraries(test_${module} PRIVATE mrf3d GTest::gtest GTest::gtest_main)
       add_dependencies(test_${module} mrf3d_cli)
-      gtest_discover_tests(test_${module} TEST_PREFIX "${module}." PROPERTIES ENVIRONMENT "${MRF3D_TEST_ENV}"
-        DISCOVERY_TIMEOUT 60)
+      gtest_discover_tests(test_${module} TEST_PREFIX "${module}." DISCOVERY_TIMEOUT 60)
     endif()
   endif()
 endforeach()

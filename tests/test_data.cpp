@@ -6,7 +6,6 @@
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
-#include <stdexcept>
 
 namespace mrf3d::test {
 namespace fs = std::filesystem;
@@ -29,7 +28,7 @@ std::string quote(const std::string& s) {
 }
 }  // namespace
 
-fs::path repo_root() { return env_path("MRF3D_REPO", fs::current_path()); }
+fs::path repo_root() { return env_path("MRF3D_REPO", MRF3D_TEST_REPO); }
 fs::path shared_data() { return env_path("MRF3D_DATA", repo_root() / ".." / "shared" / "data"); }
 
 fs::path fresh_temp_dir(const std::string& name) {
@@ -41,7 +40,7 @@ fs::path fresh_temp_dir(const std::string& name) {
 
 CliResult run_cli(const std::vector<std::string>& args) {
   const char* cli = std::getenv("MRF3D_CLI");
-  if (!cli) throw std::runtime_error("MRF3D_CLI is not set");
+  if (!cli || !*cli) cli = MRF3D_TEST_CLI;
   const fs::path dir = fresh_temp_dir("cli_io");
   std::string cmd = quote(cli);
   for (const auto& a : args) cmd += " " + quote(a);
