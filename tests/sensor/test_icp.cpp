@@ -16,10 +16,12 @@ namespace {
 
 bool sanitized() { return std::getenv("MRF3D_SANITIZED") != nullptr; }
 
-// A bumpy, non-symmetric height field over [−0.5, 0.5]² [m].
+// A bumpy, non-symmetric height field over [−0.5, 0.5]² [m]. Its relief (about 0.3 m) constrains all six degrees
+// of freedom well: with half the relief, 2 mm noise and 6k source points, the in-plane rotation error reaches 0.1–0.3°
+// for some seeds (variance, not bias: it falls as 1/√N).
 float height(float x, float y) {
-  return 0.08f * std::exp(-((x - 0.2f) * (x - 0.2f) + (y - 0.1f) * (y - 0.1f)) / 0.02f) +
-         0.05f * std::sin(4 * x + 1) * std::cos(3 * y) + 0.1f * x * y;
+  return 0.24f * std::exp(-((x - 0.2f) * (x - 0.2f) + (y - 0.1f) * (y - 0.1f)) / 0.02f) +
+         0.15f * std::sin(4 * x + 1) * std::cos(3 * y) + 0.3f * x * y;
 }
 
 Points3f bumpy_samples(int n, Rng& rng, float x_min = -0.5f, float x_max = 0.5f) {
@@ -61,8 +63,8 @@ struct Scene {
 
 Scene make_scene(float noise_sigma, std::uint64_t seed) {
   Rng rng(seed);
-  const int n_target = sanitized() ? 6000 : 30000;
-  const int n_source = sanitized() ? 3000 : 15000;
+  const int n_target = sanitized() ? 15000 : 30000;
+  const int n_source = sanitized() ? 6000 : 15000;
   Scene s;
   s.target = bumpy_samples(n_target, rng);
   s.normals = estimate_normals(s.target, 12, Eigen::Vector3f(0, 0, 0));
@@ -101,7 +103,9 @@ TEST(IcpPointToPlane, RecoversKnownMotionOfBumpySurface) {
 }
 
 TEST(IcpPointToPlane, RecoversKnownMotionWithNoiseAndStride) {
-  const Scene s = make_scene(0.002f, 2);  // 2 mm Gaussian noise per coordinate
+  // 1 mm Gaussian noise per coordinate. Over seeds 1–20 the worst errors were 0.025° / 0.14 mm (stride 1) and
+  // 0.049° / 0.38 mm (stride 3) at the sanitized sizes, half that at the full sizes.
+  const Scene s = make_scene(0.001f, 2);
   IcpOptions o;
   o.max_distance = 0.2;
   o.max_iterations = 50;
@@ -112,7 +116,7 @@ TEST(IcpPointToPlane, RecoversKnownMotionWithNoiseAndStride) {
     EXPECT_LT(rotation_error_deg(r.transform, s.motion), 0.1) << "stride " << stride;
     EXPECT_LT(translation_error(r.transform, s.motion), 1e-3) << "stride " << stride;
     EXPECT_GT(r.fitness, 0.99);
-    EXPECT_NEAR(r.rmse, 0.002, 0.0005);  // the noise along the normal
+    EXPECT_NEAR(r.rmse, 0.001, 0.0003);  // the noise along the normal
   }
 }
 
@@ -141,7 +145,7 @@ TEST(IcpPointToPlane, ZeroIterationsEvaluatesInitialPose) {
   const Scene s = make_scene(0.0f, 5);
   IcpOptions o;
   o.max_iterations = 0;
-  o.max_distance = 0.01;
+  o.max_distance = 0.03;  // several times the target's sample spacing
   const IcpResult r = icp_point_to_plane(s.source, s.target, s.normals, s.motion, o);
   EXPECT_EQ(r.iterations, 0);
   EXPECT_EQ(r.transform, s.motion);

@@ -14,6 +14,7 @@ class KdTree3f {
   // Builds the tree (leaf size 12); throws mrf3d::Error if points is empty, has more than INT_MAX rows or holds a
   // non-finite coordinate. All queries are const and may run concurrently from several threads.
   explicit KdTree3f(const Points3f& points);
+  explicit KdTree3f(Points3f&&) = delete;  // the tree keeps a reference: a temporary would dangle
   ~KdTree3f();
   KdTree3f(const KdTree3f&) = delete;
   KdTree3f& operator=(const KdTree3f&) = delete;

@@ -48,7 +48,8 @@ void check_inputs(const Points3f& source, const Points3f& target, const Points3f
   if (o.max_iterations < 0) throw Error("icp: max_iterations " + std::to_string(o.max_iterations) + " is negative");
   if (!(o.max_distance > 0) || !std::isfinite(o.max_distance))
     throw Error("icp: max_distance " + std::to_string(o.max_distance) + " must be positive and finite");
-  if (!(o.translation_tolerance >= 0) || !(o.rotation_tolerance >= 0)) throw Error("icp: tolerances must be >= 0");
+  if (!(o.translation_tolerance >= 0) || !(o.rotation_tolerance >= 0) || !(o.relative_rmse_tolerance >= 0))
+    throw Error("icp: tolerances must be >= 0");
   if (o.source_stride < 1) throw Error("icp: source_stride " + std::to_string(o.source_stride) + " is less than 1");
 }
 
@@ -98,8 +99,10 @@ IcpResult icp_point_to_plane(const Points3f& source, const Points3f& target, con
         });
   };
 
-  IcpResult result;
+  IcpResult result;  // the current pose and its quality
   result.transform = initial;
+  IcpResult best;   // the lowest-RMSE pose seen since the inlier count last changed
+  int stalled = 0;  // consecutive steps that did not improve on `best`
   bool small_step = false;
   while (true) {
     const Equations eq = linearise(result.transform);
@@ -107,6 +110,17 @@ IcpResult icp_point_to_plane(const Points3f& source, const Points3f& target, con
     result.fitness = static_cast<double>(eq.count) / static_cast<double>(used);
     result.rmse = eq.count > 0 ? std::sqrt(eq.squared / static_cast<double>(eq.count)) : 0.0;
     if (eq.count == 0) break;  // no overlap: converged stays false
+    if (result.iterations == 0 || result.correspondences != best.correspondences ||
+        result.rmse < best.rmse * (1 - options.relative_rmse_tolerance)) {
+      best = result;
+      stalled = 0;
+    } else if (++stalled >= 2) {
+      const int steps = result.iterations;
+      result = best;
+      result.iterations = steps;
+      result.converged = true;
+      break;
+    }
     if (small_step) {
       result.converged = true;
       break;

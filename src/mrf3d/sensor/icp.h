@@ -1,7 +1,7 @@
 #pragma once
 // Rigid registration by point-to-plane ICP (Chen & Medioni 1992; Low 2004 linearisation): each iteration pairs
 // every source point with its nearest target point within max_distance, solves the 6×6 normal equations of
-// Σ ((R s + t − q) · n_q)², and stops when the update is below the tolerances.
+// Σ ((R s + t − q) · n_q)², and stops when the update is below the tolerances or the residual stops changing.
 #include <Eigen/Core>
 
 #include "mrf3d/geometry/eigen_types.h"
@@ -9,11 +9,14 @@
 namespace mrf3d {
 
 struct IcpOptions {
-  int max_iterations = 30;              // Gauss–Newton steps at most (0: only evaluate `initial`)
-  double max_distance = 0.05;           // correspondence rejection distance [input units], > 0
-  double translation_tolerance = 1e-6;  // stop when |Δt| below this
-  double rotation_tolerance = 1e-6;     // stop when |Δθ| [rad] below this
-  int source_stride = 1;                // use every source_stride-th source point (1: all), ≥ 1
+  int max_iterations = 30;                // Gauss–Newton steps at most (0: only evaluate `initial`)
+  double max_distance = 0.05;             // correspondence rejection distance [input units], > 0
+  double translation_tolerance = 1e-6;    // stop when |Δt| below this
+  double rotation_tolerance = 1e-6;       // stop when |Δθ| [rad] below this
+  double relative_rmse_tolerance = 1e-6;  // also stop when 2 steps in a row keep the inlier count and do not lower
+                                          // the best RMSE by this fraction; the best pose is returned (this ends
+                                          // cycles between correspondence sets)
+  int source_stride = 1;                  // use every source_stride-th source point (1: all), ≥ 1
 };
 
 struct IcpResult {
