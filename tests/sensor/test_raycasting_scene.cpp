@@ -237,7 +237,12 @@ TEST(RaycastingScene, ObjectPoseEqualsPreTransformedMesh) {
         ++differs_from_unrotated;
       if (za == 0) continue;
       ++both;
-      EXPECT_NEAR(za, zb, 1e-5 * zb) << x << "," << y;
+      // Float rounding differs between moving the rays and moving the vertices; along the ray it grows as
+      // 1/cos(incidence), so grazing rim hits get a proportionally wider tolerance.
+      const Eigen::Vector3d ray = pixel_ray(in, x, y).normalized();
+      const double cos_inc =
+          std::abs(ray.dot(Eigen::Vector3d(b.normals.at(x, y, 0), b.normals.at(x, y, 1), b.normals.at(x, y, 2))));
+      EXPECT_NEAR(za, zb, 1e-5 * zb / std::max(cos_inc, 0.01)) << x << "," << y;
       if (a.triangle_id.at(x, y) == b.triangle_id.at(x, y)) {
         ++same_id;
         for (int c = 0; c < 3; ++c) EXPECT_NEAR(a.normals.at(x, y, c), b.normals.at(x, y, c), 1e-4);
