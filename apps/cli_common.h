@@ -6,6 +6,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "mrf3d/util/error.h"
+
 namespace mrf3d::cli {
 
 // Options every subcommand takes.
@@ -25,6 +27,19 @@ struct Registration {
   CommonOptions& common;    // filled by the parser
   Runner& run;              // set by the chosen subcommand's callback
 };
+
+// Runs f(); an mrf3d::Error that does not already name its input (not an InputError) is re-thrown prefixed with
+// `source`, so that every failure message says which file it is about.
+template <class F>
+auto naming_input(const std::string& source, F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const mrf3d::InputError&) {
+    throw;
+  } catch (const mrf3d::Error& e) {
+    throw mrf3d::InputError(source, "", e.what());
+  }
+}
 
 // Prints `result` as JSON (when --json) or as "key: value" lines.
 void print_result(const CommonOptions& common, const nlohmann::json& result);

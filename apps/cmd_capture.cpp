@@ -53,7 +53,7 @@ void register_capture(Registration r) {
       options.color = !args->no_color;
       options.seed = common.seed;
       const TriangleMesh mesh = read_triangle_mesh(args->mesh);
-      const CaptureSetup setup = plan_capture(mesh, options);
+      const CaptureSetup setup = naming_input(args->mesh, [&] { return plan_capture(mesh, options); });
       ProgressBar bar("capture", setup.camera_poses.size());
       const CaptureSummary summary =
           write_simulated_capture(args->out, mesh, options, setup, args->mesh, [&] { bar.advance(); });

@@ -46,7 +46,7 @@ void register_scan(Registration r) {
       ScanResult scan;
       {
         ProgressBar bar("scan", 2 * options.views);
-        scan = scan_mesh(source, options, [&] { bar.advance(); });
+        scan = naming_input(args->mesh, [&] { return scan_mesh(source, options, [&] { bar.advance(); }); });
       }
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       std::string ext = std::filesystem::path(args->out).extension().string();

@@ -25,4 +25,4 @@ endforeach()
 # The exported package works for a consumer project (find_package(mrf3d)).
 add_test(NAME install.find_package
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
-          -DWORK_DIR=${PROJECT_BINARY_DIR}/install_test -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_install_test.cmake)
+          -DWORK_DIR=${PROJECT_BINARY_DIR}/install_test -DSANITIZE=${MRF3D_SANITIZE} -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_install_test.cmake)

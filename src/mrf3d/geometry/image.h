@@ -3,6 +3,7 @@
 // float with 0 meaning "no measurement"; ColorImage holds 8-bit RGB.
 #include <cassert>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 namespace mrf3d {
@@ -14,6 +15,20 @@ class Image {
   Image(int width, int height, int channels = 1, T fill = T{})
       : width_(width), height_(height), channels_(channels),
         data_(static_cast<std::size_t>(width) * height * channels, fill) {}
+  Image(const Image&) = default;
+  Image& operator=(const Image&) = default;
+  // A moved-from image is empty (0×0), never a size without pixels.
+  Image(Image&& other) noexcept
+      : width_(std::exchange(other.width_, 0)), height_(std::exchange(other.height_, 0)),
+        channels_(std::exchange(other.channels_, 0)), data_(std::move(other.data_)) {}
+  Image& operator=(Image&& other) noexcept {
+    width_ = std::exchange(other.width_, 0);
+    height_ = std::exchange(other.height_, 0);
+    channels_ = std::exchange(other.channels_, 0);
+    data_ = std::move(other.data_);
+    other.data_.clear();
+    return *this;
+  }
 
   int width() const noexcept { return width_; }
   int height() const noexcept { return height_; }

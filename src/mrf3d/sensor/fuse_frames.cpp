@@ -94,13 +94,28 @@ FuseResult fuse_frames(const DepthFrameSource& source, const FuseOptions& option
       const VertexNormalMap model = result.volume->raycast(source.intrinsic, pose);
       Points3f target(model.vertices.width() * model.vertices.height(), 3), normals(target.rows(), 3);
       Eigen::Index n = 0;
-      for (int y = 0; y < model.vertices.height(); ++y)
-        for (int x = 0; x < model.vertices.width(); ++x) {
-          const float* v = &model.vertices.at(x, y, 0);
-          const float* nn = &model.normals.at(x, y, 0);
-          if (!std::isfinite(v[0]) || !std::isfinite(nn[0])) continue;
-          target.row(n) << v[0], v[1], v[2];
-          normals.row(n) << nn[0], nn[1], nn[2];
+      const Eigen::Vector3f eye = pose.topRightCorner<3, 1>().cast<float>();
+      const int w = model.vertices.width(), h = model.vertices.height();
+      auto vertex = [&](int x, int y) { return Eigen::Map<const Eigen::Vector3f>(&model.vertices.at(x, y, 0)); };
+      const float max_gap = 4 * result.volume->options().voxel_size;
+      for (int y = 1; y + 1 < h; ++y)
+        for (int x = 1; x + 1 < w; ++x) {
+          // Normals from the vertex map's neighbours (KinectFusion): the TSDF gradient is unreliable at the edges
+          // of the observed band, and a bad normal drags point-to-plane ICP.
+          const auto c = vertex(x, y), l = vertex(x - 1, y), r = vertex(x + 1, y), u = vertex(x, y - 1),
+                     d = vertex(x, y + 1);
+          if (!c.allFinite() || !l.allFinite() || !r.allFinite() || !u.allFinite() || !d.allFinite()) continue;
+          const Eigen::Vector3f dx = r - l, dy = d - u;
+          if (dx.norm() > max_gap || dy.norm() > max_gap) continue;  // a depth discontinuity
+          Eigen::Vector3f nn = dx.cross(dy);
+          if (!(nn.norm() > 0)) continue;
+          nn.normalize();
+          const Eigen::Vector3f ray = (c - eye).normalized();
+          if (nn.dot(ray) > 0) nn = -nn;
+          // Skip model points seen edge-on: at silhouettes the TSDF holds "skirts" along the viewing rays.
+          if (-nn.dot(ray) < options.min_model_cos) continue;
+          target.row(n) = c.transpose();
+          normals.row(n) = nn.transpose();
           ++n;
         }
       target.conservativeResize(n, 3);

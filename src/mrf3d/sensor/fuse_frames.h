@@ -27,6 +27,16 @@ struct DepthFrameSource {
   std::optional<CameraTrajectory> poses;           // camera-to-world per frame, if known
 };
 
+// ICP settings for frame-to-model tracking: correspondences within 2 cm, and no early stop on a stalled RMSE
+// (on a rotating object the point-to-plane RMSE can be lowest at a pose that slips behind the true one).
+inline IcpOptions tracking_icp_options() {
+  IcpOptions o;
+  o.max_iterations = 20;
+  o.max_distance = 0.02;
+  o.relative_rmse_tolerance = 0;
+  return o;
+}
+
 struct FuseOptions {
   float voxel_size = 0;                         // [m]; 0 = longest side of the bounds / 256
   int max_dims = 512;                           // cap on voxels per axis when the voxel size is automatic
@@ -35,8 +45,9 @@ struct FuseOptions {
   std::optional<Eigen::AlignedBox3f> bounds;    // world-frame volume; automatic from the frames otherwise
   bool track = false;                           // estimate poses by frame-to-model ICP (ignores given poses but the first)
   std::optional<CameraBox> box;                 // keep only depth inside this camera-space box
-  IcpOptions icp;                               // tracking ICP settings
+  IcpOptions icp = tracking_icp_options();      // tracking ICP settings
   int icp_stride = 2;                           // use every n-th pixel of a frame as ICP source
+  float min_model_cos = 0.26f;                  // tracking ignores model points seen at more than ~75° incidence
 };
 
 struct FuseResult {

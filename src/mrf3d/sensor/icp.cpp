@@ -114,7 +114,7 @@ IcpResult icp_point_to_plane(const Points3f& source, const Points3f& target, con
         result.rmse < best.rmse * (1 - options.relative_rmse_tolerance)) {
       best = result;
       stalled = 0;
-    } else if (++stalled >= 2) {
+    } else if (options.relative_rmse_tolerance > 0 && ++stalled >= 2) {
       const int steps = result.iterations;
       result = best;
       result.iterations = steps;

@@ -124,6 +124,7 @@ void build_layer(const Grid& grid, int k, Layer& layer) {
           if (!grid.observed(s1)) continue;
           const float f1 = grid.value(s1);
           if ((f0 < 0) == (f1 < 0)) continue;
+          if (g.max_edge_jump > 0 && std::abs(f0 - f1) > g.max_edge_jump) continue;  // cubes skip it too
           const float t = f0 / (f0 - f1);  // signs differ, so f0 != f1
           for (int d = 0; d < 3; ++d)
             layer.positions.push_back(g.first_sample[d] +
@@ -192,8 +193,20 @@ void build_triangles(const Grid& grid, const std::vector<Layer>& layers, const s
           }
         }
         if (!complete || cube == 0 || cube == 255) continue;
-        std::int32_t vertex[12];
         const std::uint16_t edges = mc::kEdgeTable[cube];
+        if (grid.view().max_edge_jump > 0) {
+          bool skirt = false;
+          for (int e = 0; e < 12 && !skirt; ++e)
+            if (edges & (1u << e)) {
+              const auto& s = mc::kEdgeStart[e];
+              const std::size_t a = grid.index(i + s[0], j + s[1], k + s[2]);
+              int b[3] = {i + s[0], j + s[1], k + s[2]};
+              b[s[3]] += 1;
+              skirt = std::abs(grid.value(a) - grid.value(grid.index(b[0], b[1], b[2]))) > grid.view().max_edge_jump;
+            }
+          if (skirt) continue;
+        }
+        std::int32_t vertex[12];
         for (int e = 0; e < 12; ++e)
           if (edges & (1u << e)) {
             const auto& s = mc::kEdgeStart[e];

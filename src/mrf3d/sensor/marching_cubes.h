@@ -25,6 +25,8 @@ struct SdfGridView {
   const std::uint8_t* colors = nullptr;      // 3·dims.prod() RGB bytes per sample, or null (no colours)
   int brick_size = 0;                        // > 0: `bricks` flags brick_size³ blocks of samples
   const std::uint8_t* bricks = nullptr;      // per block (x fastest), 0 = no observed sample inside; or null
+  float max_edge_jump = 0;                   // > 0: skip cubes with a crossed edge whose values differ by more
+                                             // (a truncated SDF's ±1 "skirts" at silhouettes are not surface)
 };
 
 // Polygonises the zero level set of `grid`.

@@ -43,7 +43,7 @@ ScanResult scan_mesh(const TriangleMesh& mesh, const ScanOptions& options, const
   DepthFrameSource source;
   source.count = options.views;
   source.intrinsic = capture.intrinsic;
-  source.depth = [&](int i) { return std::move(frames[i]); };
+  source.depth = [&](int i) { return frames[i]; };  // called more than once per frame
   source.poses = setup.camera_poses;
   const FuseResult fused = fuse_frames(source, fuse, progress);
   const TriangleMesh world = fused.volume->extract_triangle_mesh();

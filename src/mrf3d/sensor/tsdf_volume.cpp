@@ -348,6 +348,9 @@ SdfGridView grid_view(const TsdfVolumeOptions& o, const std::vector<std::int16_t
   g.colors = color.empty() ? nullptr : color.data();
   g.brick_size = TsdfVolume::kBrickSize;
   g.bricks = bricks.data();
+  // Normalised TSDF values of neighbours across a true surface differ by well under 1.5; a jump from about +1 to
+  // about −1 is the edge of what a view saw (a silhouette "skirt"), not surface.
+  g.max_edge_jump = 1.5f;
   return g;
 }
 }  // namespace
