@@ -1,8 +1,8 @@
 #pragma once
 // Reads a point cloud: PLY (vertices; faces ignored) or PCD (DATA ascii, binary, binary_compressed with LZF;
 // fields x y z, optional normal_x/normal_y/normal_z, rgb/rgba packed as float or uint32; NaN points of organised
-// clouds dropped). Format by extension. Throws mrf3d::InputError naming file, position and problem; a cloud
-// with no finite point is an error.
+// clouds dropped; a non-finite normal of a kept point becomes zero). Format by extension. Throws
+// mrf3d::InputError naming file, position and problem; a cloud with no finite point is an error.
 #include <filesystem>
 #include <string>
 #include <string_view>

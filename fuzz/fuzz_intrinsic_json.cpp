@@ -1,0 +1,16 @@
+// libFuzzer target: parse_pinhole_camera_intrinsic over arbitrary bytes must return or throw mrf3d::Error, never crash.
+#include <cstddef>
+#include <cstdint>
+#include <string_view>
+
+#include "mrf3d/io/pinhole_camera_intrinsic_json.h"
+#include "mrf3d/util/error.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string_view bytes(reinterpret_cast<const char*>(data), size);
+  try {
+    mrf3d::parse_pinhole_camera_intrinsic(bytes, "fuzz.json");
+  } catch (const mrf3d::Error&) {
+  }
+  return 0;
+}

@@ -1,0 +1,22 @@
+// libFuzzer target: parse_triangle_mesh (PLY), then parse_point_cloud (PLY) over arbitrary bytes must return or throw
+// mrf3d::Error, never crash.
+#include <cstddef>
+#include <cstdint>
+#include <string_view>
+
+#include "mrf3d/io/read_point_cloud.h"
+#include "mrf3d/io/read_triangle_mesh.h"
+#include "mrf3d/util/error.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string_view bytes(reinterpret_cast<const char*>(data), size);
+  try {
+    mrf3d::parse_triangle_mesh(bytes, "ply", "fuzz.ply");
+  } catch (const mrf3d::Error&) {
+  }
+  try {
+    mrf3d::parse_point_cloud(bytes, "ply", "fuzz.ply");
+  } catch (const mrf3d::Error&) {
+  }
+  return 0;
+}

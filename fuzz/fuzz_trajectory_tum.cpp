@@ -1,0 +1,17 @@
+// libFuzzer target: parse_camera_trajectory (TUM .txt) over arbitrary bytes must return or throw mrf3d::Error, never
+// crash.
+#include <cstddef>
+#include <cstdint>
+#include <string_view>
+
+#include "mrf3d/io/camera_trajectory_file.h"
+#include "mrf3d/util/error.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string_view bytes(reinterpret_cast<const char*>(data), size);
+  try {
+    mrf3d::parse_camera_trajectory(bytes, "txt", "fuzz.txt");
+  } catch (const mrf3d::Error&) {
+  }
+  return 0;
+}
