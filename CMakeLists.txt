@@ -26,6 +26,7 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(PNG REQUIRED)
 find_package(JPEG REQUIRED)
+find_package(ZLIB REQUIRED)
 find_package(nanoflann QUIET)
 find_path(LZF_INCLUDE_DIR lzf.h PATH_SUFFIXES liblzf REQUIRED)
 find_library(LZF_LIBRARY lzf REQUIRED)
@@ -53,7 +54,7 @@ target_compile_options(mrf3d PRIVATE ${MRF3D_WARNINGS})
 target_compile_definitions(mrf3d PUBLIC MRF3D_VERSION="${PROJECT_VERSION}")
 target_link_libraries(mrf3d
   PUBLIC Eigen3::Eigen TBB::tbb
-  PRIVATE embree nlohmann_json::nlohmann_json spdlog::spdlog PNG::PNG JPEG::JPEG ${LZF_LIBRARY})
+  PRIVATE embree nlohmann_json::nlohmann_json spdlog::spdlog PNG::PNG JPEG::JPEG ZLIB::ZLIB ${LZF_LIBRARY})
 
 file(GLOB MRF3D_APP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/*.cpp)
 add_executable(mrf3d_cli ${MRF3D_APP_SOURCES})

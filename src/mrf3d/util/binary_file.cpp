@@ -1,0 +1,181 @@
+#include "mrf3d/util/binary_file.h"
+
+#include <zlib.h>
+
+#include <fstream>
+#include <limits>
+
+#include "mrf3d/util/atomic_write.h"
+#include "mrf3d/util/error.h"
+
+namespace mrf3d {
+
+namespace {
+constexpr char kMagic[8] = {'M', 'R', 'F', '3', 'D', 'B', 'I', 'N'};
+constexpr std::size_t kMaxFormatLength = 255;
+
+std::uint32_t crc_update(std::uint32_t crc, const void* data, std::size_t size) {
+  return static_cast<std::uint32_t>(crc32_z(crc, static_cast<const Bytef*>(data), size));
+}
+
+void append_bytes(std::vector<std::uint8_t>& out, const void* data, std::size_t size) {
+  if (size == 0) return;
+  const std::size_t at = out.size();
+  out.resize(at + size);
+  std::memcpy(out.data() + at, data, size);
+}
+
+template <class T>
+void append_pod(std::vector<std::uint8_t>& out, const T& v) {
+  append_bytes(out, &v, sizeof(T));
+}
+
+template <class T>
+T load_pod(const std::uint8_t* p) {
+  T v;
+  std::memcpy(&v, p, sizeof(T));
+  return v;
+}
+
+// CRC over the header fields after the magic (name, version, length) and then the payload.
+std::uint32_t container_crc(std::string_view format, std::uint32_t version, std::uint64_t length,
+                            const std::uint8_t* payload) {
+  std::uint32_t crc = static_cast<std::uint32_t>(crc32_z(0L, Z_NULL, 0));
+  const auto name_length = static_cast<std::uint32_t>(format.size());
+  crc = crc_update(crc, &name_length, sizeof(name_length));
+  crc = crc_update(crc, format.data(), format.size());
+  crc = crc_update(crc, &version, sizeof(version));
+  crc = crc_update(crc, &length, sizeof(length));
+  return crc_update(crc, payload, static_cast<std::size_t>(length));
+}
+}  // namespace
+
+void BinaryWriter::write_bytes(const void* data, std::size_t size) { append_bytes(bytes_, data, size); }
+
+void BinaryWriter::write_string(std::string_view s) {
+  write_pod<std::uint64_t>(s.size());
+  write_bytes(s.data(), s.size());
+}
+
+BinaryReader::BinaryReader(std::vector<std::uint8_t> payload, std::string source)
+    : payload_(std::move(payload)), source_(std::move(source)) {}
+
+void BinaryReader::fail(const std::string& position, const std::string& problem) const {
+  throw InputError(source_, position, problem);
+}
+
+void BinaryReader::read_bytes(void* out, std::size_t size) {
+  if (size > remaining())
+    fail("payload byte " + std::to_string(position_),
+         "truncated: needs " + std::to_string(size) + " more bytes, " + std::to_string(remaining()) + " left");
+  if (size > 0) std::memcpy(out, payload_.data() + position_, size);
+  position_ += size;
+}
+
+void BinaryReader::check_count(std::size_t at, std::uint64_t count, std::size_t element_size,
+                               std::int64_t expected_count, std::string_view what) const {
+  const std::string where = "payload byte " + std::to_string(at);
+  if (expected_count >= 0 && count != static_cast<std::uint64_t>(expected_count))
+    fail(where,
+         std::string(what) + " has " + std::to_string(count) + " elements, expected " + std::to_string(expected_count));
+  if (count > remaining() / element_size)
+    fail(where, std::string(what) + " of " + std::to_string(count) + " elements runs past the end of the payload (" +
+                    std::to_string(remaining()) + " bytes left)");
+}
+
+std::string BinaryReader::read_string() {
+  const std::size_t at = position_;
+  const auto length = read_pod<std::uint64_t>();
+  check_count(at, length, 1, -1, "string");
+  std::string s(static_cast<std::size_t>(length), '\0');
+  read_bytes(s.data(), s.size());
+  return s;
+}
+
+void BinaryReader::expect_end() const {
+  if (remaining() != 0)
+    fail("payload byte " + std::to_string(position_), std::to_string(remaining()) + " unexpected trailing bytes");
+}
+
+std::vector<std::uint8_t> encode_binary_container(std::string_view format, std::uint32_t version,
+                                                  std::span<const std::uint8_t> payload) {
+  if (format.empty() || format.size() > kMaxFormatLength)
+    throw Error("binary container: format name must have 1–255 bytes, got " + std::to_string(format.size()));
+  std::vector<std::uint8_t> out;
+  out.reserve(sizeof(kMagic) + 4 + format.size() + 4 + 8 + 4 + payload.size());
+  append_bytes(out, kMagic, sizeof(kMagic));
+  append_pod(out, static_cast<std::uint32_t>(format.size()));
+  append_bytes(out, format.data(), format.size());
+  append_pod(out, version);
+  const std::uint64_t length = payload.size();
+  append_pod(out, length);
+  append_pod(out, container_crc(format, version, length, payload.data()));
+  append_bytes(out, payload.data(), payload.size());
+  return out;
+}
+
+BinaryReader decode_binary_container(std::span<const std::uint8_t> bytes, std::string source, std::string_view format,
+                                     std::uint32_t version) {
+  auto fail = [&](const std::string& problem) { throw InputError(source, "", problem); };
+  const std::size_t n = bytes.size();
+  if (n < sizeof(kMagic) + 4)
+    fail("truncated: " + std::to_string(n) + " bytes is too short for an mrf3d binary file header");
+  if (std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) fail("not an mrf3d binary file (wrong magic)");
+  std::size_t at = sizeof(kMagic);
+  const auto name_length = load_pod<std::uint32_t>(bytes.data() + at);
+  at += 4;
+  if (name_length == 0 || name_length > kMaxFormatLength)
+    fail("corrupt header: format name length " + std::to_string(name_length));
+  const std::size_t header_size = at + name_length + 4 + 8 + 4;
+  if (n < header_size) fail("truncated: " + std::to_string(n) + " bytes is too short for the header");
+  const std::string_view found(reinterpret_cast<const char*>(bytes.data() + at), name_length);
+  at += name_length;
+  if (found != format) fail("file holds format '" + std::string(found) + "', expected '" + std::string(format) + "'");
+  const auto found_version = load_pod<std::uint32_t>(bytes.data() + at);
+  at += 4;
+  if (found_version != version)
+    fail("format '" + std::string(format) + "' version " + std::to_string(found_version) + " is not supported (this " +
+         "build reads version " + std::to_string(version) + ")");
+  const auto length = load_pod<std::uint64_t>(bytes.data() + at);
+  at += 8;
+  const auto stored_crc = load_pod<std::uint32_t>(bytes.data() + at);
+  at += 4;
+  const std::size_t available = n - at;
+  if (length > available)
+    fail("truncated: header announces a " + std::to_string(length) + "-byte payload, only " +
+         std::to_string(available) + " bytes follow");
+  if (length < available)
+    fail(std::to_string(available - length) + " unexpected bytes after the " + std::to_string(length) +
+         "-byte payload");
+  const std::uint32_t crc = container_crc(format, version, length, bytes.data() + at);
+  if (crc != stored_crc) fail("checksum mismatch (file is corrupted)");
+  return BinaryReader(std::vector<std::uint8_t>(bytes.begin() + static_cast<std::ptrdiff_t>(at), bytes.end()),
+                      std::move(source));
+}
+
+void write_binary_file(const std::filesystem::path& path, std::string_view format, std::uint32_t version,
+                       const BinaryWriter& payload) {
+  const std::vector<std::uint8_t> bytes = encode_binary_container(format, version, payload.bytes());
+  write_file_atomically(path, [&](const std::filesystem::path& tmp) {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw Error(path.string() + ": cannot open for writing");
+    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    out.close();
+    if (!out) throw Error(path.string() + ": write failed");
+  });
+}
+
+BinaryReader read_binary_file(const std::filesystem::path& path, std::string_view format, std::uint32_t version) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path.string(), "", "cannot open file");
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  if (size < 0) throw InputError(path.string(), "", "cannot determine the file size");
+  in.seekg(0, std::ios::beg);
+  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
+  in.read(reinterpret_cast<char*>(bytes.data()), size);
+  if (!in) throw InputError(path.string(), "", "read failed");
+  return decode_binary_container(bytes, path.string(), format, version);
+}
+
+}  // namespace mrf3d
