@@ -36,7 +36,8 @@ ForestOptions small_forest() {
 TEST(Forest, ClassifiesGaussianClasses) {
   Rng rng(21);
   const Problem p = five_classes(rng, 200, 200);
-  RandomObliqueSplitProposer proposer({.num_directions = 16, .thresholds_per_direction = 1, .mean_difference_directions = 4});
+  RandomObliqueSplitProposer proposer(
+      {.num_directions = 16, .thresholds_per_direction = 1, .mean_difference_directions = 4});
   Forest forest;
   forest.train(p.train.x, p.train.labels, 5, proposer, small_forest(), rng);
   EXPECT_EQ(forest.num_trees(), small_forest().num_trees);
@@ -81,8 +82,10 @@ TEST(Forest, ClassifiesGaussianClasses) {
 TEST(Forest, SubsamplingWithoutReplacement) {
   Rng rng(22);
   const Problem p = five_classes(rng, 100, 100);
-  RandomObliqueSplitProposer proposer({.num_directions = 16, .thresholds_per_direction = 4});
+  RandomObliqueSplitProposer proposer(
+      {.num_directions = 16, .thresholds_per_direction = 4, .mean_difference_directions = 2});
   ForestOptions o = small_forest();
+  o.num_trees = 16;
   o.bootstrap = false;
   o.sample_fraction = 0.5f;
   o.tree.optimize_threshold = false;

@@ -80,7 +80,7 @@ TEST(LinearSplitTree, SeparatesAHyperplane) {
   Rng rng(7);
   const int d = 10;
   const Eigen::VectorXf w = gaussian_vector(d, rng).normalized();
-  const Dataset train = hyperplane_data(sanitized() ? 3000 : 6000, d, w, 0.3f, 0.05f, rng);
+  const Dataset train = hyperplane_data(6000, d, w, 0.3f, 0.05f, rng);
   const Dataset test = hyperplane_data(4000, d, w, 0.3f, 0.05f, rng);
   LinearSplitTreeOptions options;
   options.optimize_threshold = true;
@@ -232,6 +232,7 @@ TEST(LinearSplitTree, DeterministicForSeedAndThreadCount) {
     LinearSplitTreeOptions options;
     options.optimize_threshold = optimize;
     options.max_eval_samples = 3000;
+    options.max_depth = 8;
     LinearSplitTree tree;
     tree.train(data.x, data.labels, 6, proposer, options, rng);
     return tree_bytes(tree);
