@@ -17,7 +17,8 @@ echo "== 2. compare the scan with its source (A = source, B = scan; tolerance 1 
 python3 - "$OUT/milk_compare.json" <<'PY' 2>/dev/null || cat "$OUT/milk_compare.json"
 import json, sys
 r = json.load(open(sys.argv[1]))
-print(f"  Chamfer distance : {r['chamfer']*1000:.2f} mm  ({r['chamfer_relative']*100:.2f} % of the diagonal)")
+print(f"  accuracy         : {r['mean_b_to_a']*1000:.2f} mm mean distance from the scan to the source")
+print(f"  Chamfer distance : {r['chamfer']*1000:.2f} mm symmetric ({r['chamfer_relative']*100:.2f} % of the diagonal; counts unseen parts)")
 print(f"  Hausdorff        : {r['hausdorff']*1000:.2f} mm")
 print(f"  coverage         : {r['coverage']*100:.1f} % of the source within {r['tolerance']*1000:.2f} mm of the scan")
 PY
