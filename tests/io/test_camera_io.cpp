@@ -73,6 +73,9 @@ TEST(IntrinsicJson, MalformedIsAnInputError) {
       {"k.json", "focal"});
   expect_input_error([&] { parse_pinhole_camera_intrinsic("{\"width\":640,,}", "bad.json"); }, {"bad.json: byte 13"});
   expect_input_error([&] { parse_pinhole_camera_intrinsic("[1,2]", "arr.json"); }, {"arr.json", "object"});
+  // Found by fuzz_intrinsic_json: a number beyond double range is nlohmann's out_of_range, not a parse_error.
+  expect_input_error([&] { parse_pinhole_camera_intrinsic("{\"width\":1e999}", "big.json"); },
+                     {"big.json", "invalid JSON"});
 }
 
 TEST(Trajectory, RealOpen3dLogs) {

@@ -7,18 +7,25 @@
 #include "mrf3d/util/error.h"
 
 namespace mrf3d {
+namespace {
+// nlohmann's message without its "[json.exception.xxx] " prefix.
+std::string json_message(const nlohmann::json::exception& e) {
+  const std::string msg = e.what();
+  const std::size_t b = msg.find("] ");
+  return b == std::string::npos ? msg : msg.substr(b + 2);
+}
+}  // namespace
 
 PinholeCameraIntrinsic parse_pinhole_camera_intrinsic(std::string_view text, const std::string& source) {
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(text.begin(), text.end());
   } catch (const nlohmann::json::parse_error& e) {
-    // e.byte counts from 1; positions elsewhere are 0-based offsets. e.what() reads "[json.exception.parse_error.101]
-    // parse error at line 1, column 2: ..."; keep the tail.
-    std::string msg = e.what();
-    const std::size_t colon = msg.find(": ");
-    throw InputError(source, io_detail::byte_pos(e.byte > 0 ? e.byte - 1 : 0),
-                     "invalid JSON: " + (colon == std::string::npos ? msg : msg.substr(colon + 2)));
+    // e.byte counts from 1; positions elsewhere are 0-based offsets. e.what() reads
+    // "[json.exception.parse_error.101] parse error at line 1, column 2: ..."; keep the tail.
+    throw InputError(source, io_detail::byte_pos(e.byte > 0 ? e.byte - 1 : 0), "invalid JSON: " + json_message(e));
+  } catch (const nlohmann::json::exception& e) {  // e.g. out_of_range: a number too large for a double
+    throw InputError(source, "", "invalid JSON: " + json_message(e));
   }
   if (!j.is_object()) throw InputError(source, "", "expected a JSON object");
   auto integer = [&](const char* key) {
