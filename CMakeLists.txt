@@ -33,8 +33,11 @@ find_library(LZF_LIBRARY lzf REQUIRED)
 find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
 
 # Warnings are errors for our own code only.
-# -Wno-restrict: GCC 12 false positive in std::string operator+ (GCC bug 105329).
-set(MRF3D_WARNINGS -Wall -Wextra -Wpedantic -Werror -Wno-missing-field-initializers -Wno-restrict)
+set(MRF3D_WARNINGS -Wall -Wextra -Wpedantic -Werror -Wno-missing-field-initializers)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC 12 false positive in std::string operator+ (GCC bug 105329).
+  list(APPEND MRF3D_WARNINGS -Wno-restrict)
+endif()
 if(MRF3D_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
