@@ -113,3 +113,33 @@ TEST(Cli, FuseRejectsBadFolders) {
   EXPECT_NE(r.err.find("valid"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "o.ply"));
 }
+
+TEST(Cli, CaptureIsTheSameForAnyThreadCount) {
+  const fs::path dir = fresh_temp_dir("cli_threads");
+  for (const char* threads : {"1", "2"})
+    ASSERT_EQ(run_cli({"capture", milk(), "--mode", "views", "--frames", "2", "--size", "0.25", "--seed", "5",
+                       "--threads", threads, "--out", (dir / threads).string()})
+                  .exit_code,
+              0);
+  for (const char* f : {"depth/000000.png", "depth/000001.png", "color/000001.png", "trajectory.log"})
+    EXPECT_EQ(slurp(dir / "1" / f), slurp(dir / "2" / f)) << f;
+  auto r = run_cli({"capture", milk(), "--mode", "views", "--frames", "2", "--size", "0.25", "--seed", "6", "--out",
+                    (dir / "other").string()});
+  ASSERT_EQ(r.exit_code, 0);
+  EXPECT_NE(slurp(dir / "1" / "depth/000000.png"), slurp(dir / "other" / "depth/000000.png")) << "seed matters";
+}
+
+TEST(Cli, CompareReportsDistancesAndCoverage) {
+  // A mesh against itself: distances near 0 and full coverage.
+  auto r = run_cli({"compare", milk(), milk(), "--json", "--samples", "20000"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_LT(j["chamfer"].get<double>(), 0.002);
+  EXPECT_GT(j["coverage"].get<double>(), 0.99);
+  // A malformed second file is named in the error.
+  const fs::path dir = fresh_temp_dir("cli_compare");
+  std::ofstream(dir / "bad.off") << "OFF\n3 1 0\n0 0 0\n1 0 0\n";
+  r = run_cli({"compare", milk(), (dir / "bad.off").string()});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("bad.off"), std::string::npos) << r.err;
+}
