@@ -16,7 +16,7 @@ namespace mrf3d {
 namespace {
 constexpr char kForestFormat[] = "mrf3d.forest";
 constexpr std::uint32_t kForestVersion = 1;
-constexpr Eigen::Index kQueryBlock = 64;  // queries routed together through one tree (keeps its top levels cached)
+constexpr Eigen::Index kQueryBlock = 512;  // queries routed together through one tree (keeps its weights cached)
 
 // Routes a block of queries through every tree; leaves is (queries × trees), row-major.
 void route_block(const std::vector<LinearSplitTree>& trees, const Eigen::Ref<const RowMatrixXf>& X, Eigen::Index q0,

@@ -19,7 +19,7 @@ namespace {
 constexpr char kTreeFormat[] = "mrf3d.linear_split_tree";
 constexpr std::uint32_t kTreeVersion = 1;
 constexpr int kMaxDepth = 64;
-constexpr int kColumnBlock = 8;                        // directions projected per GEMM block
+constexpr int kColumnBlock = 16;                       // directions projected per GEMM block
 constexpr double kParallelEvalWork = double(1 << 22);  // m·d·directions above which a node evaluates in parallel
 constexpr std::size_t kParallelChildren = 4096;        // nodes with more samples build their children in parallel
 
@@ -500,7 +500,9 @@ LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where
   t.biases_ = in.read_vector<float>(-1, at_position(where, "biases"));
   const std::size_t ns = t.biases_.size();
   if (ns >= static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) fail("header", "too many split nodes");
-  const auto weights = in.read_vector<float>(static_cast<std::int64_t>(ns * dim), at_position(where, "weights"));
+  t.weights_.resize(static_cast<Eigen::Index>(ns), static_cast<Eigen::Index>(dim));
+  in.read_array<float>(t.weights_.data(), ns * dim, at_position(where, "weights"));
+  const float* weights = t.weights_.data();
   t.left_ = in.read_vector<std::int32_t>(static_cast<std::int64_t>(ns), at_position(where, "left children"));
   t.right_ = in.read_vector<std::int32_t>(static_cast<std::int64_t>(ns), at_position(where, "right children"));
   t.leaf_sizes_ = in.read_vector<std::int32_t>(static_cast<std::int64_t>(ns + 1), at_position(where, "leaf sizes"));
@@ -557,8 +559,6 @@ LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where
     const float p = t.leaf_probs_[k];
     if (!(p > 0.0f && p <= 1.0f)) fail("leaf entry " + std::to_string(k), "probability outside (0, 1]");
   }
-  t.weights_ =
-      Eigen::Map<const RowMatrixXf>(weights.data(), static_cast<Eigen::Index>(ns), static_cast<Eigen::Index>(dim));
   t.dim_ = static_cast<int>(dim);
   t.num_classes_ = static_cast<int>(num_classes);
   t.root_ = root;

@@ -114,8 +114,10 @@ std::vector<std::uint8_t> encode_binary_container(std::string_view format, std::
   return out;
 }
 
-BinaryReader decode_binary_container(std::span<const std::uint8_t> bytes, std::string source, std::string_view format,
-                                     std::uint32_t version) {
+namespace {
+// Checks a container; returns the payload's offset.
+std::size_t check_container(std::span<const std::uint8_t> bytes, const std::string& source, std::string_view format,
+                            std::uint32_t version) {
   auto fail = [&](const std::string& problem) { throw InputError(source, "", problem); };
   const std::size_t n = bytes.size();
   if (n < sizeof(kMagic) + 4)
@@ -149,6 +151,13 @@ BinaryReader decode_binary_container(std::span<const std::uint8_t> bytes, std::s
          "-byte payload");
   const std::uint32_t crc = container_crc(format, version, length, bytes.data() + at);
   if (crc != stored_crc) fail("checksum mismatch (file is corrupted)");
+  return at;
+}
+}  // namespace
+
+BinaryReader decode_binary_container(std::span<const std::uint8_t> bytes, std::string source, std::string_view format,
+                                     std::uint32_t version) {
+  const std::size_t at = check_container(bytes, source, format, version);
   return BinaryReader(std::vector<std::uint8_t>(bytes.begin() + static_cast<std::ptrdiff_t>(at), bytes.end()),
                       std::move(source));
 }
@@ -175,7 +184,9 @@ BinaryReader read_binary_file(const std::filesystem::path& path, std::string_vie
   std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
   in.read(reinterpret_cast<char*>(bytes.data()), size);
   if (!in) throw InputError(path.string(), "", "read failed");
-  return decode_binary_container(bytes, path.string(), format, version);
+  const std::size_t at = check_container(bytes, path.string(), format, version);
+  bytes.erase(bytes.begin(), bytes.begin() + static_cast<std::ptrdiff_t>(at));  // the payload, without a copy
+  return BinaryReader(std::move(bytes), path.string());
 }
 
 }  // namespace mrf3d

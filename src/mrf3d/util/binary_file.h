@@ -87,6 +87,16 @@ class BinaryReader {
     return values;
   }
 
+  // Reads a flat array of exactly `count` elements straight into out (count elements of storage).
+  template <class T>
+  void read_array(T* out, std::size_t count, std::string_view what = "array") {
+    static_assert(std::is_trivially_copyable_v<T>);
+    const std::size_t at = position_;
+    const std::uint64_t stored = read_pod<std::uint64_t>();
+    check_count(at, stored, sizeof(T), static_cast<std::int64_t>(count), what);
+    read_bytes(out, count * sizeof(T));
+  }
+
   // Reads a string written by BinaryWriter::write_string.
   std::string read_string();
 
