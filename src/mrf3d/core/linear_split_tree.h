@@ -9,8 +9,9 @@
 // The seed writes the balance term as γ|Σ_i(wᵀx_i + b)|; a sum grows with the node size, so here it is the mean,
 // in the units of x along the unit normal: γ = 0.5 then trades half a bit of information gain for a mean signed
 // distance of one unit from the hyperplane (meaningful for inputs of unit scale, such as [0, 1] image patches).
-// γ = 0 is plain information gain. All candidates of a node are evaluated at once: the node's samples are
-// gathered into one contiguous block and projected on all distinct directions with one matrix product.
+// γ = 0 is plain information gain. Candidates are evaluated in bulk: the node's samples are gathered into one
+// contiguous block and projected on the distinct directions by matrix products (Eigen GEMM, 16 directions per
+// product; large nodes evaluate the blocks in parallel), then one label histogram pass per candidate.
 //
 // A node becomes a leaf at max_depth, below min_samples_split samples, when pure, or when no candidate leaves at
 // least min_samples_leaf samples on each side with information gain > min_information_gain. A leaf stores the
@@ -20,7 +21,9 @@
 // CSR sparse distribution. Child code c ≥ 0 is split node c; c < 0 is leaf −1 − c. Splits are numbered in
 // depth-first pre-order (root 0), so every child split has a larger index than its parent.
 //
-// Reproducible: the same data, options and seed give the same tree (byte-identical files) for any thread count.
+// Reproducible: the same data, options and seed give the same tree (byte-identical files) for any thread count:
+// each node draws from its own stream derive_rng(node_seed, depth), where the children's node seeds are drawn from
+// the parent's stream; subtrees of large nodes are built in parallel and flattened afterwards in pre-order.
 #include <Eigen/Core>
 #include <cstdint>
 #include <filesystem>
