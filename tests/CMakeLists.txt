@@ -26,3 +26,14 @@ endforeach()
 add_test(NAME install.find_package
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
           -DWORK_DIR=${PROJECT_BINARY_DIR}/install_test -DSANITIZE=${MRF3D_SANITIZE} -P ${CMAKE_CURRENT_SOURCE_DIR}/install/run_install_test.cmake)
+
+# Every fuzz target replayed over its seed corpus (and its prefixes), with the normal compiler.
+file(GLOB MRF3D_FUZZ_TARGETS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/fuzz/fuzz_*.cpp)
+foreach(src ${MRF3D_FUZZ_TARGETS})
+  get_filename_component(name ${src} NAME_WE)
+  string(REPLACE "fuzz_" "" parser ${name})
+  add_executable(replay_${parser} ${src} ${PROJECT_SOURCE_DIR}/fuzz/replay_main.cpp)
+  target_compile_options(replay_${parser} PRIVATE ${MRF3D_WARNINGS})
+  target_link_libraries(replay_${parser} PRIVATE mrf3d)
+  add_test(NAME fuzz_corpus.${parser} COMMAND replay_${parser} ${PROJECT_SOURCE_DIR}/fuzz/corpus/${parser})
+endforeach()
