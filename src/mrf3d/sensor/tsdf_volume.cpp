@@ -246,7 +246,7 @@ void TsdfVolume::integrate(const DepthImage& depth, const PinholeCameraIntrinsic
     pyramid.range(u0, u1, v0, v1, dlo, dhi);
     return dlo <= zmax + f.mu && dhi >= zmin - f.mu;
   };
-  std::vector<std::size_t> bricks;
+  std::vector<std::pair<std::size_t, std::uint8_t>> bricks;  // brick index, mask of its 4³ octants that pass
   std::vector<Box> stack;
   const int top = kB * kCoarse;
   for (int k = 0; k < o.dims.z(); k += top)
@@ -260,9 +260,23 @@ void TsdfVolume::integrate(const DepthImage& depth, const PinholeCameraIntrinsic
     if (!may_hold_band(b)) continue;
     const int si = b.i1 - b.i0, sj = b.j1 - b.j0, sk = b.k1 - b.k0;
     if (si <= kB && sj <= kB && sk <= kB) {
-      bricks.push_back(static_cast<std::size_t>(b.i0 / kB) +
-                       static_cast<std::size_t>(bricks_dims_.x()) *
-                           (b.j0 / kB + static_cast<std::size_t>(bricks_dims_.y()) * (b.k0 / kB)));
+      // The same test once more per 4³ octant: the band is thinner than a brick, so this halves the work.
+      std::uint8_t mask = 0;
+      for (int c = 0; c < 8; ++c) {
+        const Box oct{(c & 1) ? b.i0 + kB / 2 : b.i0,
+                      (c & 2) ? b.j0 + kB / 2 : b.j0,
+                      (c & 4) ? b.k0 + kB / 2 : b.k0,
+                      std::min((c & 1) ? b.i1 : b.i0 + kB / 2, b.i1),
+                      std::min((c & 2) ? b.j1 : b.j0 + kB / 2, b.j1),
+                      std::min((c & 4) ? b.k1 : b.k0 + kB / 2, b.k1)};
+        if (oct.i0 < oct.i1 && oct.j0 < oct.j1 && oct.k0 < oct.k1 && may_hold_band(oct))
+          mask = static_cast<std::uint8_t>(mask | (1u << c));
+      }
+      if (mask != 0)
+        bricks.emplace_back(static_cast<std::size_t>(b.i0 / kB) +
+                                static_cast<std::size_t>(bricks_dims_.x()) *
+                                    (b.j0 / kB + static_cast<std::size_t>(bricks_dims_.y()) * (b.k0 / kB)),
+                            mask);
       continue;
     }
     // Split each axis longer than a brick at a brick boundary near its middle.
@@ -275,7 +289,9 @@ void TsdfVolume::integrate(const DepthImage& depth, const PinholeCameraIntrinsic
     }
   }
 
-  // Exact projective update of every voxel in the selected bricks.
+  // Exact projective update of every voxel in the selected bricks, in memory order (bricks next to each other
+  // along x share cache lines).
+  std::sort(bricks.begin(), bricks.end());
   const int nx = o.dims.x(), ny = o.dims.y(), nz = o.dims.z();
   const float cap = std::round(o.max_weight * kWeightUnit);
   std::int16_t* tsdf = tsdf_.data();
@@ -284,47 +300,52 @@ void TsdfVolume::integrate(const DepthImage& depth, const PinholeCameraIntrinsic
   const int bx = bricks_dims_.x(), by = bricks_dims_.y();
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, bricks.size(), 4), [&](const auto& range) {
     for (std::size_t q = range.begin(); q != range.end(); ++q) {
-      const std::size_t b = bricks[q];
-      const int i0 = static_cast<int>(b % bx) * kB;
-      const int j0 = static_cast<int>((b / bx) % by) * kB;
-      const int k0 = static_cast<int>(b / (static_cast<std::size_t>(bx) * by)) * kB;
-      const int ni = std::min(kB, nx - i0);
+      const std::size_t b = bricks[q].first;
+      const int bi0 = static_cast<int>(b % bx) * kB;
+      const int bj0 = static_cast<int>((b / bx) % by) * kB;
+      const int bk0 = static_cast<int>(b / (static_cast<std::size_t>(bx) * by)) * kB;
       bool touched = false;
-      for (int k = k0; k < std::min(k0 + kB, nz); ++k)
-        for (int j = j0; j < std::min(j0 + kB, ny); ++j) {
-          const Eigen::Vector3f row = f.c0 + static_cast<float>(j) * f.ay + static_cast<float>(k) * f.az;
-          const std::size_t n0 = index(i0, j, k);
-          for (int ii = 0; ii < ni; ++ii) {
-            const float fi = static_cast<float>(i0 + ii);
-            const float px = row.x() + fi * f.ax.x(), py = row.y() + fi * f.ax.y(), pz = row.z() + fi * f.ax.z();
-            if (!(pz > 0)) continue;
-            const float inv_z = 1.0f / pz;
-            const float u = f.fx * px * inv_z + f.cx + 0.5f, v = f.fy * py * inv_z + f.cy + 0.5f;
-            if (!(u >= 0 && u < static_cast<float>(f.width) && v >= 0 && v < static_cast<float>(f.height))) continue;
-            const std::size_t pix = static_cast<std::size_t>(static_cast<int>(v)) * f.width + static_cast<int>(u);
-            const float d = f.depth[pix];
-            if (!(d > 0 && d <= f.max_depth)) continue;
-            const float sdf = d - pz;
-            if (sdf < -f.mu) continue;
-            const float t = std::min(1.0f, sdf * f.inv_mu) * kTsdfScale;
-            const std::size_t n = n0 + ii;
-            const float w = weight[n];
-            const float avg = (static_cast<float>(tsdf[n]) * w + t * kWeightUnit) / (w + kWeightUnit);
-            tsdf[n] = static_cast<std::int16_t>(avg + (avg >= 0 ? 0.5f : -0.5f));
-            if (rgb != nullptr) {
-              for (int c = 0; c < 3; ++c) {
-                const float cv = (rgb[3 * n + c] * w + f.color[3 * pix + c] * kWeightUnit) / (w + kWeightUnit);
-                rgb[3 * n + c] = static_cast<std::uint8_t>(cv + 0.5f);
+      for (int oct = 0; oct < 8; ++oct) {
+        if (!(bricks[q].second & (1u << oct))) continue;
+        const int h = kB / 2;
+        const int i0 = bi0 + ((oct & 1) ? h : 0), j0 = bj0 + ((oct & 2) ? h : 0), k0 = bk0 + ((oct & 4) ? h : 0);
+        const int ni = std::min(h, nx - i0);
+        for (int k = k0; k < std::min(k0 + h, nz); ++k)
+          for (int j = j0; j < std::min(j0 + h, ny); ++j) {
+            const Eigen::Vector3f row = f.c0 + static_cast<float>(j) * f.ay + static_cast<float>(k) * f.az;
+            const std::size_t n0 = index(i0, j, k);
+            for (int ii = 0; ii < ni; ++ii) {
+              const float fi = static_cast<float>(i0 + ii);
+              const float px = row.x() + fi * f.ax.x(), py = row.y() + fi * f.ax.y(), pz = row.z() + fi * f.ax.z();
+              if (!(pz > 0)) continue;
+              const float inv_z = 1.0f / pz;
+              const float u = f.fx * px * inv_z + f.cx + 0.5f, v = f.fy * py * inv_z + f.cy + 0.5f;
+              if (!(u >= 0 && u < static_cast<float>(f.width) && v >= 0 && v < static_cast<float>(f.height))) continue;
+              const std::size_t pix = static_cast<std::size_t>(static_cast<int>(v)) * f.width + static_cast<int>(u);
+              const float d = f.depth[pix];
+              if (!(d > 0 && d <= f.max_depth)) continue;
+              const float sdf = d - pz;
+              if (sdf < -f.mu) continue;
+              const float t = std::min(1.0f, sdf * f.inv_mu) * kTsdfScale;
+              const std::size_t n = n0 + ii;
+              const float w = weight[n];
+              const float avg = (static_cast<float>(tsdf[n]) * w + t * kWeightUnit) / (w + kWeightUnit);
+              tsdf[n] = static_cast<std::int16_t>(avg + (avg >= 0 ? 0.5f : -0.5f));
+              if (rgb != nullptr) {
+                for (int c = 0; c < 3; ++c) {
+                  const float cv = (rgb[3 * n + c] * w + f.color[3 * pix + c] * kWeightUnit) / (w + kWeightUnit);
+                  rgb[3 * n + c] = static_cast<std::uint8_t>(cv + 0.5f);
+                }
               }
+              weight[n] = static_cast<std::uint16_t>(std::min(w + kWeightUnit, cap));
+              touched = true;
             }
-            weight[n] = static_cast<std::uint16_t>(std::min(w + kWeightUnit, cap));
-            touched = true;
           }
-        }
+      }
       if (touched) bricks_[b] = 1;
     }
   });
-  for (const std::size_t b : bricks) {
+  for (const auto& [b, mask] : bricks) {
     if (!bricks_[b]) continue;
     const int i = static_cast<int>(b % bx), j = static_cast<int>((b / bx) % by),
               k = static_cast<int>(b / (static_cast<std::size_t>(bx) * by));
