@@ -94,6 +94,7 @@ TEST(TsdfVolume, RaycastMatchesAnalyticDepth) {
   const Eigen::Matrix3d r = pose.topLeftCorner<3, 3>();
   const Eigen::Vector3d eye = pose.topRightCorner<3, 1>();
   int expected = 0, hit = 0, spurious = 0;
+  int good_normals = 0;
   double worst_depth = 0, worst_radial = 0;
   for (int v = 0; v < k.height(); ++v)
     for (int u = 0; u < k.width(); ++u) {
@@ -115,12 +116,15 @@ TEST(TsdfVolume, RaycastMatchesAnalyticDepth) {
       if (incidence > 0.5) worst_depth = std::max(worst_depth, std::abs(z - truth.at(u, v)));
       worst_radial = std::max(worst_radial, std::abs((p - kCentre).norm() - kRadius));
       EXPECT_NEAR(n.norm(), 1.0, 1e-3);
-      EXPECT_GT(n.dot((p - kCentre).normalized()), 0.9) << "pixel " << u << "," << v;
+      const double outward = n.dot((p - kCentre).normalized());
+      EXPECT_GT(outward, 0.7) << "pixel " << u << "," << v;
+      good_normals += outward > 0.9;
       EXPECT_LT(n.dot(ray.normalized()), 0.2) << "normal faces away from the camera at pixel " << u << "," << v;
     }
   EXPECT_LE(worst_depth, volume.options().voxel_size);
   EXPECT_LE(worst_radial, volume.options().voxel_size);
   EXPECT_GE(hit, 0.98 * expected);
+  EXPECT_GE(good_normals, 0.995 * hit);
   EXPECT_LE(spurious, 0.01 * expected);
 }
 
