@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "mrf3d/geometry/eigen_types.h"
+#include "mrf3d/sensor/capture_trajectory.h"
 #include "mrf3d/sensor/tsdf_volume.h"
 
 #ifdef MRF3D_HAVE_OPEN3D
@@ -81,18 +82,6 @@ struct Scene {
   }
 };
 
-Eigen::Matrix4d look_at(const Eigen::Vector3d& eye, const Eigen::Vector3d& target) {
-  const Eigen::Vector3d z = (target - eye).normalized();
-  const Eigen::Vector3d x = z.cross(Eigen::Vector3d(0, 0, 1)).normalized();
-  const Eigen::Vector3d y = z.cross(x);
-  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
-  m.block<3, 1>(0, 0) = x;
-  m.block<3, 1>(0, 1) = y;
-  m.block<3, 1>(0, 2) = z;
-  m.block<3, 1>(0, 3) = eye;
-  return m;
-}
-
 struct Frame {
   Eigen::Matrix4d camera_to_world;  // pose
   DepthImage depth;                 // metres, 0 = no hit
@@ -106,7 +95,7 @@ std::vector<Frame> make_frames(const Scene& scene, const PinholeCameraIntrinsic&
     const double height = 0.45 + 0.15 * std::sin(3 * az);
     const Eigen::Vector3d eye(1.1 * std::cos(az), 1.1 * std::sin(az), height);
     Frame& fr = frames[f];
-    fr.camera_to_world = look_at(eye, Eigen::Vector3d(0, 0, -0.08));
+    fr.camera_to_world = mrf3d::look_at(eye, Eigen::Vector3d(0, 0, -0.08), Eigen::Vector3d(0, 0, 1));
     fr.depth = DepthImage(k.width(), k.height(), 1, 0.0f);
     fr.color = ColorImage(k.width(), k.height(), 3, 0);
     const Eigen::Matrix3d r = fr.camera_to_world.topLeftCorner<3, 3>();

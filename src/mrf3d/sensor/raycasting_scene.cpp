@@ -188,6 +188,26 @@ void render_row_packets(RTCScene scene, const RowRays& rr, int width, float* dep
   }
 }
 
+// One ray from (ox, oy, oz) along (dx, dy, dz), unbounded, with no hit yet.
+RTCRayHit single_ray(float ox, float oy, float oz, float dx, float dy, float dz) {
+  RTCRayHit rh;
+  rh.ray.org_x = ox;
+  rh.ray.org_y = oy;
+  rh.ray.org_z = oz;
+  rh.ray.dir_x = dx;
+  rh.ray.dir_y = dy;
+  rh.ray.dir_z = dz;
+  rh.ray.tnear = 0.0f;
+  rh.ray.tfar = std::numeric_limits<float>::infinity();
+  rh.ray.time = 0.0f;
+  rh.ray.mask = ~0u;
+  rh.ray.id = 0;
+  rh.ray.flags = 0;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  return rh;
+}
+
 void render_row_single(RTCScene scene, const RowRays& rr, int width, float* depth, std::int32_t* tri,
                        Eigen::Vector3f* ng_obj) {
   RTCIntersectContext ctx;
@@ -195,21 +215,7 @@ void render_row_single(RTCScene scene, const RowRays& rr, int width, float* dept
   ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   for (int x = 0; x < width; ++x) {
     const Eigen::Vector3f dir = rr.d0 + static_cast<float>(x) * rr.du;
-    RTCRayHit rh;
-    rh.ray.org_x = rr.o.x();
-    rh.ray.org_y = rr.o.y();
-    rh.ray.org_z = rr.o.z();
-    rh.ray.dir_x = dir.x();
-    rh.ray.dir_y = dir.y();
-    rh.ray.dir_z = dir.z();
-    rh.ray.tnear = 0.0f;
-    rh.ray.tfar = std::numeric_limits<float>::infinity();
-    rh.ray.time = 0.0f;
-    rh.ray.mask = ~0u;
-    rh.ray.id = 0;
-    rh.ray.flags = 0;
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    RTCRayHit rh = single_ray(rr.o.x(), rr.o.y(), rr.o.z(), dir.x(), dir.y(), dir.z());
     rtcIntersect1(scene, &ctx, &rh);
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
     depth[x] = rh.ray.tfar;
@@ -295,21 +301,8 @@ Eigen::VectorXf RaycastingScene::cast_rays(const Points3f& origins, const Points
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     for (Eigen::Index i = range.begin(); i != range.end(); ++i) {
-      RTCRayHit rh;
-      rh.ray.org_x = origins(i, 0);
-      rh.ray.org_y = origins(i, 1);
-      rh.ray.org_z = origins(i, 2);
-      rh.ray.dir_x = directions(i, 0);
-      rh.ray.dir_y = directions(i, 1);
-      rh.ray.dir_z = directions(i, 2);
-      rh.ray.tnear = 0.0f;
-      rh.ray.tfar = std::numeric_limits<float>::infinity();
-      rh.ray.time = 0.0f;
-      rh.ray.mask = ~0u;
-      rh.ray.id = 0;
-      rh.ray.flags = 0;
-      rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-      rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+      RTCRayHit rh =
+          single_ray(origins(i, 0), origins(i, 1), origins(i, 2), directions(i, 0), directions(i, 1), directions(i, 2));
       rtcIntersect1(scene, &ctx, &rh);
       t[i] = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? std::numeric_limits<float>::infinity() : rh.ray.tfar;
     }
