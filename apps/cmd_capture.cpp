@@ -40,7 +40,8 @@ void register_capture(Registration r) {
     run = [args, &common] {
       CaptureOptions options;
       static const std::map<std::string, std::pair<CaptureMode, int>> modes{
-          {"orbit", {CaptureMode::orbit, 60}}, {"turntable", {CaptureMode::turntable, 300}},
+          {"orbit", {CaptureMode::orbit, 60}},
+          {"turntable", {CaptureMode::turntable, 300}},
           {"views", {CaptureMode::views, 4}}};
       options.mode = modes.at(args->mode).first;
       options.frames = args->frames > 0 ? args->frames : modes.at(args->mode).second;

@@ -28,7 +28,8 @@ void register_compare(Registration r) {
   sub->add_option("--samples", args->samples, "Surface samples per mesh")->check(CLI::Range(100, 100000000));
   sub->add_option("--tolerance", args->tolerance, "Coverage tolerance in A's units (overrides --tolerance-rel)")
       ->check(CLI::PositiveNumber);
-  sub->add_option("--tolerance-rel", args->tolerance_rel, "Coverage tolerance as a fraction of A's bounding-box diagonal")
+  sub->add_option("--tolerance-rel", args->tolerance_rel,
+                  "Coverage tolerance as a fraction of A's bounding-box diagonal")
       ->check(CLI::PositiveNumber);
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {

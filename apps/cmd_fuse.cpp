@@ -22,9 +22,7 @@ namespace mrf3d::cli {
 
 namespace {
 
-double rotation_angle_deg(const Eigen::Matrix3d& r) {
-  return Eigen::AngleAxisd(r).angle() * 180.0 / M_PI;
-}
+double rotation_angle_deg(const Eigen::Matrix3d& r) { return Eigen::AngleAxisd(r).angle() * 180.0 / M_PI; }
 
 // With a turntable capture's true object poses: the error of the estimated relative motion of each frame.
 nlohmann::json rotation_compensation_error(const CameraTrajectory& estimated, const CameraTrajectory& camera,
@@ -114,12 +112,13 @@ void register_fuse(Registration r) {
       }
       const double fuse_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-      nlohmann::json result{{"frames", source.count},
-                            {"fuse_seconds", fuse_s},
-                            {"volume_dims", {fused.volume->options().dims.x(), fused.volume->options().dims.y(),
-                                             fused.volume->options().dims.z()}},
-                            {"voxel_size_m", fused.volume->options().voxel_size},
-                            {"tracked", options.track}};
+      nlohmann::json result{
+          {"frames", source.count},
+          {"fuse_seconds", fuse_s},
+          {"volume_dims",
+           {fused.volume->options().dims.x(), fused.volume->options().dims.y(), fused.volume->options().dims.z()}},
+          {"voxel_size_m", fused.volume->options().voxel_size},
+          {"tracked", options.track}};
       // Extract everything first, then write, so that a failure leaves no partial set of outputs.
       std::optional<TriangleMesh> mesh;
       std::optional<PointCloud> cloud;
@@ -133,7 +132,8 @@ void register_fuse(Registration r) {
       }
       if (mesh) {
         write_triangle_mesh(args->out, *mesh);
-        result["mesh"] = {{"path", args->out}, {"vertices", mesh->num_vertices()}, {"triangles", mesh->num_triangles()}};
+        result["mesh"] = {
+            {"path", args->out}, {"vertices", mesh->num_vertices()}, {"triangles", mesh->num_triangles()}};
       }
       if (cloud) {
         write_point_cloud(args->points, *cloud);

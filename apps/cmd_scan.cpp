@@ -22,7 +22,8 @@ void register_scan(Registration r) {
   };
   auto args = std::make_shared<Args>();
   CLI::App* sub = r.root.add_subcommand(
-      "scan", "Simulate a user scan: capture K noisy partial views of a mesh and fuse them (written in the mesh's frame)");
+      "scan",
+      "Simulate a user scan: capture K noisy partial views of a mesh and fuse them (written in the mesh's frame)");
   sub->add_option("--mesh", args->mesh, "Source mesh (PLY, OBJ, OFF, STL)")->required();
   sub->add_option("--out", args->out, "Output scan: mesh (.ply .obj .off .stl) or point cloud (.pcd)")->required();
   sub->add_option("--views", args->views, "Number of partial views")->check(CLI::Range(1, 1000));

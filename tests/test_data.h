@@ -6,14 +6,14 @@
 
 namespace mrf3d::test {
 
-std::filesystem::path shared_data();   // $MRF3D_DATA (default ../shared/data beside the repository)
-std::filesystem::path repo_root();     // $MRF3D_REPO, the source tree (embedded data under data/)
+std::filesystem::path shared_data();  // $MRF3D_DATA (default ../shared/data beside the repository)
+std::filesystem::path repo_root();    // $MRF3D_REPO, the source tree (embedded data under data/)
 std::filesystem::path fresh_temp_dir(const std::string& name);  // an empty folder under the system temp dir
 
 struct CliResult {
-  int exit_code;       // process exit status
-  std::string out;     // stdout
-  std::string err;     // stderr
+  int exit_code;    // process exit status
+  std::string out;  // stdout
+  std::string err;  // stderr
 };
 // Runs build/mrf3d ($MRF3D_CLI) with args; never throws on a non-zero exit.
 CliResult run_cli(const std::vector<std::string>& args);

@@ -55,8 +55,10 @@ TEST(Cli, DegenerateMeshIsRejected) {
 TEST(Cli, ScanIsCloseButIncompleteAndDeterministic) {
   const fs::path dir = fresh_temp_dir("cli_scan");
   const std::string a = (dir / "a.ply").string(), b = (dir / "b.ply").string();
-  ASSERT_EQ(run_cli({"scan", "--mesh", milk(), "--views", "2", "--size", "0.25", "--seed", "3", "--out", a}).exit_code, 0);
-  ASSERT_EQ(run_cli({"scan", "--mesh", milk(), "--views", "2", "--size", "0.25", "--seed", "3", "--out", b}).exit_code, 0);
+  ASSERT_EQ(run_cli({"scan", "--mesh", milk(), "--views", "2", "--size", "0.25", "--seed", "3", "--out", a}).exit_code,
+            0);
+  ASSERT_EQ(run_cli({"scan", "--mesh", milk(), "--views", "2", "--size", "0.25", "--seed", "3", "--out", b}).exit_code,
+            0);
   EXPECT_EQ(slurp(a), slurp(b)) << "same seed, same scan";
   auto r = run_cli({"compare", milk(), a, "--json", "--samples", "50000"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -73,11 +75,11 @@ TEST(Cli, ScanIsCloseButIncompleteAndDeterministic) {
 TEST(Cli, CaptureWritesTheFolderLayoutAndFuseReadsIt) {
   const fs::path dir = fresh_temp_dir("cli_capture");
   const fs::path cap = dir / "cap";
-  auto r = run_cli({"capture", milk(), "--mode", "orbit", "--frames", "6", "--size", "0.25", "--out", cap.string(),
-                    "--json"});
+  auto r = run_cli(
+      {"capture", milk(), "--mode", "orbit", "--frames", "6", "--size", "0.25", "--out", cap.string(), "--json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  for (const char* f : {"depth/000000.png", "depth/000005.png", "color/000005.png", "intrinsics.json",
-                        "trajectory.log", "capture.json"})
+  for (const char* f : {"depth/000000.png", "depth/000005.png", "color/000005.png", "intrinsics.json", "trajectory.log",
+                        "capture.json"})
     EXPECT_TRUE(fs::exists(cap / f)) << f;
   r = run_cli({"fuse", cap.string(), "--out", (dir / "fused.ply").string(), "--json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -93,12 +95,13 @@ TEST(Cli, FuseRejectsBadFolders) {
             0);
   // A trajectory shorter than the frame list.
   std::ofstream(dir / "short.log") << "0 0 1\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n";
-  auto r = run_cli({"fuse", cap.string(), "--trajectory", (dir / "short.log").string(), "--out",
-                    (dir / "o.ply").string()});
+  auto r =
+      run_cli({"fuse", cap.string(), "--trajectory", (dir / "short.log").string(), "--out", (dir / "o.ply").string()});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("short.log"), std::string::npos) << r.err;
   // Intrinsics that do not match the image size.
-  std::ofstream(dir / "k.json") << R"({"width":320,"height":240,"intrinsic_matrix":[262.5,0,0,0,262.5,0,159.5,119.5,1]})";
+  std::ofstream(dir / "k.json")
+      << R"({"width":320,"height":240,"intrinsic_matrix":[262.5,0,0,0,262.5,0,159.5,119.5,1]})";
   r = run_cli({"fuse", cap.string(), "--intrinsics", (dir / "k.json").string(), "--out", (dir / "o.ply").string()});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("320x240"), std::string::npos) << r.err;

@@ -49,7 +49,7 @@ DepthFrameSource source_of(const Sequence& s) {
 
 double chamfer_to(const TriangleMesh& fused, const TriangleMesh& truth) {
   Rng rng(1);
-    // Dense truth samples, so that the nearest-sample distance reads close to the distance to the surface.
+  // Dense truth samples, so that the nearest-sample distance reads close to the distance to the surface.
   return compare_surfaces(sample_surface(truth, 300000, rng), sample_surface(fused, 20000, rng), 0.005).mean_b_to_a;
 }
 
@@ -62,12 +62,14 @@ TriangleMesh ellipsoid() {
   std::vector<Eigen::Vector3f> v;
   std::vector<Eigen::Vector3i> f;
   const float t = (1 + std::sqrt(5.0f)) / 2;
-  for (auto p : {Eigen::Vector3f(-1, t, 0), Eigen::Vector3f(1, t, 0), Eigen::Vector3f(-1, -t, 0), Eigen::Vector3f(1, -t, 0),
-                 Eigen::Vector3f(0, -1, t), Eigen::Vector3f(0, 1, t), Eigen::Vector3f(0, -1, -t), Eigen::Vector3f(0, 1, -t),
-                 Eigen::Vector3f(t, 0, -1), Eigen::Vector3f(t, 0, 1), Eigen::Vector3f(-t, 0, -1), Eigen::Vector3f(-t, 0, 1)})
+  for (auto p :
+       {Eigen::Vector3f(-1, t, 0), Eigen::Vector3f(1, t, 0), Eigen::Vector3f(-1, -t, 0), Eigen::Vector3f(1, -t, 0),
+        Eigen::Vector3f(0, -1, t), Eigen::Vector3f(0, 1, t), Eigen::Vector3f(0, -1, -t), Eigen::Vector3f(0, 1, -t),
+        Eigen::Vector3f(t, 0, -1), Eigen::Vector3f(t, 0, 1), Eigen::Vector3f(-t, 0, -1), Eigen::Vector3f(-t, 0, 1)})
     v.push_back(p.normalized());
-  f = {{0, 11, 5}, {0, 5, 1}, {0, 1, 7}, {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
-       {3, 9, 4}, {3, 4, 2}, {3, 2, 6}, {3, 6, 8}, {3, 8, 9}, {4, 9, 5}, {2, 4, 11}, {6, 2, 10}, {8, 6, 7}, {9, 8, 1}};
+  f = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+       {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+       {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
   for (int level = 0; level < 5; ++level) {
     std::map<std::pair<int, int>, int> mid;
     auto midpoint = [&](int a, int b) {

@@ -6,7 +6,7 @@
 
 namespace mrf3d {
 
-using Points3f = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;           // N×3 positions or normals
+using Points3f = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;            // N×3 positions or normals
 using Triangles3i = Eigen::Matrix<std::int32_t, Eigen::Dynamic, 3, Eigen::RowMajor>;  // M×3 vertex indices
 using Colors3u8 = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor>;    // N×3 RGB, 0–255
 

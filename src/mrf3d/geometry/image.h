@@ -13,14 +13,18 @@ class Image {
  public:
   Image() = default;
   Image(int width, int height, int channels = 1, T fill = T{})
-      : width_(width), height_(height), channels_(channels),
+      : width_(width),
+        height_(height),
+        channels_(channels),
         data_(static_cast<std::size_t>(width) * height * channels, fill) {}
   Image(const Image&) = default;
   Image& operator=(const Image&) = default;
   // A moved-from image is empty (0×0), never a size without pixels.
   Image(Image&& other) noexcept
-      : width_(std::exchange(other.width_, 0)), height_(std::exchange(other.height_, 0)),
-        channels_(std::exchange(other.channels_, 0)), data_(std::move(other.data_)) {}
+      : width_(std::exchange(other.width_, 0)),
+        height_(std::exchange(other.height_, 0)),
+        channels_(std::exchange(other.channels_, 0)),
+        data_(std::move(other.data_)) {}
   Image& operator=(Image&& other) noexcept {
     width_ = std::exchange(other.width_, 0);
     height_ = std::exchange(other.height_, 0);
@@ -50,9 +54,9 @@ class Image {
   const T* row(int y) const noexcept { return data_.data() + static_cast<std::size_t>(y) * width_ * channels_; }
 
  private:
-  int width_ = 0;       // pixels per row
-  int height_ = 0;      // rows
-  int channels_ = 0;    // values per pixel
+  int width_ = 0;        // pixels per row
+  int height_ = 0;       // rows
+  int channels_ = 0;     // values per pixel
   std::vector<T> data_;  // width*height*channels values
 };
 

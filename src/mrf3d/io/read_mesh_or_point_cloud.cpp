@@ -11,7 +11,8 @@ namespace mrf3d {
 
 MeshOrPointCloud read_mesh_or_point_cloud(const std::filesystem::path& path) {
   std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   MeshOrPointCloud out;
   if (ext == ".pcd") {
     out.cloud = read_point_cloud(path);

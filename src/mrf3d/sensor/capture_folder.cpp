@@ -1,11 +1,11 @@
 #include "mrf3d/sensor/capture_folder.h"
 
-#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "mrf3d/io/camera_trajectory_file.h"
 #include "mrf3d/io/pinhole_camera_intrinsic_json.h"
@@ -106,9 +106,12 @@ CaptureFolder open_capture_folder(const fs::path& dir, const CaptureFolderOverri
 namespace {
 const char* mode_name(CaptureMode m) {
   switch (m) {
-    case CaptureMode::orbit: return "orbit";
-    case CaptureMode::turntable: return "turntable";
-    case CaptureMode::views: return "views";
+    case CaptureMode::orbit:
+      return "orbit";
+    case CaptureMode::turntable:
+      return "turntable";
+    case CaptureMode::views:
+      return "views";
   }
   return "?";
 }

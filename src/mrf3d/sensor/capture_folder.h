@@ -23,13 +23,13 @@
 namespace mrf3d {
 
 struct CaptureFolder {
-  std::filesystem::path root;                     // the folder
-  std::vector<std::filesystem::path> depth_files; // sorted by name
-  std::vector<std::filesystem::path> color_files; // empty, or one per depth file
-  PinholeCameraIntrinsic intrinsic;               // from the folder, an override, or the Kinect default
-  bool intrinsic_from_file = false;               // false when the Kinect default was assumed
-  std::optional<CameraTrajectory> trajectory;     // camera-to-world per frame, when known
-  double depth_scale = 1000.0;                    // depth PNG units per metre
+  std::filesystem::path root;                      // the folder
+  std::vector<std::filesystem::path> depth_files;  // sorted by name
+  std::vector<std::filesystem::path> color_files;  // empty, or one per depth file
+  PinholeCameraIntrinsic intrinsic;                // from the folder, an override, or the Kinect default
+  bool intrinsic_from_file = false;                // false when the Kinect default was assumed
+  std::optional<CameraTrajectory> trajectory;      // camera-to-world per frame, when known
+  double depth_scale = 1000.0;                     // depth PNG units per metre
 };
 
 struct CaptureFolderOverrides {
@@ -52,8 +52,8 @@ std::string capture_frame_name(int index);
 namespace mrf3d {
 
 struct CaptureSummary {
-  int frames = 0;                 // frames written
-  double valid_fraction = 0;      // mean fraction of pixels with a depth measurement
+  int frames = 0;             // frames written
+  double valid_fraction = 0;  // mean fraction of pixels with a depth measurement
 };
 
 // Simulates a capture of `mesh` and writes it as a capture folder at `dir` (atomically: the folder appears complete

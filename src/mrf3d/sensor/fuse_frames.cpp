@@ -54,8 +54,8 @@ FuseResult fuse_frames(const DepthFrameSource& source, const FuseOptions& option
   if (source.count <= 0) throw Error("fuse: there is no frame to fuse");
   if (!options.track && (!source.poses || static_cast<int>(source.poses->size()) < source.count))
     throw Error("fuse: camera poses are missing or fewer than the frames; give a trajectory or use tracking");
-  const Eigen::Matrix4d first_pose = source.poses && !source.poses->empty() ? source.poses->front()
-                                                                            : Eigen::Matrix4d::Identity();
+  const Eigen::Matrix4d first_pose =
+      source.poses && !source.poses->empty() ? source.poses->front() : Eigen::Matrix4d::Identity();
 
   // Volume bounds: given, or from the observed points (all frames with known poses; the first frame when tracking,
   // padded, since the rest of the object is not seen yet).
@@ -74,7 +74,8 @@ FuseResult fuse_frames(const DepthFrameSource& source, const FuseOptions& option
     const float extent = first.sizes().norm() * 0.8f;
     const Eigen::Vector3f view = first_pose.block<3, 1>(0, 2).cast<float>();
     const Eigen::Vector3f centre = first.center() + view * (0.3f * extent);
-    bounds = Eigen::AlignedBox3f(centre - Eigen::Vector3f::Constant(extent), centre + Eigen::Vector3f::Constant(extent));
+    bounds =
+        Eigen::AlignedBox3f(centre - Eigen::Vector3f::Constant(extent), centre + Eigen::Vector3f::Constant(extent));
   }
 
   FuseResult result;
@@ -120,8 +121,8 @@ FuseResult fuse_frames(const DepthFrameSource& source, const FuseOptions& option
         }
       target.conservativeResize(n, 3);
       normals.conservativeResize(n, 3);
-      const Points3f frame = depth_to_points(depth, source.intrinsic, Eigen::Matrix4d::Identity(), std::nullopt,
-                                             options.icp_stride);
+      const Points3f frame =
+          depth_to_points(depth, source.intrinsic, Eigen::Matrix4d::Identity(), std::nullopt, options.icp_stride);
       const Eigen::Matrix4d predicted = pose * (previous.inverse() * pose);
       previous = pose;
       if (n >= 6 && frame.rows() >= 6) {
@@ -144,7 +145,8 @@ FuseResult fuse_frames(const DepthFrameSource& source, const FuseOptions& option
     result.poses.push_back(pose);
     if (progress) progress();
   }
-  if (!any_valid) throw Error("fuse: no frame has a valid depth pixel" + std::string(options.box ? " inside the box" : ""));
+  if (!any_valid)
+    throw Error("fuse: no frame has a valid depth pixel" + std::string(options.box ? " inside the box" : ""));
   return result;
 }
 

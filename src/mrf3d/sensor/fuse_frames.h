@@ -20,11 +20,11 @@ namespace mrf3d {
 
 // Where the frames come from; loaders are called once per frame, in order (so a sequence can stream from disk).
 struct DepthFrameSource {
-  int count = 0;                                   // number of frames
-  PinholeCameraIntrinsic intrinsic;                // of every frame
-  std::function<DepthImage(int)> depth;            // frame i's depth [m]
-  std::function<ColorImage(int)> color;            // frame i's colour, or empty
-  std::optional<CameraTrajectory> poses;           // camera-to-world per frame, if known
+  int count = 0;                          // number of frames
+  PinholeCameraIntrinsic intrinsic;       // of every frame
+  std::function<DepthImage(int)> depth;   // frame i's depth [m]
+  std::function<ColorImage(int)> color;   // frame i's colour, or empty
+  std::optional<CameraTrajectory> poses;  // camera-to-world per frame, if known
 };
 
 // ICP settings for frame-to-model tracking: correspondences within 2 cm, and no early stop on a stalled RMSE
@@ -38,16 +38,16 @@ inline IcpOptions tracking_icp_options() {
 }
 
 struct FuseOptions {
-  float voxel_size = 0;                         // [m]; 0 = longest side of the bounds / 256
-  int max_dims = 512;                           // cap on voxels per axis when the voxel size is automatic
-  float truncation_voxels = 4;                  // truncation distance in voxels
-  float max_depth = 4.0f;                       // ignore depth beyond this [m]
-  std::optional<Eigen::AlignedBox3f> bounds;    // world-frame volume; automatic from the frames otherwise
-  bool track = false;                           // estimate poses by frame-to-model ICP (ignores given poses but the first)
-  std::optional<CameraBox> box;                 // keep only depth inside this camera-space box
-  IcpOptions icp = tracking_icp_options();      // tracking ICP settings
-  int icp_stride = 2;                           // use every n-th pixel of a frame as ICP source
-  float min_model_cos = 0.26f;                  // tracking ignores model points seen at more than ~75° incidence
+  float voxel_size = 0;                       // [m]; 0 = longest side of the bounds / 256
+  int max_dims = 512;                         // cap on voxels per axis when the voxel size is automatic
+  float truncation_voxels = 4;                // truncation distance in voxels
+  float max_depth = 4.0f;                     // ignore depth beyond this [m]
+  std::optional<Eigen::AlignedBox3f> bounds;  // world-frame volume; automatic from the frames otherwise
+  bool track = false;                       // estimate poses by frame-to-model ICP (ignores given poses but the first)
+  std::optional<CameraBox> box;             // keep only depth inside this camera-space box
+  IcpOptions icp = tracking_icp_options();  // tracking ICP settings
+  int icp_stride = 2;                       // use every n-th pixel of a frame as ICP source
+  float min_model_cos = 0.26f;              // tracking ignores model points seen at more than ~75° incidence
 };
 
 struct FuseResult {

@@ -13,10 +13,10 @@ struct IcpOptions {
   double max_distance = 0.05;             // correspondence rejection distance [input units], > 0
   double translation_tolerance = 1e-6;    // stop when |Δt| below this
   double rotation_tolerance = 1e-6;       // stop when |Δθ| [rad] below this
-  double relative_rmse_tolerance = 1e-6;  // (0 disables this rule) also stop when 2 steps in a row keep the inlier count and do not lower
-                                          // the best RMSE by this fraction; the best pose is returned (this ends
-                                          // cycles between correspondence sets)
-  int source_stride = 1;                  // use every source_stride-th source point (1: all), ≥ 1
+  double relative_rmse_tolerance = 1e-6;  // (0 disables this rule) also stop when 2 steps in a row keep the inlier
+                                          // count and do not lower the best RMSE by this fraction; the best pose is
+                                          // returned (this ends cycles between correspondence sets)
+  int source_stride = 1;  // use every source_stride-th source point (1: all), ≥ 1
 };
 
 struct IcpResult {

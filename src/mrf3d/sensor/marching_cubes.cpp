@@ -125,7 +125,7 @@ void build_layer(const Grid& grid, int k, Layer& layer) {
           const float f1 = grid.value(s1);
           if ((f0 < 0) == (f1 < 0)) continue;
           if (g.max_edge_jump > 0 && std::abs(f0 - f1) > g.max_edge_jump) continue;  // cubes skip it too
-          const float t = f0 / (f0 - f1);  // signs differ, so f0 != f1
+          const float t = f0 / (f0 - f1);                                            // signs differ, so f0 != f1
           for (int d = 0; d < 3; ++d)
             layer.positions.push_back(g.first_sample[d] +
                                       g.spacing * (static_cast<float>(c0[d]) + (d == a ? t : 0.0f)));

@@ -27,8 +27,8 @@ ScanResult scan_mesh(const TriangleMesh& mesh, const ScanOptions& options, const
   double valid = 0;
   simulate_capture(mesh, capture, setup, [&](const CapturedFrame& f) {
     frames.push_back(f.depth);
-    valid += static_cast<double>(std::count_if(f.depth.data(), f.depth.data() + f.depth.size(),
-                                               [](float d) { return d > 0; })) /
+    valid += static_cast<double>(
+                 std::count_if(f.depth.data(), f.depth.data() + f.depth.size(), [](float d) { return d > 0; })) /
              static_cast<double>(f.depth.size());
     if (progress) progress();
   });

@@ -21,9 +21,9 @@ struct ScanOptions {
 };
 
 struct ScanResult {
-  TriangleMesh mesh;           // the fused scan in the source mesh's frame and units
-  double valid_fraction = 0;   // mean fraction of pixels with depth
-  double voxel_size = 0;       // TSDF voxel used [m]
+  TriangleMesh mesh;          // the fused scan in the source mesh's frame and units
+  double valid_fraction = 0;  // mean fraction of pixels with depth
+  double voxel_size = 0;      // TSDF voxel used [m]
 };
 
 // Throws mrf3d::Error if the mesh is empty or degenerate, or the views see nothing. `progress` is called twice per

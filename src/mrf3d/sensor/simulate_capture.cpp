@@ -52,8 +52,8 @@ CaptureSetup plan_capture(const TriangleMesh& mesh, const CaptureOptions& option
   const Eigen::Vector3d up(0, 1, 0);
   switch (options.mode) {
     case CaptureMode::orbit:
-      setup.camera_poses =
-          orbit_trajectory(Eigen::Vector3d::Zero(), distance, options.elevation_deg, options.frames, options.jitter_m, rng);
+      setup.camera_poses = orbit_trajectory(Eigen::Vector3d::Zero(), distance, options.elevation_deg, options.frames,
+                                            options.jitter_m, rng);
       setup.object_poses.assign(options.frames, Eigen::Matrix4d::Identity());
       break;
     case CaptureMode::turntable: {

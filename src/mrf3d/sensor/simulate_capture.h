@@ -31,20 +31,20 @@ struct CaptureOptions {
   double elevation_deg = 20;              // orbit / turntable camera elevation above the horizontal
   double min_elevation_deg = -10;         // views: elevation range
   double max_elevation_deg = 60;
-  double jitter_m = 0.005;                // orbit: hand jitter
-  Eigen::Vector3d pivot{0, 0, 0};         // turntable: a point on the rotation axis, world frame [m]
-  PinholeCameraIntrinsic intrinsic;       // the sensor
-  bool noise = true;                      // apply the Kinect noise model
-  KinectNoiseOptions noise_options;       // its parameters
-  bool color = true;                      // render shaded colour frames
-  std::uint64_t seed = 0;                 // seeds trajectory jitter and noise
+  double jitter_m = 0.005;           // orbit: hand jitter
+  Eigen::Vector3d pivot{0, 0, 0};    // turntable: a point on the rotation axis, world frame [m]
+  PinholeCameraIntrinsic intrinsic;  // the sensor
+  bool noise = true;                 // apply the Kinect noise model
+  KinectNoiseOptions noise_options;  // its parameters
+  bool color = true;                 // render shaded colour frames
+  std::uint64_t seed = 0;            // seeds trajectory jitter and noise
 };
 
 struct CaptureSetup {
-  Eigen::Matrix4d mesh_to_world;   // similarity placing the mesh in the world frame
-  double scale;                    // metres per mesh unit
-  CameraTrajectory camera_poses;   // camera-to-world per frame
-  CameraTrajectory object_poses;   // object-to-world per frame (identity except for turntable)
+  Eigen::Matrix4d mesh_to_world;  // similarity placing the mesh in the world frame
+  double scale;                   // metres per mesh unit
+  CameraTrajectory camera_poses;  // camera-to-world per frame
+  CameraTrajectory object_poses;  // object-to-world per frame (identity except for turntable)
 };
 
 // The placement and trajectory for `mesh` under `options` (no rendering). Throws mrf3d::Error on an empty mesh
@@ -53,9 +53,9 @@ CaptureSetup plan_capture(const TriangleMesh& mesh, const CaptureOptions& option
 
 // One captured frame, handed to the sink in frame order.
 struct CapturedFrame {
-  int index;                 // frame number
-  const DepthImage& depth;   // noisy (or clean) depth [m]
-  const ColorImage* color;   // shaded colour, or null when options.color is false
+  int index;                // frame number
+  const DepthImage& depth;  // noisy (or clean) depth [m]
+  const ColorImage* color;  // shaded colour, or null when options.color is false
 };
 
 // Renders every frame of `setup` and passes it to `sink`; frames are rendered in parallel batches but delivered in

@@ -15,8 +15,8 @@ fs::path temporary_sibling(const fs::path& path) {
   static std::atomic<unsigned> counter{0};
   fs::path p = path;
   if (p.filename().empty()) p = p.parent_path();
-  std::string name = "." + p.filename().string() + ".tmp" + std::to_string(::getpid()) + "_" +
-                     std::to_string(counter.fetch_add(1));
+  std::string name =
+      "." + p.filename().string() + ".tmp" + std::to_string(::getpid()) + "_" + std::to_string(counter.fetch_add(1));
   return p.parent_path() / name;
 }
 void ensure_parent(const fs::path& path) {

@@ -1,5 +1,6 @@
-#include <iostream>
 #include <mrf3d/geometry/triangle_mesh.h>
+
+#include <iostream>
 
 int main() {
   mrf3d::Points3f v(3, 3);
