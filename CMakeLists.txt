@@ -31,6 +31,9 @@ find_package(nanoflann QUIET)
 find_path(LZF_INCLUDE_DIR lzf.h PATH_SUFFIXES liblzf REQUIRED)
 find_library(LZF_LIBRARY lzf REQUIRED)
 find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
+# FFTW 3, single precision (restore/fft_deconvolution): Debian libfftw3-dev.
+find_path(FFTW3_INCLUDE_DIR fftw3.h REQUIRED)
+find_library(FFTW3F_LIBRARY fftw3f REQUIRED)
 
 # Warnings are errors for our own code only.
 set(MRF3D_WARNINGS -Wall -Wextra -Wpedantic -Werror -Wno-missing-field-initializers)
@@ -52,12 +55,12 @@ add_library(mrf3d::mrf3d ALIAS mrf3d)
 set_target_properties(mrf3d PROPERTIES POSITION_INDEPENDENT_CODE ON OUTPUT_NAME mrf3d)
 target_include_directories(mrf3d
   PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
-  PRIVATE ${LZF_INCLUDE_DIR} ${NANOFLANN_INCLUDE_DIR})
+  PRIVATE ${LZF_INCLUDE_DIR} ${NANOFLANN_INCLUDE_DIR} ${FFTW3_INCLUDE_DIR})
 target_compile_options(mrf3d PRIVATE ${MRF3D_WARNINGS})
 target_compile_definitions(mrf3d PUBLIC MRF3D_VERSION="${PROJECT_VERSION}")
 target_link_libraries(mrf3d
   PUBLIC Eigen3::Eigen TBB::tbb
-  PRIVATE embree nlohmann_json::nlohmann_json spdlog::spdlog PNG::PNG JPEG::JPEG ZLIB::ZLIB ${LZF_LIBRARY})
+  PRIVATE embree nlohmann_json::nlohmann_json spdlog::spdlog PNG::PNG JPEG::JPEG ZLIB::ZLIB ${LZF_LIBRARY} ${FFTW3F_LIBRARY})
 
 file(GLOB MRF3D_APP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/*.cpp)
 add_executable(mrf3d_cli ${MRF3D_APP_SOURCES})
