@@ -1,10 +1,12 @@
 // The FFT x-step: exact against conjugate gradients in the circular model, close in the interior with padding
 // (and closer than an unpadded solve), better than the blurred input as a deconvolution; errors.
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
+#include <time.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <random>
 
 #include "mrf3d/io/read_image.h"
@@ -87,16 +89,17 @@ TEST(FftDeconvolution, PaddingAgreesWithTheExactSolutionInTheInterior) {
 }
 
 TEST(FftDeconvolution, DeblursBetterThanTheBlurredInput) {
-  const BlurKernel k = levin(1);  // 19×19
+  const BlurKernel k = levin(5);  // 13×13
   const int n = std::getenv("MRF3D_SANITIZED") ? 64 : 128;
   const Eigen::MatrixXf x = natural_crop(40, 40, n, n);
   const Eigen::MatrixXf y = add_noise(blur_image(x, k, ImageBoundary::kSymmetric), 0.005f, 5);
   const Eigen::MatrixXf weight = Eigen::MatrixXf::Constant(n, n, 64.0f);
-  // β → 0: nearly pure deconvolution, regularised only weakly towards y itself.
-  const Eigen::MatrixXf deblurred = fft_deconvolve_step(y, k, y, weight, 1.0f, 5e-5f);
+  // β → 0 (β w / λ ≈ 0.013): nearly pure deconvolution, regularised only weakly towards y itself.
+  const Eigen::MatrixXf deblurred = fft_deconvolve_step(y, k, y, weight, 1.0f, 2e-4f);
   const double before = psnr(y, x);
   const double after = psnr(deblurred, x);
-  EXPECT_GT(after, before + 2.0) << "blurred " << before << " dB, deblurred " << after << " dB";
+  // Measured: 23.2 → 30.7 dB at 64×64, 18.8 → 26.8 dB at 128×128.
+  EXPECT_GT(after, before + 4.0) << "blurred " << before << " dB, deblurred " << after << " dB";
 }
 
 TEST(FftDeconvolution, NonUniformWeightIsApproximateAndCgRefinesIt) {
@@ -143,8 +146,17 @@ TEST(FftDeconvolution, RejectsBadInput) {
   EXPECT_THROW(solve_deconvolution_step_cg(a, k, a, w, 1.0f, 0.1f, Eigen::MatrixXf::Zero(3, 3)), Error);
 }
 
+// CPU time of this thread in ms: timings run on one thread (tbb::global_control) so a shared, loaded machine
+// inflates them less than wall time would.
+double cpu_now() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 // Timing, run by hand (--gtest_also_run_disabled_tests): one x-step on 512×512.
 TEST(FftDeconvolution, DISABLED_Timing512) {
+  tbb::global_control one_thread(tbb::global_control::max_allowed_parallelism, 1);
   const BlurKernel k = levin(1);
   Rng rng(8);
   std::uniform_real_distribution<float> u(0.0f, 1.0f);
@@ -153,10 +165,10 @@ TEST(FftDeconvolution, DISABLED_Timing512) {
   const Eigen::MatrixXf w = Eigen::MatrixXf::Constant(512, 512, 64.0f);
   for (ImageBoundary b : {ImageBoundary::kCircular, ImageBoundary::kSymmetric}) {
     (void)fft_deconvolve_step(y, k, y, w, 1.0f, 0.01f, {.boundary = b});
-    const auto t0 = std::chrono::steady_clock::now();
+    const auto t0 = cpu_now();
     const int reps = 10;
     for (int i = 0; i < reps; ++i) (void)fft_deconvolve_step(y, k, y, w, 1.0f, 0.01f, {.boundary = b});
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / reps;
+    const double ms = (cpu_now() - t0) / reps;
     std::printf("fft x-step 512x512 %s: %.2f ms\n", b == ImageBoundary::kCircular ? "circular" : "padded", ms);
   }
 }

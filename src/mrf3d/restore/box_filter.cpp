@@ -27,8 +27,11 @@ RowMatrixXf box_filter(const Eigen::Ref<const RowMatrixXf>& image, int radius) {
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 32), [&](const tbb::blocked_range<int>& band) {
     std::vector<double> col(static_cast<std::size_t>(w), 0.0);
     std::vector<double> rowsum(static_cast<std::size_t>(w) + 1, 0.0);
+    std::vector<double> inv_cols(static_cast<std::size_t>(w));
+    for (int x = 0; x < w; ++x) inv_cols[x] = 1.0 / (std::min(w - 1, x + r) - std::max(0, x - r) + 1);
     const int y0 = band.begin();
-    for (int yy = std::max(0, y0 - r); yy <= std::min(h - 1, y0 + r - 1); ++yy) {
+    // Rows y0−r−1 … y0+r−1: the first step below adds row y0+r and subtracts row y0−r−1.
+    for (int yy = std::max(0, y0 - r - 1); yy <= std::min(h - 1, y0 + r - 1); ++yy) {
       const float* src = image.row(yy).data();
       for (int x = 0; x < w; ++x) col[x] += src[x];
     }
@@ -43,7 +46,7 @@ RowMatrixXf box_filter(const Eigen::Ref<const RowMatrixXf>& image, int radius) {
         const float* src = image.row(sub).data();
         for (int x = 0; x < w; ++x) col[x] -= src[x];
       }
-      const int rows_in = std::min(h - 1, y + r) - std::max(0, y - r) + 1;
+      const double inv_rows = 1.0 / (std::min(h - 1, y + r) - std::max(0, y - r) + 1);
       // Prefix sums along the row make each window sum one subtraction; exact enough in double.
       rowsum[0] = 0.0;
       for (int x = 0; x < w; ++x) rowsum[x + 1] = rowsum[x] + col[x];
@@ -51,7 +54,7 @@ RowMatrixXf box_filter(const Eigen::Ref<const RowMatrixXf>& image, int radius) {
       for (int x = 0; x < w; ++x) {
         const int lo = std::max(0, x - r);
         const int hi = std::min(w - 1, x + r);
-        dst[x] = static_cast<float>((rowsum[hi + 1] - rowsum[lo]) / (static_cast<double>(rows_in) * (hi - lo + 1)));
+        dst[x] = static_cast<float>((rowsum[hi + 1] - rowsum[lo]) * inv_rows * inv_cols[x]);
       }
     }
   });

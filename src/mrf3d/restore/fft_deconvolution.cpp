@@ -39,13 +39,25 @@ FftwBuffer<T> fftw_buffer(std::size_t n) {
   return FftwBuffer<T>(p);
 }
 
+// Every plan made in this process, destroyed at exit (no call is in flight then).
+struct PlanCache {
+  std::mutex mutex;                            // guards plans and FFTW planning
+  std::map<std::pair<int, int>, Plans> plans;  // (n_slow, n_fast) → plans
+  ~PlanCache() {
+    for (auto& [size, p] : plans) {
+      fftwf_destroy_plan(p.forward);
+      fftwf_destroy_plan(p.backward);
+    }
+    fftwf_cleanup();
+  }
+};
+
 // n_slow × n_fast real arrays (FFTW row-major); the complex side is n_slow × (n_fast/2 + 1).
 const Plans& plans_for(int n_slow, int n_fast) {
-  static std::mutex mutex;
-  static std::map<std::pair<int, int>, Plans> cache;
-  std::lock_guard<std::mutex> lock(mutex);
-  auto it = cache.find({n_slow, n_fast});
-  if (it != cache.end()) return it->second;
+  static PlanCache cache;
+  std::lock_guard<std::mutex> lock(cache.mutex);
+  auto it = cache.plans.find({n_slow, n_fast});
+  if (it != cache.plans.end()) return it->second;
   const std::size_t n_real = static_cast<std::size_t>(n_slow) * n_fast;
   const std::size_t n_complex = static_cast<std::size_t>(n_slow) * (n_fast / 2 + 1);
   auto real = fftw_buffer<float>(n_real);
@@ -53,8 +65,13 @@ const Plans& plans_for(int n_slow, int n_fast) {
   Plans p;
   p.forward = fftwf_plan_dft_r2c_2d(n_slow, n_fast, real.get(), spec.get(), FFTW_ESTIMATE);
   p.backward = fftwf_plan_dft_c2r_2d(n_slow, n_fast, spec.get(), real.get(), FFTW_ESTIMATE);
-  if (p.forward == nullptr || p.backward == nullptr) throw Error("fft_deconvolve_step: FFTW could not plan");
-  return cache.emplace(std::make_pair(n_slow, n_fast), p).first->second;
+  if (p.forward == nullptr || p.backward == nullptr) {
+    if (p.forward != nullptr) fftwf_destroy_plan(p.forward);
+    if (p.backward != nullptr) fftwf_destroy_plan(p.backward);
+    throw Error("fft_deconvolve_step: FFTW could not plan a " + std::to_string(n_fast) + "x" + std::to_string(n_slow) +
+                " transform");
+  }
+  return cache.plans.emplace(std::make_pair(n_slow, n_fast), p).first->second;
 }
 
 // The smallest n' ≥ n whose prime factors are 2, 3, 5 and 7 (sizes FFTW handles fastest).
