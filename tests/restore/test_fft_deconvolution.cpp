@@ -84,8 +84,11 @@ TEST(FftDeconvolution, PaddingAgreesWithTheExactSolutionInTheInterior) {
   };
   const double rms_padded = interior_rms(padded);
   const double rms_unpadded = interior_rms(unpadded);
-  EXPECT_LT(rms_padded, 0.01) << "unpadded " << rms_unpadded;
-  EXPECT_LT(rms_padded, 0.5 * rms_unpadded);
+  // Measured: interior RMS 1.7e-4 padded, 1.2e-3 circular; whole image 0.009 padded, 0.095 circular.
+  EXPECT_LT(rms_padded, 2e-3) << "unpadded " << rms_unpadded;
+  EXPECT_LT(rms_padded, 0.3 * rms_unpadded);
+  const auto whole_rms = [&](const Eigen::MatrixXf& a) { return std::sqrt((a - exact).squaredNorm() / (n * n)); };
+  EXPECT_LT(whole_rms(padded), 0.2 * whole_rms(unpadded));
 }
 
 TEST(FftDeconvolution, DeblursBetterThanTheBlurredInput) {
