@@ -51,5 +51,7 @@ void register_capture(Registration r);
 void register_fuse(Registration r);
 void register_scan(Registration r);
 void register_compare(Registration r);
+void register_gmm(Registration r);
+void register_denoise(Registration r);
 
 }  // namespace mrf3d::cli

@@ -45,6 +45,8 @@ int main(int argc, char** argv) {
   register_fuse(reg);
   register_scan(reg);
   register_compare(reg);
+  register_gmm(reg);
+  register_denoise(reg);
 
   try {
     app.parse(argc, argv);

@@ -1,0 +1,134 @@
+// mrf3d denoise: EPLL denoising of an 8-bit image under white Gaussian noise (σ on the 0–255 scale).
+// Grey images (R = G = B) are denoised once; colour images channel by channel (R, G, B independently, as seed
+// §5.5.3 does for deblurring). --add-noise first corrupts the input with N(0, σ²) per value (not clamped, not
+// quantised, as in the denoising benchmarks) and then reports PSNR / SSIM of the noisy and the written image
+// against the input.
+#include <chrono>
+#include <random>
+
+#include "cli_common.h"
+#include "mrf3d/io/read_image.h"
+#include "mrf3d/io/write_image.h"
+#include "mrf3d/restore/epll_denoise.h"
+#include "mrf3d/restore/gaussian_mixture.h"
+#include "mrf3d/restore/grey_image.h"
+#include "mrf3d/restore/image_metrics.h"
+#include "mrf3d/util/error.h"
+#include "mrf3d/util/progress_bar.h"
+#include "mrf3d/util/random.h"
+
+namespace mrf3d::cli {
+
+namespace {
+bool is_grey(const ColorImage& im) {
+  for (std::size_t i = 0; i + 2 < im.size(); i += 3)
+    if (im.data()[i] != im.data()[i + 1] || im.data()[i] != im.data()[i + 2]) return false;
+  return true;
+}
+
+// Mean over channels of a per-channel metric.
+template <class F>
+double mean_over(const std::vector<Eigen::MatrixXf>& a, const std::vector<Eigen::MatrixXf>& b, F metric) {
+  double s = 0;
+  for (std::size_t c = 0; c < a.size(); ++c) s += metric(a[c], b[c]);
+  return s / double(a.size());
+}
+
+// PSNR over all channels together (one MSE).
+double joint_psnr(const std::vector<Eigen::MatrixXf>& a, const std::vector<Eigen::MatrixXf>& b) {
+  double mse = 0;
+  for (std::size_t c = 0; c < a.size(); ++c) mse += (a[c] - b[c]).squaredNorm() / double(a[c].size());
+  mse /= double(a.size());
+  return mse > 0 ? 10 * std::log10(1 / mse) : std::numeric_limits<double>::infinity();
+}
+}  // namespace
+
+void register_denoise(Registration r) {
+  struct Args {
+    std::string in, out, prior, method = "exact";
+    double sigma = 0;
+    bool add_noise = false;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* sub = r.root.add_subcommand("denoise", "EPLL denoising (Zoran & Weiss GMM patch prior) of an 8-bit image");
+  sub->add_option("in", args->in, "Input image (PNG, JPEG, PGM, PPM)")->required();
+  sub->add_option("out", args->out, "Output image (8-bit PNG)")->required();
+  sub->add_option("--sigma", args->sigma, "Noise standard deviation on the 0-255 scale")->required();
+  sub->add_option("--prior", args->prior, "GMM patch prior (.gmm, from mrf3d gmm train)")->required();
+  sub->add_option("--method", args->method, "Dominant-Gaussian search: exact (brute force over all components)")
+      ->check(CLI::IsMember({"exact"}));
+  sub->add_flag("--add-noise", args->add_noise, "Add N(0, sigma²) noise (--seed) first and report PSNR/SSIM");
+  add_common_options(*sub, r.common);
+  sub->callback([args, &run = r.run, &common = r.common] {
+    run = [args, &common] {
+      if (!(args->sigma > 0) || !std::isfinite(args->sigma))
+        throw InputError("--sigma", "", "noise level must be a positive number, got " + std::to_string(args->sigma));
+      const GaussianMixture prior = read_gaussian_mixture(args->prior);
+      const ColorImage image = read_color_image(args->in);
+      const int p = static_cast<int>(std::lround(std::sqrt(double(prior.dim()))));
+      if (image.empty()) throw InputError(args->in, "", "image is empty");
+      if (image.width() < p || image.height() < p)
+        throw InputError(args->in, "",
+                         "image " + std::to_string(image.width()) + "x" + std::to_string(image.height()) +
+                             " is smaller than the prior's " + std::to_string(p) + "x" + std::to_string(p) + " patch");
+      const int channels = is_grey(image) ? 1 : 3;
+      std::vector<Eigen::MatrixXf> clean, noisy, out;
+      for (int c = 0; c < channels; ++c) clean.push_back(to_grey_image(image, c));
+      const float sigma = static_cast<float>(args->sigma / 255.0);
+      noisy = clean;
+      if (args->add_noise) {
+        Rng rng(common.seed);
+        std::normal_distribution<float> noise(0.0f, sigma);
+        for (auto& ch : noisy)
+          for (Eigen::Index i = 0; i < ch.size(); ++i) ch(i) += noise(rng);
+      }
+      EpllOptions options;
+      EpllDiagnostics total, diag;
+      const auto t0 = std::chrono::steady_clock::now();
+      {
+        ProgressBar bar("denoise", channels * options.beta_factors.size() * options.iterations_per_beta);
+        options.on_iteration = [&] { bar.advance(); };
+        for (int c = 0; c < channels; ++c) {
+          out.push_back(naming_input(args->in, [&] { return epll_denoise(noisy[c], sigma, prior, options, &diag); }));
+          total.z_step_seconds += diag.z_step_seconds;
+          total.x_step_seconds += diag.x_step_seconds;
+          total.precompute_seconds += diag.precompute_seconds;
+        }
+      }
+      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      ColorImage result(image.width(), image.height(), 3);
+      std::vector<Eigen::MatrixXf> written;
+      for (int c = 0; c < 3; ++c) {
+        const ColorImage q = from_grey_image(out[channels == 1 ? 0 : c], 1);
+        for (int y = 0; y < image.height(); ++y)
+          for (int x = 0; x < image.width(); ++x) result.at(x, y, c) = q.at(x, y);
+        if (c < channels) written.push_back(to_grey_image(q, 0));
+      }
+      write_color_image(args->out, result);
+      nlohmann::json json{{"out", args->out},
+                          {"method", args->method},
+                          {"width", image.width()},
+                          {"height", image.height()},
+                          {"channels_denoised", channels},
+                          {"sigma", args->sigma},
+                          {"components", prior.size()},
+                          {"patches_per_iteration", diag.patches},
+                          {"seconds", secs},
+                          {"z_step_seconds", total.z_step_seconds},
+                          {"x_step_seconds", total.x_step_seconds},
+                          {"precompute_seconds", total.precompute_seconds}};
+      if (args->add_noise) {
+        json["psnr_noisy"] = joint_psnr(clean, noisy);
+        json["psnr_denoised"] = joint_psnr(clean, written);
+        if (image.width() >= 11 && image.height() >= 11) {
+          json["ssim_noisy"] = mean_over(clean, noisy, [](auto& a, auto& b) { return compute_ssim(a, b); });
+          json["ssim_denoised"] = mean_over(clean, written, [](auto& a, auto& b) { return compute_ssim(a, b); });
+        }
+      }
+      print_result(common, json);
+      return 0;
+    };
+  });
+}
+
+}  // namespace mrf3d::cli

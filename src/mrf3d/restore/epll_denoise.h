@@ -1,0 +1,53 @@
+#pragma once
+// Exact EPLL denoising (Zoran & Weiss 2011) by half-quadratic splitting with brute-force dominant-Gaussian
+// selection over all K components (seed ch. 5: eqs. 5.5, 5.9, 5.16, 5.17). The reference for the indexed method.
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "mrf3d/restore/gaussian_mixture.h"
+
+namespace mrf3d {
+
+// Options of epll_denoise. The defaults are those of Zoran & Weiss's EPLLhalfQuadraticSplit denoising demo.
+struct EpllOptions {
+  std::vector<double> beta_factors{1, 4, 8, 16, 32};  // β = factor / σ², one stage each, in this order
+  int iterations_per_beta = 1;                        // z-step + x-step pairs per β
+  double lambda_factor = 0;                           // λ = lambda_factor / σ²; 0 = d (= p², Zoran–Weiss)
+  bool keep_components = false;                       // record k* of every patch in every iteration
+  std::function<void()> on_iteration;                 // called after each z/x iteration (progress)
+};
+
+// What epll_denoise did and how long it took.
+struct EpllDiagnostics {
+  double seconds = 0;                                 // whole call
+  double precompute_seconds = 0;                      // prepare_epll_stage, all stages
+  double z_step_seconds = 0;                          // selection + Wiener filter + patch sums, all iterations
+  double x_step_seconds = 0;                          // x-steps, all iterations
+  std::int64_t patches = 0;                           // overlapping patches per iteration
+  std::vector<double> betas;                          // β of each iteration
+  std::vector<std::vector<std::int32_t>> components;  // k* per patch per iteration (keep_components only)
+};
+
+// Denoises a grey image corrupted by white Gaussian noise of standard deviation sigma.
+//
+// Per iteration with β (seed eq. 5.5, A = I): z-step for every overlapping p×p patch (epll_steps.h: DC removed,
+// k* = argmax_k π_k N(·; 0, Σ_k + I/β) over all K, Wiener filter, DC put back), then the closed-form x-step
+// x = (λ y + β Σ_i P_iᵀ z_i) / (λ + β c) with c the per-pixel patch count, λ = lambda_factor / σ². The first
+// z-step starts from x = y. No clamping.
+//
+// Inputs:
+//   noisy    H×W grey image on the scale of the prior (restore/ uses [0, 1]); H, W ≥ p; finite
+//   sigma    noise standard deviation on the same scale (25/255 for σ = 25 on 8-bit), > 0
+//   gmm      zero-mean patch prior with d = p²
+//   options  see EpllOptions
+// Outputs:
+//   returns      the denoised image (H×W)
+//   diagnostics  optional timings / chosen components
+// Throws mrf3d::Error on σ ≤ 0, an image smaller than a patch, non-finite pixels, or a prior whose dimension is
+// not a square.
+Eigen::MatrixXf epll_denoise(const Eigen::MatrixXf& noisy, float sigma, const GaussianMixture& gmm,
+                             const EpllOptions& options = {}, EpllDiagnostics* diagnostics = nullptr);
+
+}  // namespace mrf3d

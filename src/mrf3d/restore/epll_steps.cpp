@@ -1,0 +1,161 @@
+#include "mrf3d/restore/epll_steps.h"
+
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "mrf3d/util/error.h"
+
+namespace mrf3d {
+
+namespace {
+
+constexpr Eigen::Index kBlock = 256;  // patches per matrix product
+
+int patch_size_of(int d) {
+  const int p = static_cast<int>(std::lround(std::sqrt(double(d))));
+  if (d < 1 || p * p != d)
+    throw Error("EPLL: the prior's dimension " + std::to_string(d) + " is not the size of a square patch");
+  return p;
+}
+
+// Number of patch origins along one axis (n positions, n − p + 1 origins) that cover coordinate v.
+inline int cover_count(int v, int n, int p) {
+  const int lo = std::max(0, v - p + 1), hi = std::min(v, n - p);
+  return hi - lo + 1;
+}
+
+}  // namespace
+
+EpllStage prepare_epll_stage(const GaussianMixture& gmm, double beta) {
+  if (!(beta > 0) || !std::isfinite(beta)) throw Error("EPLL: beta must be positive and finite");
+  const int k_count = gmm.size(), d = gmm.dim();
+  EpllStage stage;
+  stage.beta = beta;
+  stage.patch_size = patch_size_of(d);
+  stage.whiten.resize(k_count);
+  stage.wiener.resize(k_count);
+  stage.log_norm.resize(k_count);
+  const double s = 1.0 / beta;
+  tbb::parallel_for(0, k_count, [&](int k) {
+    const Eigen::VectorXd& lam = gmm.eigenvalues[k];
+    const Eigen::MatrixXd& u = gmm.eigenvectors[k];
+    const Eigen::ArrayXd shifted = lam.array() + s;
+    stage.whiten[k] = (shifted.rsqrt().matrix().asDiagonal() * u.transpose()).cast<float>();
+    stage.wiener[k] = (u * (lam.array() / shifted).matrix().asDiagonal() * u.transpose()).cast<float>();
+    stage.log_norm(k) = static_cast<float>(std::log(std::max(gmm.weights(k), 1e-300)) - 0.5 * shifted.log().sum());
+  });
+  return stage;
+}
+
+void epll_z_step(const Eigen::MatrixXf& x, const EpllStage& stage, Eigen::MatrixXf& patch_sum,
+                 const std::vector<std::int32_t>* given, std::vector<std::int32_t>* chosen) {
+  const int p = stage.patch_size, d = p * p, k_count = static_cast<int>(stage.whiten.size());
+  const int h = static_cast<int>(x.rows()), w = static_cast<int>(x.cols());
+  if (p < 1 || k_count < 1) throw Error("EPLL z-step: empty stage");
+  if (h < p || w < p)
+    throw Error("EPLL z-step: image " + std::to_string(w) + "x" + std::to_string(h) + " is smaller than a patch");
+  const int ny = h - p + 1, nx = w - p + 1;
+  const std::int64_t n_patches = std::int64_t{ny} * nx;
+  if (given && static_cast<std::int64_t>(given->size()) != n_patches)
+    throw Error("EPLL z-step: " + std::to_string(given->size()) + " given components for " + std::to_string(n_patches) +
+                " patches");
+  if (given)
+    for (std::int32_t k : *given)
+      if (k < 0 || k >= k_count)
+        throw Error("EPLL z-step: given component " + std::to_string(k) + " out of range 0-" +
+                    std::to_string(k_count - 1));
+  patch_sum.setZero(h, w);
+  if (chosen) chosen->assign(static_cast<std::size_t>(n_patches), 0);
+  const int bands = (nx + p - 1) / p;  // band b: patch columns x0 ∈ [b p, b p + p)
+
+  auto run_band = [&](int band) {
+    const int x_begin = band * p, x_end = std::min(nx, x_begin + p);
+    const Eigen::Index band_patches = Eigen::Index{x_end - x_begin} * ny;
+    Eigen::MatrixXf patches(d, kBlock), y(d, kBlock), z(d, kBlock), gathered(d, kBlock), filtered(d, kBlock);
+    Eigen::RowVectorXf mean(kBlock), best(kBlock), score(kBlock);
+    std::vector<std::int32_t> label(kBlock);
+    std::vector<int> member;
+    member.reserve(kBlock);
+    for (Eigen::Index j0 = 0; j0 < band_patches; j0 += kBlock) {
+      const Eigen::Index b = std::min(kBlock, band_patches - j0);
+      // Gather the block: patch j ↦ origin (y0, x0) in band order.
+      for (Eigen::Index j = 0; j < b; ++j) {
+        const int x0 = x_begin + static_cast<int>((j0 + j) / ny), y0 = static_cast<int>((j0 + j) % ny);
+        float* col = patches.col(j).data();
+        for (int dx = 0; dx < p; ++dx)
+          for (int dy = 0; dy < p; ++dy) col[dx * p + dy] = x(y0 + dy, x0 + dx);
+      }
+      auto block = patches.leftCols(b);
+      mean.head(b) = block.colwise().mean();
+      block.rowwise() -= mean.head(b);
+      // Dominant Gaussian (eq. 5.9): one GEMM per component for the whole block.
+      if (given) {
+        for (Eigen::Index j = 0; j < b; ++j) {
+          const int x0 = x_begin + static_cast<int>((j0 + j) / ny), y0 = static_cast<int>((j0 + j) % ny);
+          label[j] = (*given)[static_cast<std::size_t>(std::int64_t{x0} * ny + y0)];
+        }
+      } else {
+        best.head(b).setConstant(-std::numeric_limits<float>::infinity());
+        for (int k = 0; k < k_count; ++k) {
+          y.leftCols(b).noalias() = stage.whiten[k] * block;
+          score.head(b) = stage.log_norm(k) - 0.5f * y.leftCols(b).colwise().squaredNorm().array();
+          for (Eigen::Index j = 0; j < b; ++j)
+            if (score(j) > best(j)) {
+              best(j) = score(j);
+              label[j] = k;
+            }
+        }
+      }
+      // Wiener filter (eq. 5.16), grouped by component so that each group is one matrix product.
+      for (int k = 0; k < k_count; ++k) {
+        member.clear();
+        for (Eigen::Index j = 0; j < b; ++j)
+          if (label[j] == k) member.push_back(static_cast<int>(j));
+        if (member.empty()) continue;
+        const Eigen::Index m = static_cast<Eigen::Index>(member.size());
+        for (Eigen::Index i = 0; i < m; ++i) gathered.col(i) = block.col(member[i]);
+        filtered.leftCols(m).noalias() = stage.wiener[k] * gathered.leftCols(m);
+        for (Eigen::Index i = 0; i < m; ++i) z.col(member[i]) = filtered.col(i);
+      }
+      // DC back, sum into image space, record the labels.
+      for (Eigen::Index j = 0; j < b; ++j) {
+        const int x0 = x_begin + static_cast<int>((j0 + j) / ny), y0 = static_cast<int>((j0 + j) % ny);
+        const float* col = z.col(j).data();
+        const float m = mean(j);
+        for (int dx = 0; dx < p; ++dx) {
+          float* out = patch_sum.col(x0 + dx).data() + y0;
+          for (int dy = 0; dy < p; ++dy) out[dy] += col[dx * p + dy] + m;
+        }
+        if (chosen) (*chosen)[static_cast<std::size_t>(std::int64_t{x0} * ny + y0)] = label[j];
+      }
+    }
+  };
+  // Bands two apart touch disjoint pixel columns: even bands, then odd bands.
+  for (int parity = 0; parity < 2; ++parity) {
+    const int count = (bands - parity + 1) / 2;
+    tbb::parallel_for(0, count, [&](int i) { run_band(2 * i + parity); });
+  }
+}
+
+Eigen::MatrixXf epll_x_step(const Eigen::MatrixXf& noisy, const Eigen::MatrixXf& patch_sum, double lambda, double beta,
+                            int patch_size) {
+  const int h = static_cast<int>(noisy.rows()), w = static_cast<int>(noisy.cols()), p = patch_size;
+  if (patch_sum.rows() != h || patch_sum.cols() != w) throw Error("EPLL x-step: patch sum size differs from the image");
+  if (h < p || w < p || p < 1) throw Error("EPLL x-step: image smaller than a patch");
+  if (!(lambda > 0) || !(beta >= 0)) throw Error("EPLL x-step: need lambda > 0 and beta >= 0");
+  Eigen::MatrixXf out(h, w);
+  const float l = static_cast<float>(lambda), bt = static_cast<float>(beta);
+  tbb::parallel_for(0, w, [&](int xx) {
+    const float cx = static_cast<float>(cover_count(xx, w, p));
+    for (int yy = 0; yy < h; ++yy) {
+      const float c = cx * static_cast<float>(cover_count(yy, h, p));
+      out(yy, xx) = (l * noisy(yy, xx) + bt * patch_sum(yy, xx)) / (l + bt * c);
+    }
+  });
+  return out;
+}
+
+}  // namespace mrf3d
