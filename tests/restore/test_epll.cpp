@@ -147,7 +147,7 @@ TEST(Epll, RejectsBadArguments) {
 TEST(Epll, DenoisesARealImageByMoreThan8dB) {
   // Prior: K components trained here on DC-removed 8×8 patches of Train400 images.
   const fs::path train = test::shared_data() / "images/train400";
-  const fs::path clean_path = test::shared_data() / "images/set12/01.png";
+  const fs::path clean_path = test::shared_data() / "images/set12/02.png";
   if (!fs::exists(train) || !fs::exists(clean_path)) GTEST_SKIP() << "shared images not found";
   const bool small = sanitized();
   std::vector<Eigen::MatrixXf> images;

@@ -80,16 +80,30 @@ std::pair<Eigen::Index, Eigen::Index> chunk_range(Eigen::Index n, int c) {
 GaussianMixture initialise(const Eigen::MatrixXf& samples, const GaussianMixtureTraining& options) {
   const int d = static_cast<int>(samples.rows()), k_count = options.components;
   const Eigen::Index n = samples.cols();
+  // k-means++ on lines through the origin: each next direction is a sample drawn with probability proportional to
+  // its squared distance from the nearest line chosen so far (zero-mean components differ in direction, not place).
   Rng rng(options.seed);
-  std::vector<Eigen::Index> order(static_cast<std::size_t>(n));
-  std::iota(order.begin(), order.end(), Eigen::Index{0});
+  Eigen::VectorXd dist = samples.colwise().squaredNorm().cast<double>().transpose();
+  const Eigen::VectorXd norm2 = dist;
   Eigen::MatrixXf dirs(d, k_count);
-  for (int k = 0; k < k_count; ++k) {  // partial Fisher–Yates: K distinct samples
-    std::uniform_int_distribution<Eigen::Index> pick(k, n - 1);
-    std::swap(order[k], order[pick(rng)]);
-    dirs.col(k) = samples.col(order[k]);
-    const float norm = dirs.col(k).norm();
-    if (norm > 0) dirs.col(k) /= norm;
+  std::vector<double> cumulative(static_cast<std::size_t>(n));
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (int k = 0; k < k_count; ++k) {
+    double total = 0;
+    for (Eigen::Index j = 0; j < n; ++j) cumulative[j] = total += std::max(0.0, dist(j));
+    Eigen::Index pick;
+    if (total > 0) {
+      const double u = unit(rng) * total;
+      pick =
+          std::min<Eigen::Index>(n - 1, std::upper_bound(cumulative.begin(), cumulative.end(), u) - cumulative.begin());
+    } else {
+      pick = std::uniform_int_distribution<Eigen::Index>(0, n - 1)(rng);
+    }
+    dirs.col(k) = samples.col(pick);
+    const float len = dirs.col(k).norm();
+    if (len > 0) dirs.col(k) /= len;
+    const Eigen::VectorXd proj = (samples.transpose() * dirs.col(k)).cast<double>();
+    dist = dist.cwiseMin((norm2.array() - proj.array().square()).matrix());
   }
   std::vector<int> group(static_cast<std::size_t>(n));
   tbb::parallel_for(Eigen::Index{0}, (n + kBlock - 1) / kBlock, [&](Eigen::Index blk) {
