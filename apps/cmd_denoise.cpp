@@ -46,7 +46,7 @@ double joint_psnr(const std::vector<Eigen::MatrixXf>& a, const std::vector<Eigen
 void register_denoise(Registration r) {
   struct Args {
     std::string in, out, prior, method = "exact";
-    double sigma = 0;
+    double sigma = 0, lambda_factor = 0;
     bool add_noise = false;
   };
   auto args = std::make_shared<Args>();
@@ -57,6 +57,9 @@ void register_denoise(Registration r) {
   sub->add_option("--prior", args->prior, "GMM patch prior (.gmm, from mrf3d gmm train)")->required();
   sub->add_option("--method", args->method, "Dominant-Gaussian search: exact (brute force over all components)")
       ->check(CLI::IsMember({"exact"}));
+  sub->add_option("--lambda-factor", args->lambda_factor,
+                  "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")
+      ->check(CLI::NonNegativeNumber);
   sub->add_flag("--add-noise", args->add_noise, "Add N(0, sigma²) noise (--seed) first and report PSNR/SSIM");
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {
@@ -83,6 +86,7 @@ void register_denoise(Registration r) {
           for (Eigen::Index i = 0; i < ch.size(); ++i) ch(i) += noise(rng);
       }
       EpllOptions options;
+      options.lambda_factor = args->lambda_factor;
       EpllDiagnostics total, diag;
       const auto t0 = std::chrono::steady_clock::now();
       {
