@@ -12,9 +12,9 @@ namespace mrf3d::cli {
 
 // Options every subcommand takes.
 struct CommonOptions {
-  bool json = false;        // print machine-readable results on stdout
-  int threads = 0;          // worker threads, 0 = all cores
-  std::uint64_t seed = 0;   // seed of every random choice
+  bool json = false;       // print machine-readable results on stdout
+  int threads = 0;         // worker threads, 0 = all cores
+  std::uint64_t seed = 0;  // seed of every random choice
 };
 
 // Adds --json, --threads, --seed to a subcommand.
@@ -23,9 +23,9 @@ void add_common_options(CLI::App& sub, CommonOptions& common);
 // A subcommand registers itself with the root app and sets `run` to its body when chosen.
 using Runner = std::function<int()>;
 struct Registration {
-  CLI::App& root;           // the mrf3d app
-  CommonOptions& common;    // filled by the parser
-  Runner& run;              // set by the chosen subcommand's callback
+  CLI::App& root;         // the mrf3d app
+  CommonOptions& common;  // filled by the parser
+  Runner& run;            // set by the chosen subcommand's callback
 };
 
 // Runs f(); an mrf3d::Error that does not already name its input (not an InputError) is re-thrown prefixed with
