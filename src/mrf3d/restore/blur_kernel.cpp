@@ -15,8 +15,18 @@ namespace mrf3d {
 
 namespace {
 
+void check_fits(const BlurKernel& kernel, Eigen::Index rows, Eigen::Index cols) {
+  if (kernel.weights.size() == 0) throw InputError(kernel.source, "", "the kernel is empty");
+  if (kernel.weights.rows() > rows || kernel.weights.cols() > cols)
+    throw InputError(kernel.source, "",
+                     "the " + std::to_string(kernel.weights.cols()) + "x" + std::to_string(kernel.weights.rows()) +
+                         " kernel is larger than the " + std::to_string(cols) + "x" + std::to_string(rows) + " image");
+}
+
+}  // namespace
+
 // Index i (any integer) mapped into [0, n) by the boundary convention.
-int map_index(int i, int n, ImageBoundary boundary) {
+int map_boundary_index(int i, int n, ImageBoundary boundary) {
   if (i >= 0 && i < n) return i;
   switch (boundary) {
     case ImageBoundary::kCircular: {
@@ -34,16 +44,6 @@ int map_index(int i, int n, ImageBoundary boundary) {
   }
   return 0;
 }
-
-void check_fits(const BlurKernel& kernel, Eigen::Index rows, Eigen::Index cols) {
-  if (kernel.weights.size() == 0) throw InputError(kernel.source, "", "the kernel is empty");
-  if (kernel.weights.rows() > rows || kernel.weights.cols() > cols)
-    throw InputError(kernel.source, "",
-                     "the " + std::to_string(kernel.weights.cols()) + "x" + std::to_string(kernel.weights.rows()) +
-                         " kernel is larger than the " + std::to_string(cols) + "x" + std::to_string(rows) + " image");
-}
-
-}  // namespace
 
 BlurKernel make_blur_kernel(const Eigen::MatrixXf& weights, const std::string& source) {
   if (weights.size() == 0) throw InputError(source, "", "the kernel is empty");
@@ -127,8 +127,8 @@ Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic> blur_image(
   // x_ext(u, v) = x(map(u − before_r), map(v − before_c)); y(i, j) = Σ k(a, b) x_ext(i + kh−1−a, j + kw−1−b).
   Mat ext(h + kh - 1, w + kw - 1);
   for (int v = 0; v < ext.cols(); ++v) {
-    const int src_c = map_index(v - before_c, w, boundary);
-    for (int u = 0; u < ext.rows(); ++u) ext(u, v) = image(map_index(u - before_r, h, boundary), src_c);
+    const int src_c = map_boundary_index(v - before_c, w, boundary);
+    for (int u = 0; u < ext.rows(); ++u) ext(u, v) = image(map_boundary_index(u - before_r, h, boundary), src_c);
   }
   const Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic> k = kernel.weights.cast<Scalar>();
   Mat out(h, w);
@@ -173,8 +173,8 @@ Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic> blur_image_adjoint(
                     });
   Mat out = Mat::Zero(h, w);
   for (int v = 0; v < ext.cols(); ++v) {
-    const int dst_c = map_index(v - before_c, w, boundary);
-    for (int u = 0; u < ext.rows(); ++u) out(map_index(u - before_r, h, boundary), dst_c) += ext(u, v);
+    const int dst_c = map_boundary_index(v - before_c, w, boundary);
+    for (int u = 0; u < ext.rows(); ++u) out(map_boundary_index(u - before_r, h, boundary), dst_c) += ext(u, v);
   }
   return out;
 }

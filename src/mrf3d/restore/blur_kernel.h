@@ -16,6 +16,9 @@ enum class ImageBoundary {
   kSymmetric,  // mirrored with the edge repeated (MATLAB 'symmetric'): x(−1) = x(0), x(−2) = x(1)
 };
 
+// Index i (any integer) mapped into [0, n) by the boundary convention.
+int map_boundary_index(int i, int n, ImageBoundary boundary);
+
 struct BlurKernel {
   Eigen::MatrixXf weights;  // kh×kw, finite, ≥ 0, sums to 1 (renormalised exactly after validation)
   std::string source;       // where it came from (a file name), for error messages

@@ -84,24 +84,6 @@ int fft_friendly(int n) {
   }
 }
 
-int map_index(int i, int n, ImageBoundary boundary) {
-  if (i >= 0 && i < n) return i;
-  switch (boundary) {
-    case ImageBoundary::kCircular: {
-      const int m = i % n;
-      return m < 0 ? m + n : m;
-    }
-    case ImageBoundary::kReplicate:
-      return i < 0 ? 0 : n - 1;
-    case ImageBoundary::kSymmetric: {
-      int m = i % (2 * n);
-      if (m < 0) m += 2 * n;
-      return m < n ? m : 2 * n - 1 - m;
-    }
-  }
-  return 0;
-}
-
 // 1-D periodic extension of length n → big with `before` samples in front: output index t holds the signal at
 // t − before; past the end (a wrap region of length e = big − n) the extension of the right edge is cross-faded
 // into the extension of the left edge with a raised cosine, so the periodic signal is continuous everywhere.
@@ -123,7 +105,7 @@ std::vector<Tap> extension_taps(int n, int big, int before, ImageBoundary bounda
     // Position in the wrap region, 0 just after sample n−1 ... e−1 just before sample 0.
     const int q = i >= n ? i - n : i + e;
     const float s = static_cast<float>(0.5 - 0.5 * std::cos(std::numbers::pi * (q + 0.5) / e));
-    taps[t] = {map_index(n + q, n, boundary), map_index(q - e, n, boundary), s};
+    taps[t] = {map_boundary_index(n + q, n, boundary), map_boundary_index(q - e, n, boundary), s};
   }
   return taps;
 }
@@ -204,8 +186,8 @@ Eigen::MatrixXf fft_deconvolve_step(const Eigen::MatrixXf& y, const BlurKernel& 
     out.setZero();
     for (int b = 0; b < kw; ++b)
       for (int a = 0; a < kh; ++a)
-        out(map_index(a - kernel.centre_row(), big_h, ImageBoundary::kCircular),
-            map_index(b - kernel.centre_col(), big_w, ImageBoundary::kCircular)) += kernel.weights(a, b);
+        out(map_boundary_index(a - kernel.centre_row(), big_h, ImageBoundary::kCircular),
+            map_boundary_index(b - kernel.centre_col(), big_w, ImageBoundary::kCircular)) += kernel.weights(a, b);
   };
   tbb::parallel_invoke(
       [&] {
