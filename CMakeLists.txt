@@ -15,6 +15,13 @@ option(MRF3D_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
 option(MRF3D_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MRF3D_NATIVE "Tune for the build machine (-march=native)" OFF)
 
+# ccache, where installed, makes rebuilds in several work trees cheap (set CCACHE_BASEDIR to share across them).
+find_program(MRF3D_CCACHE ccache)
+if(MRF3D_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_C_COMPILER_LAUNCHER ${MRF3D_CCACHE})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${MRF3D_CCACHE})
+endif()
+
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
@@ -34,6 +41,14 @@ find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
 # FFTW 3, single precision (restore/fft_deconvolution): Debian libfftw3-dev.
 find_path(FFTW3_INCLUDE_DIR fftw3.h REQUIRED)
 find_library(FFTW3F_LIBRARY fftw3f REQUIRED)
+# Plots (PNG and SVG) with cairo; Bullet soft bodies (garment simulation); CGAL (surface parameterisation,
+# geodesics); liblinear (ranking SVM). Libraries as full paths so the exported static target links anywhere.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED cairo)
+pkg_check_modules(BULLET REQUIRED bullet)
+find_package(CGAL REQUIRED)
+find_path(LIBLINEAR_INCLUDE_DIR linear.h PATH_SUFFIXES liblinear REQUIRED)
+find_library(LIBLINEAR_LIBRARY linear REQUIRED)
 
 # Warnings are errors for our own code only.
 set(MRF3D_WARNINGS -Wall -Wextra -Wpedantic -Werror -Wno-missing-field-initializers)
@@ -55,12 +70,14 @@ add_library(mrf3d::mrf3d ALIAS mrf3d)
 set_target_properties(mrf3d PROPERTIES POSITION_INDEPENDENT_CODE ON OUTPUT_NAME mrf3d)
 target_include_directories(mrf3d
   PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
-  PRIVATE ${LZF_INCLUDE_DIR} ${NANOFLANN_INCLUDE_DIR} ${FFTW3_INCLUDE_DIR})
+  PRIVATE ${LZF_INCLUDE_DIR} ${NANOFLANN_INCLUDE_DIR} ${FFTW3_INCLUDE_DIR} ${CAIRO_INCLUDE_DIRS} ${BULLET_INCLUDE_DIRS}
+          ${LIBLINEAR_INCLUDE_DIR})
 target_compile_options(mrf3d PRIVATE ${MRF3D_WARNINGS})
 target_compile_definitions(mrf3d PUBLIC MRF3D_VERSION="${PROJECT_VERSION}")
 target_link_libraries(mrf3d
   PUBLIC Eigen3::Eigen TBB::tbb
-  PRIVATE embree nlohmann_json::nlohmann_json spdlog::spdlog PNG::PNG JPEG::JPEG ZLIB::ZLIB ${LZF_LIBRARY} ${FFTW3F_LIBRARY})
+  PRIVATE embree nlohmann_json::nlohmann_json spdlog::spdlog PNG::PNG JPEG::JPEG ZLIB::ZLIB ${LZF_LIBRARY} ${FFTW3F_LIBRARY}
+          ${CAIRO_LINK_LIBRARIES} ${BULLET_LINK_LIBRARIES} CGAL::CGAL ${LIBLINEAR_LIBRARY})
 
 file(GLOB MRF3D_APP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/*.cpp)
 add_executable(mrf3d_cli ${MRF3D_APP_SOURCES})

@@ -41,10 +41,12 @@ auto naming_input(const std::string& source, F&& f) -> decltype(f()) {
   }
 }
 
+// The group subcommand `name` of root (e.g. "eval", "garment", "index"), created on first use with `description`;
+// commands of several files hang their subcommands under one group.
+CLI::App& command_group(CLI::App& root, const std::string& name, const std::string& description);
+
 // Prints `result` as JSON (when --json) or as "key: value" lines.
 void print_result(const CommonOptions& common, const nlohmann::json& result);
-
-// One function per subcommand, each defined in apps/cmd_<name>.cpp.
 
 // One function per subcommand, each defined in apps/cmd_<name>.cpp.
 void register_capture(Registration r);

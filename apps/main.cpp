@@ -18,6 +18,15 @@ void add_common_options(CLI::App& sub, CommonOptions& common) {
   sub.add_option("--seed", common.seed, "Seed of every random choice");
 }
 
+CLI::App& command_group(CLI::App& root, const std::string& name, const std::string& description) {
+  const std::function<bool(CLI::App*)> named = [&](CLI::App* a) { return a->get_name() == name; };
+  const std::vector<CLI::App*> found = root.get_subcommands(named);
+  if (!found.empty()) return *found.front();
+  CLI::App* group = root.add_subcommand(name, description);
+  group->require_subcommand(1);
+  return *group;
+}
+
 void print_result(const CommonOptions& common, const nlohmann::json& result) {
   if (common.json) {
     std::cout << result.dump(2) << "\n";

@@ -39,8 +39,16 @@ Eigen::MatrixXf epll_denoise(const Eigen::MatrixXf& noisy, float sigma, const Ga
     for (int it = 0; it < options.iterations_per_beta; ++it) {
       t0 = std::chrono::steady_clock::now();
       std::vector<std::int32_t> chosen;
-      epll_z_step(x, stage, patch_sum, nullptr, options.keep_components ? &chosen : nullptr);
+      const bool want_chosen = options.keep_components || bool(options.on_z_step);
+      if (options.select_components) {
+        options.select_components(x, stage, chosen);
+        diag.selection_seconds += since(t0);
+        epll_z_step(x, stage, patch_sum, &chosen, nullptr);
+      } else {
+        epll_z_step(x, stage, patch_sum, nullptr, want_chosen ? &chosen : nullptr);
+      }
       diag.z_step_seconds += since(t0);
+      if (options.on_z_step) options.on_z_step(x, stage, chosen);
       t0 = std::chrono::steady_clock::now();
       x = epll_x_step(noisy, patch_sum, lambda, beta, p);
       diag.x_step_seconds += since(t0);

@@ -6,9 +6,19 @@
 #include <functional>
 #include <vector>
 
+#include "mrf3d/restore/epll_steps.h"
 #include "mrf3d/restore/gaussian_mixture.h"
 
 namespace mrf3d {
+
+// Chooses the dominant component of every patch of x (patch order of epll_steps.h) for one stage, in place of the
+// brute-force argmax of eq. 5.9 (e.g. an indexed approximation). components arrives empty and must leave with one
+// entry in [0, K) per patch.
+using EpllComponentSelector =
+    std::function<void(const Eigen::MatrixXf& x, const EpllStage& stage, std::vector<std::int32_t>& components)>;
+// Sees every z-step: its input x, the stage, and the component of every patch that the z-step used.
+using EpllZStepObserver =
+    std::function<void(const Eigen::MatrixXf& x, const EpllStage& stage, const std::vector<std::int32_t>& components)>;
 
 // Options of epll_denoise. The defaults are those of Zoran & Weiss's EPLLhalfQuadraticSplit denoising demo.
 struct EpllOptions {
@@ -17,6 +27,8 @@ struct EpllOptions {
   double lambda_factor = 0;                           // λ = lambda_factor / σ²; 0 = d (= p², Zoran–Weiss)
   bool keep_components = false;                       // record k* of every patch in every iteration
   std::function<void()> on_iteration;                 // called after each z/x iteration (progress)
+  EpllComponentSelector select_components;            // empty: exact (brute-force) selection
+  EpllZStepObserver on_z_step;                        // optional observer (training data for an index)
 };
 
 // What epll_denoise did and how long it took.
@@ -24,6 +36,7 @@ struct EpllDiagnostics {
   double seconds = 0;                                 // whole call
   double precompute_seconds = 0;                      // prepare_epll_stage, all stages
   double z_step_seconds = 0;                          // selection + Wiener filter + patch sums, all iterations
+  double selection_seconds = 0;                       // select_components calls alone (part of z_step_seconds)
   double x_step_seconds = 0;                          // x-steps, all iterations
   std::int64_t patches = 0;                           // overlapping patches per iteration
   std::vector<double> betas;                          // β of each iteration
