@@ -43,8 +43,8 @@ std::vector<GarmentMaterial> default_garment_materials();
 struct GraspPoint {
   int vertex;                // rest-mesh vertex index
   Eigen::Vector3f position;  // its position on the rest mesh [m]
-  Eigen::Vector2f uv;        // the sample in the physical-size UV plane [m] (chart-local)
-  int chart;                 // UV chart (connected UV part) the sample was drawn on
+  Eigen::Vector2f uv;        // the sample in the physical-size UV plane [m] (chart-local); (0, 0) when chart is -1
+  int chart;                 // UV chart the sample was drawn on; -1: surface sampling (no UV map)
 };
 
 // One simulated hanging state.

@@ -77,9 +77,12 @@ std::int64_t resolve_obj_index(std::int64_t i, std::size_t count) {
   return -1;
 }
 
-TriangleMesh parse_obj(std::string_view bytes, const std::string& source) {
-  std::vector<float> xyz, rgb, vn;
-  std::vector<std::int32_t> tris, corner_v, vertex_normal;
+// corner_uv (optional): filled with the (u, v) of every triangle corner (6 floats per triangle), or cleared when
+// some face corner names no texture coordinate.
+TriangleMesh parse_obj(std::string_view bytes, const std::string& source, std::vector<float>* corner_uv = nullptr) {
+  std::vector<float> xyz, rgb, vn, vt, tri_uv;
+  std::vector<std::int32_t> tris, corner_v, corner_t, vertex_normal;
+  bool all_uv = corner_uv != nullptr;
   bool all_colors = true, normals_ok = true;
   LineScanner lines(bytes);
   std::string_view line, kw, tok;
@@ -111,8 +114,18 @@ TriangleMesh parse_obj(std::string_view bytes, const std::string& source) {
         if (n >= 3 || !parse_number(tok, v[n++])) ok = false;
       if (!ok || n != 3) normals_ok = false;  // vn is optional data: a bad one only drops the normals
       for (int k = 0; k < 3; ++k) vn.push_back(ok && n == 3 ? static_cast<float>(v[k]) : 0.0f);
+    } else if (kw == "vt" && all_uv) {
+      double v[3] = {0, 0, 0};
+      int n = 0;
+      bool ok = true;
+      while (tk.next(tok) && tok.front() != '#')
+        if (n >= 3 || !parse_number(tok, v[n++])) ok = false;
+      if (!ok || n < 2 || !std::isfinite(v[0]) || !std::isfinite(v[1])) all_uv = false;  // optional data
+      vt.push_back(static_cast<float>(v[0]));
+      vt.push_back(static_cast<float>(v[1]));
     } else if (kw == "f") {
       corner_v.clear();
+      corner_t.clear();
       const std::size_t nv = xyz.size() / 3;
       while (tk.next(tok)) {
         if (tok.front() == '#') break;
@@ -126,6 +139,17 @@ TriangleMesh parse_obj(std::string_view bytes, const std::string& source) {
               source, line_pos(lines.line()),
               "face vertex index " + std::to_string(i) + " out of range (" + std::to_string(nv) + " vertices so far)");
         corner_v.push_back(static_cast<std::int32_t>(vi));
+        if (all_uv) {  // the texture reference "v/vt" or "v/vt/vn"
+          std::int64_t ti = -1;
+          if (s1 != std::string_view::npos) {
+            const std::size_t s2 = tok.find('/', s1 + 1);
+            std::int64_t j = 0;
+            if (parse_number(tok.substr(s1 + 1, s2 == std::string_view::npos ? s2 : s2 - s1 - 1), j))
+              ti = resolve_obj_index(j, vt.size() / 2);
+          }
+          if (ti < 0) all_uv = false;
+          corner_t.push_back(static_cast<std::int32_t>(ti));
+        }
         // The normal reference ("v//vn" or "v/vt/vn"): per-vertex normals are kept only if consistent.
         std::int64_t ni = -1;
         if (s1 != std::string_view::npos) {
@@ -148,6 +172,11 @@ TriangleMesh parse_obj(std::string_view bytes, const std::string& source) {
         tris.push_back(corner_v[0]);
         tris.push_back(corner_v[k - 1]);
         tris.push_back(corner_v[k]);
+        if (all_uv)
+          for (std::size_t c : {std::size_t{0}, k - 1, k}) {
+            tri_uv.push_back(vt[static_cast<std::size_t>(corner_t[c]) * 2]);
+            tri_uv.push_back(vt[static_cast<std::size_t>(corner_t[c]) * 2 + 1]);
+          }
       }
     }
     // Everything else (vt, g, o, s, usemtl, mtllib, l, p, ...) is skipped.
@@ -170,6 +199,10 @@ TriangleMesh parse_obj(std::string_view bytes, const std::string& source) {
       for (int k = 0; k < 3; ++k) n(i, k) = vn[static_cast<std::size_t>(j) * 3 + k];
     }
     if (normals_ok) m.set_vertex_normals(std::move(n));
+  }
+  if (corner_uv) {
+    corner_uv->clear();
+    if (all_uv) corner_uv->swap(tri_uv);
   }
   return m;
 }
@@ -450,6 +483,22 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path) {
   if (ext != "ply" && ext != "obj" && ext != "off" && ext != "stl")
     throw InputError(path.string(), "", "unknown mesh extension '." + ext + "' (expected .ply, .obj, .off or .stl)");
   return parse_triangle_mesh(read_file_bytes(path), ext, path.string());
+}
+
+TexturedTriangleMesh read_textured_triangle_mesh(const std::filesystem::path& path) {
+  const std::string ext = lower_extension(path);
+  TexturedTriangleMesh out;
+  if (ext != "obj") {
+    out.mesh = read_triangle_mesh(path);
+    return out;
+  }
+  std::vector<float> uv;
+  out.mesh = parse_obj(read_file_bytes(path), path.string(), &uv);
+  if (!uv.empty()) {
+    out.corner_uv.resize(static_cast<Eigen::Index>(uv.size() / 2), 2);
+    std::memcpy(out.corner_uv.data(), uv.data(), uv.size() * sizeof(float));
+  }
+  return out;
 }
 
 }  // namespace mrf3d

@@ -20,4 +20,15 @@ TriangleMesh read_triangle_mesh(const std::filesystem::path& path);
 // `source` names the input in error messages. Used by read_triangle_mesh and the fuzz targets.
 TriangleMesh parse_triangle_mesh(std::string_view bytes, std::string_view format, const std::string& source);
 
+// A mesh with its texture coordinates per triangle corner (seams keep distinct UVs at one vertex).
+struct TexturedTriangleMesh {
+  TriangleMesh mesh;  // as read_triangle_mesh reads it
+  Eigen::Matrix<float, Eigen::Dynamic, 2, Eigen::RowMajor> corner_uv;  // row 3t+k: (u, v) of corner k of triangle
+                                                                       // t; 0 rows when the file has none
+};
+
+// read_triangle_mesh plus texture coordinates: OBJ "vt" referenced by every face corner ("v/vt", "v/vt/vn"),
+// triangulated with the faces. Other formats (and OBJ files where some corner has no vt) give 0 UV rows.
+TexturedTriangleMesh read_textured_triangle_mesh(const std::filesystem::path& path);
+
 }  // namespace mrf3d
