@@ -83,14 +83,14 @@ TEST(GeodesicDistance, FlatSheetEqualsEuclidean) {
 }
 
 TEST(GeodesicDistance, OtherPartsAreUnreachableAndBadSourceThrows) {
-  const TriangleMesh a = make_sheet(5, 5, 1, 1), b = make_sheet(5, 5, 1, 1, 3);
+  const TriangleMesh a = make_sheet(5, 5, 1, 1), b = make_sheet(5, 5, 1, 1, 3);  // coarse: heat method ~4% off
   Points3f v(50, 3);
   v << a.vertices(), b.vertices();
   Triangles3i t(a.num_triangles() * 2, 3);
   t << a.triangles(), (b.triangles().array() + 25).matrix();
   const GeodesicDistances geo(TriangleMesh(v, t));
   const std::vector<double> d = geo.from(0);
-  EXPECT_NEAR(d[24], std::sqrt(2.0), 0.05);
+  EXPECT_NEAR(d[24], std::sqrt(2.0), 0.08);
   EXPECT_TRUE(std::isinf(d[25]));
   EXPECT_THROW(geo.from(50), Error);
   EXPECT_THROW(geo.from(-1), Error);
@@ -112,7 +112,7 @@ TEST(HangingSimulation, PinnedSheetHangsBelowItsPin) {
   EXPECT_NEAR(p.row(0).norm(), 0.0f, 1e-6f);  // the pin stays at the origin
   for (Eigen::Index i = 1; i < p.rows(); ++i) EXPECT_LT(p(i, 2), p(0, 2)) << "vertex " << i << " above the pin";
   const Eigen::Vector3f com = p.colwise().mean();
-  EXPECT_LT(com.z(), -0.15f);  // a 0.4 m sheet held by a corner: its middle hangs ~0.28 m down
+  EXPECT_LT(com.z(), -0.15f);                      // a 0.4 m sheet held by a corner: its middle hangs ~0.28 m down
   EXPECT_LT(std::hypot(com.x(), com.y()), 0.03f);  // at rest, the centre of mass is under the pin
   // The cloth barely stretches: the diagonal from the pin is about its rest length.
   EXPECT_NEAR(-p(n * n - 1, 2), 0.4f * std::sqrt(2.0f), 0.12f);
@@ -164,7 +164,8 @@ TEST(GarmentMesh, BadMeshesAreRejected) {
   write_text(dir / "nofaces.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
   write_text(dir / "nan.obj", "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n");
   write_text(dir / "tri.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
-  write_text(dir / "quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\n");
+  write_text(dir / "quad.obj",
+             "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\n");
   write_text(dir / "two.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 0 0\nv 6 0 0\nv 5 1 0\nf 1 2 3\nf 4 5 6\n");
   EXPECT_THROW(read_garment_mesh(dir / "nofaces.obj", o), InputError);
   EXPECT_THROW(read_garment_mesh(dir / "nan.obj", o), InputError);
@@ -204,7 +205,11 @@ TEST(GraspPoints, EvenGridOnAFlatSheetInPhysicalSize) {
   const GraspPointResult r = compute_grasp_points(g, o);
   EXPECT_EQ(r.uv_source, "file");
   EXPECT_EQ(r.charts, 1);
-  EXPECT_EQ(r.points.size(), 11u * 6u);  // nodes centred on the 1 × 0.5 m box at 0.1 m
+  EXPECT_EQ(r.points.size(), 10u * 5u);  // nodes 0.1 m apart centred on the 1 × 0.5 m box, all on vertices
+  for (const GraspPoint& p : r.points) {
+    EXPECT_LT(std::abs(std::remainder(p.position.x() - 0.05f, 0.1f)), 1e-4f);
+    EXPECT_LT(std::abs(std::remainder(p.position.y() - 0.05f, 0.1f)), 1e-4f);
+  }
   for (const GraspPoint& p : r.points) EXPECT_EQ(p.position, g.mesh.vertices().row(p.vertex).transpose());
 }
 
@@ -253,7 +258,8 @@ TEST(GraspPoints, SnugGarmentsAreEvenAndNearTheSeedCount) {
   EXPECT_EQ(std::adjacent_find(vs.begin(), vs.end()), vs.end());
   // Evenly spaced: each point's nearest other point is about one spacing away (seams and folds make it shorter).
   Points3f pts(static_cast<Eigen::Index>(all.points.size()), 3);
-  for (std::size_t i = 0; i < all.points.size(); ++i) pts.row(static_cast<Eigen::Index>(i)) = all.points[i].position.transpose();
+  for (std::size_t i = 0; i < all.points.size(); ++i)
+    pts.row(static_cast<Eigen::Index>(i)) = all.points[i].position.transpose();
   const KdTree3f tree(pts);
   std::vector<float> nn;
   for (Eigen::Index i = 0; i < pts.rows(); ++i) {
@@ -419,7 +425,7 @@ TEST(GarmentCli, GraspPointsAndBadScale) {
                                  "--spacing", "0.1", "--symmetry", "none", "--out", (dir / "p.json").string(), "--ply",
                                  (dir / "marked.ply").string(), "--json"});
   ASSERT_EQ(ok.exit_code, 0) << ok.err;
-  EXPECT_NE(ok.out.find("\"grasp_points\": 25"), std::string::npos) << ok.out;
+  EXPECT_NE(ok.out.find("\"grasp_points\": 4"), std::string::npos) << ok.out;  // 25 nodes, 4 vertices
   EXPECT_TRUE(fs::exists(dir / "p.json"));
   EXPECT_TRUE(fs::exists(dir / "marked.ply"));
   const auto bad = test::run_cli({"garment", "simulate", "--mesh", (dir / "quad.obj").string(), "--scale", "0.0001",

@@ -1,5 +1,6 @@
 #include "mrf3d/garment/compute_grasp_points.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -130,11 +131,11 @@ GraspPointResult compute_grasp_points(const GarmentMesh& garment, const GraspPoi
     if (!(a2 > 0) || !(a3 > 0)) continue;
     const double s = std::sqrt(a3 / a2);  // UV units → metres
     const Eigen::Vector2d lo_m = lo * s;
-    const long nx = static_cast<long>(std::floor((hi.x() - lo.x()) * s / h)) + 1;
-    const long ny = static_cast<long>(std::floor((hi.y() - lo.y()) * s / h)) + 1;
-    // Centre the grid on the chart's box, so a chart smaller than the spacing still gets its middle node.
-    const Eigen::Vector2d origin = lo_m + 0.5 * (Eigen::Vector2d((hi.x() - lo.x()) * s, (hi.y() - lo.y()) * s) -
-                                                 Eigen::Vector2d((nx - 1) * h, (ny - 1) * h));
+    // Nodes `h` apart, centred on the chart's box (half a spacing or less from its sides, never on them): a chart
+    // W wide gets round(W / h) columns, at least one.
+    const double w = (hi.x() - lo.x()) * s, hh = (hi.y() - lo.y()) * s;
+    const long nx = std::max(1L, std::lround(w / h)), ny = std::max(1L, std::lround(hh / h));
+    const Eigen::Vector2d origin = lo_m + 0.5 * Eigen::Vector2d(w - (nx - 1) * h, hh - (ny - 1) * h);
     std::vector<char> node_done(static_cast<std::size_t>(nx * ny), 0);
     for (Eigen::Index f : faces) {
       const Eigen::Vector2d p0 = uv.row(3 * f).cast<double>() * s, p1 = uv.row(3 * f + 1).cast<double>() * s,

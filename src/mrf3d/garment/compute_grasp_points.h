@@ -34,9 +34,9 @@ struct GraspPointResult {
 // garment: a prepared rest mesh (read_garment_mesh), with or without corner UVs.
 // UV map: the garment's own corner UVs if it has them, else CGAL's ARAP parameterisation of each disk-like part;
 // charts are the connected parts of the UV map (triangles sharing an edge with the same UVs). Each chart is scaled
-// to physical size (by sqrt(surface area / UV area)), a square grid of `spacing` is laid over it, and every grid
-// node inside a UV triangle is mapped to the surface by its barycentric coordinates; its nearest mesh vertex is a
-// grasp point (one per vertex). Parts that have no UVs and are not disks fall back to even sampling on the
+// to physical size (by sqrt(surface area / UV area)), a square grid of `spacing` centred on its box is laid over it,
+// and every grid node inside a UV triangle is mapped to the surface by its barycentric coordinates; its nearest mesh
+// vertex is a grasp point (one per vertex). Parts that have no UVs and are not disks fall back to even sampling on the
 // surface itself (dart throwing with radius `spacing` over seeded area-uniform samples; uv_source "surface").
 // Symmetry quarter: the garment's mirror planes are taken as x = centre.x (left/right) and z = centre.z
 // (front/back) — the y-up convention of the garment files (SMPL, Blender, CLO exports); points with x and z at or

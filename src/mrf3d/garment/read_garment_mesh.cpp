@@ -1,5 +1,6 @@
 #include "mrf3d/garment/read_garment_mesh.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -107,7 +108,7 @@ GarmentMesh prepare_garment_mesh(const TriangleMesh& in, const CornerUVs& uv, co
     if (a > best_area || (a == best_area && p < best)) best = p, best_area = a;
   if (!(total > 0)) throw InputError(source, "", "mesh has zero surface area");
   out.dropped_area_fraction = 1.0 - best_area / total;
-  if (best_area < options.min_kept_area * total)
+  if (best_area <= options.min_kept_area * total)
     throw InputError(source, "",
                      "mesh has " + std::to_string(out.parts) + " separate parts and the largest holds only " +
                          std::to_string(static_cast<int>(100 * best_area / total)) +

@@ -17,7 +17,7 @@ struct GarmentMeshOptions {
   double min_size = 0.05;        // smallest plausible longest bounding-box side after scaling [m]
   double max_size = 5.0;         // largest plausible longest bounding-box side after scaling [m]
   double weld_tolerance = 1e-4;  // vertices closer than this (after scaling) are merged [m]
-  double min_kept_area = 0.5;    // the kept part must hold at least this share of the surface area
+  double min_kept_area = 0.5;    // the kept part must hold more than this share of the area
 };
 
 // A garment rest mesh and what was done to it.

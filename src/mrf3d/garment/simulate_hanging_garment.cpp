@@ -16,6 +16,8 @@
 #include <BulletSoftBody/btSoftBodyHelpers.h>
 #include <BulletSoftBody/btSoftBodyRigidBodyCollisionConfiguration.h>
 #include <BulletSoftBody/btSoftRigidDynamicsWorld.h>
+
+#include <Eigen/Geometry>
 #pragma GCC diagnostic pop
 
 #include <chrono>
