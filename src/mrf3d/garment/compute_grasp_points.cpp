@@ -183,12 +183,14 @@ GraspPointResult compute_grasp_points(const GarmentMesh& garment, const GraspPoi
     Rng rng = derive_rng(options.seed, 0x67726173ULL);
     const int count = std::max(1, static_cast<int>(std::ceil(30 * area / (h * h))));
     const Points3f samples = sample_surface(sub, count, rng);
+    // Random sequential packing of radius r leaves ~0.7 / r² points per m²: r = 0.84 h matches the grid's 1 / h².
+    const double r2 = 0.84 * 0.84 * h * h;
     std::vector<Eigen::Vector3f> accepted;
     for (Eigen::Index i = 0; i < samples.rows(); ++i) {
       const Eigen::Vector3f p = samples.row(i).transpose();
       bool far = true;
       for (const Eigen::Vector3f& a : accepted)
-        if ((a - p).squaredNorm() < h * h) {
+        if ((a - p).squaredNorm() < r2) {
           far = false;
           break;
         }

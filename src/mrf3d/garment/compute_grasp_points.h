@@ -37,8 +37,9 @@ struct GraspPointResult {
 // to physical size (by sqrt(surface area / UV area)), a square grid of `spacing` centred on its box is laid over it,
 // and every grid node inside a UV triangle is mapped to the surface by its barycentric coordinates; its nearest mesh
 // vertex is a grasp point (one per vertex). Parts that have no UVs and are not disks fall back to even sampling on the
-// surface itself (dart throwing with radius `spacing` over seeded area-uniform samples; uv_source "surface").
-// Symmetry quarter: the garment's mirror planes are taken as x = centre.x (left/right) and z = centre.z
+// surface itself (dart throwing with radius 0.84 × spacing, the same density, over seeded area-uniform samples;
+// uv_source "surface"). CGAL ARAP needs a disk; garments (tubes: several border loops) get charts only from their own
+// UVs. Symmetry quarter: the garment's mirror planes are taken as x = centre.x (left/right) and z = centre.z
 // (front/back) — the y-up convention of the garment files (SMPL, Blender, CLO exports); points with x and z at or
 // above the planes (within spacing/4) are kept.
 // Throws mrf3d::Error if spacing is not positive or gives more than 100000 samples, or no point is found.
