@@ -172,6 +172,7 @@ void register_garment(Registration r) {
                            {"sim_vertices", rep.sim_vertices},
                            {"mean_seconds_per_entry", rep.mean_seconds},
                            {"max_seconds_per_entry", rep.max_seconds},
+                           {"mean_cpu_seconds_per_entry", rep.mean_cpu_seconds},
                            {"mean_settle_steps", rep.mean_steps},
                            {"max_settle_steps", rep.max_steps}};
         print_result(common, res);

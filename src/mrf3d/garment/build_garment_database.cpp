@@ -104,7 +104,7 @@ GarmentDatabaseReport build_garment_database(const TriangleMesh& rest_mesh, cons
   if (!fs::exists(dir / "garment_db.json")) db.save(dir);  // the index, rest mesh and sim mesh, no entries yet
 
   std::mutex mutex;
-  double sum_seconds = 0, sum_steps = 0;
+  double sum_seconds = 0, sum_steps = 0, sum_cpu = 0;
   tbb::parallel_for(std::size_t{0}, todo.size(), std::size_t{1}, [&](std::size_t k) {
     const Task& task = todo[k];
     const GarmentMaterial& material = options.materials[static_cast<std::size_t>(task.material)];
@@ -119,7 +119,7 @@ GarmentDatabaseReport build_garment_database(const TriangleMesh& rest_mesh, cons
       e.grasp_index = task.grasp;
       e.grasp_vertex = grasp_points[static_cast<std::size_t>(task.grasp)].vertex;
       e.material = material;
-      e.hanging_mesh = std::move(r.mesh);
+      e.hanging_mesh = r.mesh;
       e.settle_steps = r.steps;
       e.seconds = r.seconds;
       std::lock_guard<std::mutex> lock(mutex);
@@ -127,6 +127,7 @@ GarmentDatabaseReport build_garment_database(const TriangleMesh& rest_mesh, cons
       db.save_entry(dir, db.size() - 1);
       ++report.simulated;
       sum_seconds += r.seconds;
+      sum_cpu += r.cpu_seconds;
       sum_steps += r.steps;
       report.max_seconds = std::max(report.max_seconds, r.seconds);
       report.max_steps = std::max(report.max_steps, r.steps);
@@ -141,6 +142,7 @@ GarmentDatabaseReport build_garment_database(const TriangleMesh& rest_mesh, cons
   if (report.simulated > 0) {
     report.mean_seconds = sum_seconds / report.simulated;
     report.mean_steps = sum_steps / report.simulated;
+    report.mean_cpu_seconds = sum_cpu / report.simulated;
   }
   return report;
 }

@@ -30,6 +30,7 @@ struct GarmentDatabaseReport {
   int sim_vertices = 0;               // vertices of the simulation mesh
   double mean_seconds = 0;            // mean wall time per simulated entry
   double max_seconds = 0;             // longest entry
+  double mean_cpu_seconds = 0;        // mean CPU time per simulated entry (independent of machine load)
   double mean_steps = 0;              // mean settle steps of the simulated entries
   int max_steps = 0;                  // most settle steps
   std::vector<std::string> failures;  // one message per failed entry

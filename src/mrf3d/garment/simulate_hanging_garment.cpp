@@ -20,6 +20,8 @@
 #include <Eigen/Geometry>
 #pragma GCC diagnostic pop
 
+#include <time.h>
+
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -34,6 +36,12 @@ namespace mrf3d {
 HangingSimulationResult simulate_hanging_garment(const TriangleMesh& mesh, int grasp_vertex, const GarmentMaterial& m,
                                                  const HangingSimulationOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
+  auto thread_cpu = [] {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  };
+  const double cpu0 = thread_cpu();
   const int n = static_cast<int>(mesh.num_vertices());
   if (mesh.empty()) throw Error("hanging simulation: mesh has no triangles");
   if (grasp_vertex < 0 || grasp_vertex >= n)
@@ -136,6 +144,7 @@ HangingSimulationResult simulate_hanging_garment(const TriangleMesh& mesh, int g
   if (!p.allFinite()) throw Error("hanging simulation: diverged (non-finite positions)");
   out.mesh = TriangleMesh(std::move(p), mesh.triangles());
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  out.cpu_seconds = thread_cpu() - cpu0;
   return out;
 }
 

@@ -24,6 +24,7 @@ struct HangingSimulationResult {
   TriangleMesh mesh;       // settled vertices (same triangles), metres, held vertex at the origin, gravity −z
   int steps = 0;           // steps simulated
   double seconds = 0;      // wall time
+  double cpu_seconds = 0;  // CPU time of the simulating thread (the wall time also counts waiting on a busy machine)
   double final_speed = 0;  // largest vertex speed at the end [m/s]
 };
 
