@@ -1,0 +1,387 @@
+#include "mrf3d/retrieval/rtf_index.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <zlib.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <random>
+
+#include "mrf3d/retrieval/build_knn_graph.h"
+#include "mrf3d/util/binary_file.h"
+#include "mrf3d/util/error.h"
+
+namespace mrf3d {
+
+namespace {
+constexpr char kIndexFormat[] = "mrf3d.rtf_index";
+constexpr std::uint32_t kIndexVersion = 1;
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Voxel of a point in a d³ grid over [lo, lo + size] (clamped), as x + d (y + d z).
+int voxel_of(const Eigen::Vector3f& p, const Eigen::Vector3f& lo, const Eigen::Vector3f& size, int d) {
+  int id = 0, stride = 1;
+  for (int a = 0; a < 3; ++a) {
+    const float t = size[a] > 0 ? (p[a] - lo[a]) / size[a] : 0.0f;
+    const int c = std::clamp(static_cast<int>(std::floor(t * static_cast<float>(d))), 0, d - 1);
+    id += c * stride;
+    stride *= d;
+  }
+  return id;
+}
+
+Eigen::Vector3f voxel_centre(int id, const Eigen::Vector3f& lo, const Eigen::Vector3f& size, int d) {
+  Eigen::Vector3f p;
+  for (int a = 0; a < 3; ++a) {
+    p[a] = lo[a] + (static_cast<float>(id % d) + 0.5f) * size[a] / static_cast<float>(d);
+    id /= d;
+  }
+  return p;
+}
+
+std::vector<LinearSplitTree> train_trees(const RowMatrixXf& X, const std::vector<std::int32_t>& labels, int num_classes,
+                                         int trees, int depth, float fraction, const RtfIndexOptions& o, Rng& rng) {
+  ForestOptions fo;
+  fo.num_trees = trees;
+  fo.tree.max_depth = depth;
+  fo.tree.optimize_threshold = o.optimize_threshold;
+  fo.tree.max_eval_samples = o.max_eval_samples;
+  fo.bootstrap = false;
+  fo.sample_fraction = fraction;
+  const RandomObliqueSplitProposer proposer(o.split);
+  Forest forest;
+  forest.train(X, labels, num_classes, proposer, fo, rng);
+  std::vector<LinearSplitTree> out;
+  out.reserve(static_cast<std::size_t>(forest.num_trees()));
+  for (int t = 0; t < forest.num_trees(); ++t) out.push_back(forest.tree(t));
+  return out;
+}
+
+void check_options(const RtfIndexOptions& o) {
+  auto bad = [](const std::string& what) { throw Error("RtfIndexOptions: " + what); };
+  if (o.unary_trees < 1 || o.voxel_trees < 1) bad("tree counts must be >= 1");
+  if (o.unary_depth < 1 || o.unary_depth > 30 || o.voxel_depth < 1 || o.voxel_depth > 30)
+    bad("depths must be in 1..30");
+  if (o.voxel_grid < 1 || o.voxel_grid > 16) bad("voxel_grid must be in 1..16");
+  if (!(o.sample_fraction > 0.0f && o.sample_fraction <= 1.0f)) bad("sample_fraction must be in (0, 1]");
+  if (!(o.lambda > 0.0 && o.lambda <= 1.0)) bad("lambda must be in (0, 1]");
+  if (o.neighbours < 1) bad("neighbours must be >= 1");
+  if (o.rerank_candidates < 0 || o.max_features_per_model < 0 || o.max_eval_samples < 0) bad("negative count");
+}
+
+void write_options(BinaryWriter& w, const RtfIndexOptions& o) {
+  for (int v : {o.unary_trees, o.unary_depth, o.voxel_grid, o.voxel_trees, o.voxel_depth, o.split.num_directions,
+                o.split.thresholds_per_direction, o.split.nonzeros, o.split.mean_difference_directions,
+                static_cast<int>(o.optimize_threshold), o.max_eval_samples, o.max_features_per_model, o.neighbours,
+                o.rerank_candidates})
+    w.write_pod<std::int32_t>(v);
+  w.write_pod<float>(o.sample_fraction);
+  w.write_pod<double>(o.lambda);
+}
+
+RtfIndexOptions read_options(BinaryReader& r) {
+  RtfIndexOptions o;
+  for (int* v : {&o.unary_trees, &o.unary_depth, &o.voxel_grid, &o.voxel_trees, &o.voxel_depth, &o.split.num_directions,
+                 &o.split.thresholds_per_direction, &o.split.nonzeros, &o.split.mean_difference_directions})
+    *v = r.read_pod<std::int32_t>();
+  o.optimize_threshold = r.read_pod<std::int32_t>() != 0;
+  for (int* v : {&o.max_eval_samples, &o.max_features_per_model, &o.neighbours, &o.rerank_candidates})
+    *v = r.read_pod<std::int32_t>();
+  o.sample_fraction = r.read_pod<float>();
+  o.lambda = r.read_pod<double>();
+  try {
+    check_options(o);
+  } catch (const Error& e) {
+    r.fail("options", e.what());
+  }
+  return o;
+}
+}  // namespace
+
+void RtfIndex::add_model(const std::string& name, const std::string& category,
+                         const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions) {
+  if (built()) throw Error("RtfIndex: add_model after build (reset first)");
+  if (descriptors.rows() < 1) throw InputError(name, "", "no features (no keypoints found)");
+  if (positions.rows() != descriptors.rows())
+    throw InputError(
+        name, "",
+        std::to_string(positions.rows()) + " positions for " + std::to_string(descriptors.rows()) + " descriptors");
+  if (!pending_descriptors_.empty() && descriptors.cols() != pending_descriptors_.front().cols())
+    throw InputError(name, "",
+                     "descriptor dimension " + std::to_string(descriptors.cols()) + ", the index has " +
+                         std::to_string(pending_descriptors_.front().cols()));
+  if (!descriptors.allFinite() || !positions.allFinite()) throw InputError(name, "", "non-finite feature values");
+  names_.push_back(name);
+  categories_.push_back(category);
+  pending_descriptors_.emplace_back(descriptors);
+  pending_positions_.push_back(positions);
+}
+
+void RtfIndex::build(const RtfIndexOptions& options, Rng& rng, const std::function<void(int, int)>& progress) {
+  check_options(options);
+  if (built()) throw Error("RtfIndex: already built (reset first)");
+  const int N = num_models();
+  if (N < 2) throw Error("RtfIndex: at least 2 models are needed, got " + std::to_string(N));
+  options_ = options;
+  dim_ = static_cast<int>(pending_descriptors_.front().cols());
+  const std::uint64_t seed = rng();
+  // Per-model feature subsets (seeded), bounding boxes.
+  std::vector<std::vector<std::int32_t>> keep(static_cast<std::size_t>(N));
+  box_min_.assign(static_cast<std::size_t>(N), Eigen::Vector3f::Zero());
+  box_size_.assign(static_cast<std::size_t>(N), Eigen::Vector3f::Zero());
+  std::int64_t total = 0;
+  for (int n = 0; n < N; ++n) {
+    const auto m = static_cast<std::int32_t>(pending_descriptors_[static_cast<std::size_t>(n)].rows());
+    auto& k = keep[static_cast<std::size_t>(n)];
+    k.resize(static_cast<std::size_t>(m));
+    std::iota(k.begin(), k.end(), 0);
+    if (options.max_features_per_model > 0 && m > options.max_features_per_model) {
+      Rng r = derive_rng(seed, 1000000 + static_cast<std::uint64_t>(n));
+      std::shuffle(k.begin(), k.end(), r);
+      k.resize(static_cast<std::size_t>(options.max_features_per_model));
+      std::sort(k.begin(), k.end());
+    }
+    const Points3f& p = pending_positions_[static_cast<std::size_t>(n)];
+    const Eigen::Vector3f lo = p.colwise().minCoeff().transpose(), hi = p.colwise().maxCoeff().transpose();
+    box_min_[static_cast<std::size_t>(n)] = lo;
+    box_size_[static_cast<std::size_t>(n)] = hi - lo;
+    total += static_cast<std::int64_t>(k.size());
+  }
+  // Unary forest on all kept features, labelled by model.
+  RowMatrixXf X(total, dim_);
+  std::vector<std::int32_t> labels(static_cast<std::size_t>(total));
+  {
+    Eigen::Index row = 0;
+    for (int n = 0; n < N; ++n)
+      for (std::int32_t i : keep[static_cast<std::size_t>(n)]) {
+        X.row(row) = pending_descriptors_[static_cast<std::size_t>(n)].row(i);
+        labels[static_cast<std::size_t>(row++)] = n;
+      }
+  }
+  const int steps = N + 1;
+  if (progress) progress(0, steps);
+  Rng unary_rng = derive_rng(seed, 0);
+  unary_ =
+      train_trees(X, labels, N, options.unary_trees, options.unary_depth, options.sample_fraction, options, unary_rng);
+  num_training_features_ = total;
+  X.resize(0, 0);
+  if (progress) progress(1, steps);
+  // Voxel forests, one per model.
+  const int d = options.voxel_grid, voxels = d * d * d;
+  voxel_.assign(static_cast<std::size_t>(N), {});
+  for (int n = 0; n < N; ++n) {
+    const auto& k = keep[static_cast<std::size_t>(n)];
+    RowMatrixXf Xn(static_cast<Eigen::Index>(k.size()), dim_);
+    std::vector<std::int32_t> vn(k.size());
+    for (std::size_t r = 0; r < k.size(); ++r) {
+      Xn.row(static_cast<Eigen::Index>(r)) = pending_descriptors_[static_cast<std::size_t>(n)].row(k[r]);
+      vn[r] = voxel_of(pending_positions_[static_cast<std::size_t>(n)].row(k[r]).transpose(),
+                       box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d);
+    }
+    Rng vr = derive_rng(seed, 1 + static_cast<std::uint64_t>(n));
+    voxel_[static_cast<std::size_t>(n)] =
+        train_trees(Xn, vn, voxels, options.voxel_trees, options.voxel_depth, 1.0f, options, vr);
+    if (progress) progress(n + 2, steps);
+  }
+  pending_descriptors_.clear();
+  pending_descriptors_.shrink_to_fit();
+  pending_positions_.clear();
+  pending_positions_.shrink_to_fit();
+}
+
+void RtfIndex::unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, RowMatrixXf& mu) const {
+  const int N = num_models();
+  mu.setZero(descriptors.rows(), N);
+  const float w = 1.0f / static_cast<float>(unary_.size());
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, descriptors.rows(), 16),
+                    [&](const tbb::blocked_range<Eigen::Index>& r) {
+                      for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
+                        const float* x = descriptors.data() + i * descriptors.outerStride();
+                        float* out = mu.data() + i * N;
+                        for (const LinearSplitTree& t : unary_) {
+                          const LeafDistribution leaf = t.leaf_distribution(t.leaf_index_unchecked(x));
+                          for (std::size_t c = 0; c < leaf.classes.size(); ++c)
+                            out[leaf.classes[c]] += w * leaf.probabilities[c];
+                        }
+                      }
+                    });
+}
+
+void RtfIndex::match_points(int n, const Eigen::Ref<const RowMatrixXf>& descriptors, Points3f& matched) const {
+  const auto& trees = voxel_.at(static_cast<std::size_t>(n));
+  const int d = options_.voxel_grid, voxels = d * d * d;
+  matched.resize(descriptors.rows(), 3);
+  std::vector<float> hist(static_cast<std::size_t>(voxels));
+  for (Eigen::Index i = 0; i < descriptors.rows(); ++i) {
+    std::fill(hist.begin(), hist.end(), 0.0f);
+    const float* x = descriptors.data() + i * descriptors.outerStride();
+    for (const LinearSplitTree& t : trees) {
+      const LeafDistribution leaf = t.leaf_distribution(t.leaf_index_unchecked(x));
+      for (std::size_t c = 0; c < leaf.classes.size(); ++c)
+        hist[static_cast<std::size_t>(leaf.classes[c])] += leaf.probabilities[c];
+    }
+    const int best = static_cast<int>(std::max_element(hist.begin(), hist.end()) - hist.begin());
+    matched.row(i) =
+        voxel_centre(best, box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d)
+            .transpose();
+  }
+}
+
+std::vector<RetrievalHit> RtfIndex::search(const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions,
+                                           int k, double lambda, RtfSearchStats* stats) const {
+  if (!built()) throw Error("RtfIndex: the index is empty (build or load it first)");
+  if (descriptors.rows() < 1) throw InputError("query", "", "no features (no keypoints found)");
+  if (descriptors.cols() != dim_)
+    throw InputError(
+        "query", "",
+        "descriptor dimension " + std::to_string(descriptors.cols()) + ", the index has " + std::to_string(dim_));
+  if (positions.rows() != descriptors.rows())
+    throw InputError(
+        "query", "",
+        std::to_string(positions.rows()) + " positions for " + std::to_string(descriptors.rows()) + " descriptors");
+  if (k < 1) throw Error("RtfIndex::search: k must be >= 1");
+  if (lambda < 0) lambda = options_.lambda;
+  if (!(lambda > 0.0 && lambda <= 1.0)) throw Error("RtfIndex::search: lambda must be in (0, 1]");
+  RtfSearchStats local;
+  RtfSearchStats& st = stats ? *stats : local;
+  st = {};
+  const int N = num_models();
+  const auto t0 = std::chrono::steady_clock::now();
+  RowMatrixXf mu;
+  unary_scores(descriptors, mu);
+  const Eigen::VectorXd unary = mu.colwise().sum().transpose().cast<double>();
+  st.unary_seconds = seconds_since(t0);
+  // Unary order (ties by id).
+  std::vector<int> order(static_cast<std::size_t>(N));
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return unary[a] > unary[b]; });
+  std::vector<RetrievalHit> hits(static_cast<std::size_t>(N));
+  for (int r = 0; r < N; ++r)
+    hits[static_cast<std::size_t>(r)] = {order[static_cast<std::size_t>(r)], unary[order[static_cast<std::size_t>(r)]]};
+  if (lambda < 1.0) {
+    const auto t1 = std::chrono::steady_clock::now();
+    const int C = options_.rerank_candidates > 0 ? std::min(N, options_.rerank_candidates) : N;
+    const std::vector<GraphEdge> edges = build_knn_graph(positions, options_.neighbours);
+    st.edges = static_cast<int>(edges.size());
+    RtfInferenceOptions io;
+    io.lambda = lambda;
+    std::vector<RtfInferenceResult> solved(static_cast<std::size_t>(C));
+    tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
+      Points3f matched;
+      std::vector<float> w(edges.size());
+      std::vector<float> mun(static_cast<std::size_t>(descriptors.rows()));
+      for (int c = r.begin(); c < r.end(); ++c) {
+        const int n = hits[static_cast<std::size_t>(c)].model;
+        match_points(n, descriptors, matched);
+        const float diag = box_size_[static_cast<std::size_t>(n)].norm();
+        const float inv = diag > 0 ? 1.0f / diag : 0.0f;
+        for (std::size_t e = 0; e < edges.size(); ++e)
+          w[e] = (matched.row(edges[e][0]) - matched.row(edges[e][1])).norm() * inv;
+        for (Eigen::Index i = 0; i < descriptors.rows(); ++i) mun[static_cast<std::size_t>(i)] = mu(i, n);
+        solved[static_cast<std::size_t>(c)] = solve_rtf_inference(mun, edges, w, io);
+      }
+    });
+    for (int c = 0; c < C; ++c) {
+      hits[static_cast<std::size_t>(c)].score = solved[static_cast<std::size_t>(c)].score;
+      st.max_cg_iterations = std::max(st.max_cg_iterations, solved[static_cast<std::size_t>(c)].iterations);
+      st.max_cg_error = std::max(st.max_cg_error, solved[static_cast<std::size_t>(c)].error);
+    }
+    std::stable_sort(hits.begin(), hits.begin() + C, [](const RetrievalHit& a, const RetrievalHit& b) {
+      return a.score > b.score || (a.score == b.score && a.model < b.model);
+    });
+    st.pairwise_seconds = seconds_since(t1);
+  }
+  hits.resize(static_cast<std::size_t>(std::min(k, N)));
+  return hits;
+}
+
+void RtfIndex::reset() { *this = RtfIndex(); }
+
+void RtfIndex::save(const std::filesystem::path& path) const {
+  if (!built()) throw Error("RtfIndex: cannot save an empty index");
+  BinaryWriter trees;
+  trees.write_pod<std::uint32_t>(static_cast<std::uint32_t>(unary_.size()));
+  for (const auto& t : unary_) t.write(trees);
+  for (const auto& forest : voxel_) {
+    trees.write_pod<std::uint32_t>(static_cast<std::uint32_t>(forest.size()));
+    for (const auto& t : forest) t.write(trees);
+  }
+  const auto& raw = trees.bytes();
+  uLongf packed_size = compressBound(static_cast<uLong>(raw.size()));
+  std::vector<std::uint8_t> packed(packed_size);
+  if (compress2(packed.data(), &packed_size, raw.data(), static_cast<uLong>(raw.size()), Z_BEST_SPEED) != Z_OK)
+    throw Error("RtfIndex: compression failed writing " + path.string());
+  packed.resize(packed_size);
+
+  BinaryWriter out;
+  write_options(out, options_);
+  out.write_pod<std::int32_t>(dim_);
+  out.write_pod<std::int64_t>(num_training_features_);
+  out.write_pod<std::uint32_t>(static_cast<std::uint32_t>(num_models()));
+  for (int n = 0; n < num_models(); ++n) {
+    out.write_string(names_[static_cast<std::size_t>(n)]);
+    out.write_string(categories_[static_cast<std::size_t>(n)]);
+    for (int a = 0; a < 3; ++a) out.write_pod<float>(box_min_[static_cast<std::size_t>(n)][a]);
+    for (int a = 0; a < 3; ++a) out.write_pod<float>(box_size_[static_cast<std::size_t>(n)][a]);
+  }
+  out.write_pod<std::uint64_t>(raw.size());
+  out.write_vector<std::uint8_t>(packed);
+  write_binary_file(path, kIndexFormat, kIndexVersion, out);
+}
+
+RtfIndex RtfIndex::load(const std::filesystem::path& path) {
+  BinaryReader in = read_binary_file(path, kIndexFormat, kIndexVersion);
+  RtfIndex idx;
+  idx.options_ = read_options(in);
+  idx.dim_ = in.read_pod<std::int32_t>();
+  idx.num_training_features_ = in.read_pod<std::int64_t>();
+  const auto N = in.read_pod<std::uint32_t>();
+  if (idx.dim_ < 1 || idx.dim_ > 1 << 16) in.fail("header", "bad descriptor dimension");
+  if (N < 2 || N > in.remaining()) in.fail("header", "bad model count " + std::to_string(N));
+  for (std::uint32_t n = 0; n < N; ++n) {
+    idx.names_.push_back(in.read_string());
+    idx.categories_.push_back(in.read_string());
+    Eigen::Vector3f lo, size;
+    for (int a = 0; a < 3; ++a) lo[a] = in.read_pod<float>();
+    for (int a = 0; a < 3; ++a) size[a] = in.read_pod<float>();
+    idx.box_min_.push_back(lo);
+    idx.box_size_.push_back(size);
+    if (!idx.box_min_.back().allFinite() || !idx.box_size_.back().allFinite() ||
+        (idx.box_size_.back().array() < 0).any())
+      in.fail("model " + std::to_string(n), "bad bounding box");
+  }
+  const auto raw_size = in.read_pod<std::uint64_t>();
+  const std::vector<std::uint8_t> packed = in.read_vector<std::uint8_t>();
+  in.expect_end();
+  if (raw_size > (std::uint64_t{1} << 34)) in.fail("trees", "implausible size");
+  std::vector<std::uint8_t> raw(static_cast<std::size_t>(raw_size));
+  uLongf got = static_cast<uLongf>(raw_size);
+  if (uncompress(raw.data(), &got, packed.data(), static_cast<uLong>(packed.size())) != Z_OK || got != raw_size)
+    in.fail("trees", "the compressed trees do not decompress");
+  BinaryReader trees(std::move(raw), path.string());
+  const int voxels = idx.options_.voxel_grid * idx.options_.voxel_grid * idx.options_.voxel_grid;
+  auto read_forest = [&](const std::string& where, int dim, int classes) {
+    const auto count = trees.read_pod<std::uint32_t>();
+    if (count < 1 || count > 100000) trees.fail(where, "bad tree count");
+    std::vector<LinearSplitTree> forest;
+    for (std::uint32_t t = 0; t < count; ++t) {
+      forest.push_back(LinearSplitTree::read(trees, where + " tree " + std::to_string(t)));
+      if (forest.back().dim() != dim || forest.back().num_classes() != classes)
+        trees.fail(where + " tree " + std::to_string(t), "dimension or class count disagrees with the index");
+    }
+    return forest;
+  };
+  idx.unary_ = read_forest("unary", idx.dim_, static_cast<int>(N));
+  for (std::uint32_t n = 0; n < N; ++n)
+    idx.voxel_.push_back(read_forest("voxel forest " + std::to_string(n), idx.dim_, voxels));
+  trees.expect_end();
+  return idx;
+}
+
+}  // namespace mrf3d

@@ -1,0 +1,129 @@
+#pragma once
+// RtfIndex: the cross-domain 3D shape retrieval index of seed chapter 2 (Regression Tree Field variant), FAISS
+// style: add (database models' local features) → build (train the forests) → search (a query's features → ranked
+// models with scores), reset, save / load.
+//
+//  * Unary (§2.4): one Forest of oblique-split trees (core/forest.h; default 128 trees, depth 12) trained by
+//    information gain on every database feature labelled by its model id; a leaf holds the sparse normalised
+//    histogram over the N models (eq. 2.6); μ_i = mean over the trees of the leaves x_i reaches.
+//  * Pairwise (§2.5): per model, its bounding box split into d³ voxels (d = 4) and a small Forest (4 trees,
+//    depth 6) mapping a feature to the voxel of the model where a similar patch lies; the voxel centre is the
+//    matched point vᵢⁿ. Edge weights wⁿ_ij = ‖vᵢⁿ − vⱼⁿ‖ / (bounding-box diagonal of model n), so models of any
+//    size and unit weigh alike (the seed's SHREC models are size-normalised).
+//  * Inference (§2.5.3): (λI + (1 − λ)Dⁿ) yⁿ = λμⁿ per model by conjugate gradient (solve_rtf_inference.h),
+//    score sₙ = Σ_i yⁿ_i. The unary acts as the index (§2.4.3): the pairwise term re-ranks the
+//    `rerank_candidates` models with the highest unary score Σ_i μ_in; the others follow in unary order.
+//    λ = 1 is RTF-unary (ranking by Σ_i μ_in).
+//
+// Files: format "mrf3d.rtf_index" (util/binary_file.h, versioned, CRC-32): the options, the model table, and the
+// trees (LinearSplitTree::write payloads) deflate-compressed — sparse split directions (nonzeros) are mostly
+// zeros and compress ~10×. Reproducible: same features, options and seed → same index for any thread count.
+#include <Eigen/Core>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "mrf3d/core/forest.h"
+#include "mrf3d/core/split_proposer.h"
+#include "mrf3d/geometry/eigen_types.h"
+#include "mrf3d/retrieval/solve_rtf_inference.h"
+#include "mrf3d/util/random.h"
+
+namespace mrf3d {
+
+struct RtfIndexOptions {
+  int unary_trees = 128;  // trees of the unary forest
+  int unary_depth = 12;   // their depth
+  int voxel_grid = 4;     // d: voxels per side of a model's bounding box (d³ voxels)
+  int voxel_trees = 4;    // trees of each model's voxel forest
+  int voxel_depth = 6;    // their depth
+  RandomObliqueSplitOptions split{.num_directions = 32,
+                                  .thresholds_per_direction = 1,
+                                  .nonzeros = 8,
+                                  .mean_difference_directions = 0};  // split candidates of every tree
+  bool optimize_threshold = true;  // exact best threshold per direction (sort + sweep)
+  int max_eval_samples = 2048;     // node samples scoring the candidates (0 = all)
+  float sample_fraction = 0.5f;    // rows per unary tree, a subsample without replacement
+  int max_features_per_model = 0;  // keep at most this many features per model, seeded subsample (0 = all)
+  // Query-time defaults (search() may override λ):
+  double lambda = 0.9;         // λ of H = λI + (1 − λ)V
+  int neighbours = 8;          // k of the query's k-nearest-keypoint graph
+  int rerank_candidates = 32;  // models re-ranked by the pairwise term (0 = all)
+};
+
+// One ranked database model.
+struct RetrievalHit {
+  int model = -1;    // model id (order of add_model)
+  double score = 0;  // sₙ (re-ranked models) or the unary score Σ_i μ_in (the rest); higher is more similar
+};
+
+// What a query cost and did.
+struct RtfSearchStats {
+  double unary_seconds = 0;     // routing through the unary forest
+  double pairwise_seconds = 0;  // voxel matching, graph and CG
+  int edges = 0;                // query graph edges
+  int max_cg_iterations = 0;    // over the re-ranked models
+  double max_cg_error = 0;      // worst final CG relative residual
+};
+
+class RtfIndex {
+ public:
+  RtfIndex() = default;  // empty; add_model + build, or load
+
+  // Adds one database model's features (before build()).
+  // Inputs: name (e.g. its file), category (relevance class), descriptors (n × dim, finite, n >= 1; every model the
+  //   same dim), positions (n × 3 keypoint positions, the model's own frame).
+  // Throws InputError(name, ...) on no features, mismatched rows or dimension, non-finite values; Error when built.
+  void add_model(const std::string& name, const std::string& category, const Eigen::Ref<const RowMatrixXf>& descriptors,
+                 const Points3f& positions);
+
+  // Trains the unary forest and the voxel forests from the added features, then drops them.
+  // Throws mrf3d::Error with fewer than 2 models or bad options. progress(done, total) is called per stage step.
+  void build(const RtfIndexOptions& options, Rng& rng, const std::function<void(int, int)>& progress = {});
+
+  // Ranks every database model for one query.
+  // Inputs: descriptors (n × dim(), n >= 1), positions (n × 3), k (hits returned, >= 1; at most num_models()),
+  //   lambda (< 0: the index's option; 1: unary only).
+  // Output: the top k hits, best first (ties by model id); stats (optional) filled.
+  // Throws InputError("query", ...) on no features or a dimension mismatch; Error when not built.
+  std::vector<RetrievalHit> search(const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions, int k,
+                                   double lambda = -1, RtfSearchStats* stats = nullptr) const;
+
+  // Drops everything (back to empty).
+  void reset();
+
+  // save: throws mrf3d::Error when not built or on a failed write (atomic). load: InputError naming the file on a
+  // truncated, corrupted, other-format or other-version file.
+  void save(const std::filesystem::path& path) const;
+  static RtfIndex load(const std::filesystem::path& path);
+
+  bool built() const noexcept { return !unary_.empty(); }
+  int num_models() const noexcept { return static_cast<int>(names_.size()); }
+  int dim() const noexcept { return dim_; }
+  const std::string& model_name(int n) const { return names_.at(static_cast<std::size_t>(n)); }
+  const std::string& model_category(int n) const { return categories_.at(static_cast<std::size_t>(n)); }
+  const RtfIndexOptions& options() const noexcept { return options_; }
+  std::int64_t num_training_features() const noexcept { return num_training_features_; }
+
+  // Unary scores μ (n × num_models()): row i = mean leaf histogram of descriptors.row(i) over the unary trees.
+  void unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, RowMatrixXf& mu) const;
+  // Matched points vᵢⁿ of every query feature in model n (voxel centres, model frame).
+  void match_points(int n, const Eigen::Ref<const RowMatrixXf>& descriptors, Points3f& matched) const;
+
+ private:
+  RtfIndexOptions options_;                          // as built
+  int dim_ = 0;                                      // descriptor dimension
+  std::vector<std::string> names_;                   // per model: name
+  std::vector<std::string> categories_;              // per model: category
+  std::vector<Eigen::Vector3f> box_min_, box_size_;  // per model: bounding box of its keypoints
+  std::vector<LinearSplitTree> unary_;               // the unary forest's trees (classes = model ids)
+  std::vector<std::vector<LinearSplitTree>> voxel_;  // per model: its voxel forest's trees (classes = voxel ids)
+  std::int64_t num_training_features_ = 0;           // features the unary forest was trained on
+  // Added features, dropped by build():
+  std::vector<RowMatrixXf> pending_descriptors_;  // per model
+  std::vector<Points3f> pending_positions_;       // per model
+};
+
+}  // namespace mrf3d
