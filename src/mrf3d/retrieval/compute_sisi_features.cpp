@@ -1,0 +1,392 @@
+#include "mrf3d/retrieval/compute_sisi_features.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <numeric>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "mrf3d/geometry/estimate_normals.h"
+#include "mrf3d/geometry/kd_tree.h"
+#include "mrf3d/geometry/sample_surface.h"
+#include "mrf3d/util/error.h"
+
+namespace mrf3d {
+
+namespace {
+
+void check_options(const SisiOptions& o) {
+  auto bad = [](const std::string& what) { throw Error("compute_sisi_features: invalid option: " + what); };
+  if (o.samples < 50) bad("samples < 50");
+  if (o.min_points < 10) bad("min_points < 10");
+  if (o.normal_neighbours < 3) bad("normal_neighbours < 3");
+  if (!(o.smoothing_width > 0) || !std::isfinite(o.smoothing_width)) bad("smoothing_width must be > 0");
+  if (!(o.sigma_min > 0) || !std::isfinite(o.sigma_min)) bad("sigma_min must be > 0");
+  if (o.levels_per_octave < 1) bad("levels_per_octave < 1");
+  if (o.levels < 4) bad("levels < 4 (need three displacement levels)");
+  if (o.k_extremum < 1) bad("k_extremum < 1");
+  if (!(o.min_response >= 0)) bad("min_response < 0");
+  if (!(o.nms_radius >= 0)) bad("nms_radius < 0");
+  if (o.max_keypoints < 0) bad("max_keypoints < 0");
+  if (!(o.support_radius > 0) || !std::isfinite(o.support_radius)) bad("support_radius must be > 0");
+  if (!(o.normal_radius > 0) || !std::isfinite(o.normal_radius)) bad("normal_radius must be > 0");
+  if (o.radial_bins < 1 || o.elevation_bins < 1) bad("spin-image bins must be ≥ 1");
+}
+
+// Number of occupied voxels of side v, and optionally the voxel means.
+std::int64_t voxel_thin(const Points3f& points, const Eigen::Vector3f& origin, float v, Points3f* means) {
+  const Eigen::Index n = points.rows();
+  std::vector<std::pair<std::uint64_t, int>> keys(static_cast<std::size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Vector3f c = (points.row(i).transpose() - origin) / v;
+    const auto ix = static_cast<std::uint64_t>(std::max(0.0f, std::floor(c.x())));
+    const auto iy = static_cast<std::uint64_t>(std::max(0.0f, std::floor(c.y())));
+    const auto iz = static_cast<std::uint64_t>(std::max(0.0f, std::floor(c.z())));
+    keys[static_cast<std::size_t>(i)] = {(std::min<std::uint64_t>(ix, 0x1FFFFF) << 42) |
+                                             (std::min<std::uint64_t>(iy, 0x1FFFFF) << 21) |
+                                             std::min<std::uint64_t>(iz, 0x1FFFFF),
+                                         static_cast<int>(i)};
+  }
+  std::sort(keys.begin(), keys.end());
+  std::int64_t count = 0;
+  for (std::size_t i = 0; i < keys.size(); ++i)
+    if (i == 0 || keys[i].first != keys[i - 1].first) ++count;
+  if (means != nullptr) {
+    means->resize(count, 3);
+    std::int64_t out = -1;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int members = 0;
+    for (std::size_t i = 0; i <= keys.size(); ++i) {
+      if (i == keys.size() || (i > 0 && keys[i].first != keys[i - 1].first)) {
+        means->row(out) = (sum / members).cast<float>().transpose();
+        sum.setZero();
+        members = 0;
+        if (i == keys.size()) break;
+      }
+      if (members == 0) ++out;
+      sum += points.row(keys[i].second).transpose().cast<double>();
+      ++members;
+    }
+  }
+  return count;
+}
+
+// Thins points on a voxel grid whose side is tuned to leave about `target` voxel means.
+Points3f thin_to_uniform(const Points3f& points, int target) {
+  const Eigen::Vector3f lo = points.colwise().minCoeff().transpose();
+  const Eigen::Vector3f hi = points.colwise().maxCoeff().transpose();
+  const float diag = (hi - lo).norm();
+  if (!(diag > 0)) return points;
+  float v = diag / std::sqrt(static_cast<float>(target));
+  float best_v = v;
+  double best_err = std::numeric_limits<double>::infinity();
+  for (int iter = 0; iter < 8; ++iter) {
+    const std::int64_t count = voxel_thin(points, lo, v, nullptr);
+    const double err = std::abs(std::log(static_cast<double>(count) / target));
+    if (err < best_err) {
+      best_err = err;
+      best_v = v;
+    }
+    if (err < 0.05 || count >= points.rows()) break;
+    v *= static_cast<float>(std::sqrt(static_cast<double>(count) / target));
+  }
+  Points3f means;
+  voxel_thin(points, lo, best_v, &means);
+  return means;
+}
+
+// Compressed rows of the row-normalised Gaussian smoothing weights over fixed neighbourhoods.
+struct SmoothingGraph {
+  std::vector<std::int64_t> offsets;  // n + 1 row starts
+  std::vector<int> index;             // neighbour sample ids
+  std::vector<float> weight;          // row-normalised weights
+};
+
+SmoothingGraph build_smoothing_graph(const KdTree3f& tree, float tau) {
+  const Points3f& p = tree.points();
+  const Eigen::Index n = p.rows();
+  std::vector<std::vector<std::pair<int, float>>> rows(static_cast<std::size_t>(n));
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 128), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
+      auto nb = tree.radius_search(p.row(i).transpose(), 3.0f * tau);
+      float total = 0;
+      for (auto& [j, d2] : nb) {
+        d2 = std::exp(-d2 / (2.0f * tau * tau));
+        total += d2;
+      }
+      for (auto& e : nb) e.second /= total;
+      rows[static_cast<std::size_t>(i)] = std::move(nb);
+    }
+  });
+  SmoothingGraph g;
+  g.offsets.resize(static_cast<std::size_t>(n) + 1, 0);
+  for (Eigen::Index i = 0; i < n; ++i)
+    g.offsets[static_cast<std::size_t>(i) + 1] =
+        g.offsets[static_cast<std::size_t>(i)] + static_cast<std::int64_t>(rows[static_cast<std::size_t>(i)].size());
+  g.index.resize(static_cast<std::size_t>(g.offsets.back()));
+  g.weight.resize(g.index.size());
+  for (Eigen::Index i = 0; i < n; ++i) {
+    std::size_t at = static_cast<std::size_t>(g.offsets[static_cast<std::size_t>(i)]);
+    for (const auto& [j, w] : rows[static_cast<std::size_t>(i)]) {
+      g.index[at] = j;
+      g.weight[at] = w;
+      ++at;
+    }
+  }
+  return g;
+}
+
+void smooth_once(const SmoothingGraph& g, const Points3f& in, Points3f& out) {
+  const Eigen::Index n = in.rows();
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 512), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
+      float x = 0, y = 0, z = 0;
+      const std::int64_t e = g.offsets[static_cast<std::size_t>(i) + 1];
+      for (std::int64_t k = g.offsets[static_cast<std::size_t>(i)]; k < e; ++k) {
+        const float* q = in.data() + 3 * static_cast<std::ptrdiff_t>(g.index[static_cast<std::size_t>(k)]);
+        const float w = g.weight[static_cast<std::size_t>(k)];
+        x += w * q[0];
+        y += w * q[1];
+        z += w * q[2];
+      }
+      out(i, 0) = x;
+      out(i, 1) = y;
+      out(i, 2) = z;
+    }
+  });
+}
+
+struct Candidate {
+  int sample;      // sample id
+  int level;       // displacement level s
+  float response;  // |D_s|
+};
+
+SisiFeatures features_from_samples(const Points3f& samples, const SisiOptions& o, const std::string& source) {
+  const Eigen::Index n = samples.rows();
+  if (n < o.min_points)
+    throw InputError(source, "",
+                     "point cloud too small for features: " + std::to_string(n) +
+                         " surface samples after thinning, need " + std::to_string(o.min_points));
+  const KdTree3f tree(samples);
+
+  // Sample spacing h and per-sample PCA normals.
+  double spacing_sum = 0;
+  {
+    int idx[2];
+    float d2[2];
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const int found = tree.knn(samples.row(i).transpose(), 2, idx, d2);
+      if (found == 2) spacing_sum += std::sqrt(static_cast<double>(d2[1]));
+    }
+  }
+  const float h = static_cast<float>(spacing_sum / static_cast<double>(n));
+  if (!(h > 0)) throw InputError(source, "", "point cloud too small for features: all points coincide");
+  const Eigen::Vector3f centroid = samples.colwise().mean().transpose();
+  const Points3f sample_normals = estimate_normals(samples, o.normal_neighbours, centroid);
+
+  // Scale space: level s after t_s smoothing steps, σ_s = τ√t_s.
+  const float tau = static_cast<float>(o.smoothing_width) * h;
+  const SmoothingGraph graph = build_smoothing_graph(tree, tau);
+  std::vector<int> steps(static_cast<std::size_t>(o.levels));
+  std::vector<float> sigma(static_cast<std::size_t>(o.levels));
+  for (int s = 0; s < o.levels; ++s) {
+    const double target = o.sigma_min * std::pow(2.0, static_cast<double>(s) / o.levels_per_octave) / o.smoothing_width;
+    int t = std::max(1, static_cast<int>(std::lround(target * target)));
+    if (s > 0) t = std::max(t, steps[static_cast<std::size_t>(s) - 1] + 1);
+    steps[static_cast<std::size_t>(s)] = t;
+    sigma[static_cast<std::size_t>(s)] = tau * std::sqrt(static_cast<float>(t));
+  }
+  const int dlevels = o.levels - 1;
+  RowMatrixXf response(dlevels, n);  // D_s(i)
+  {
+    Points3f cur = samples, next(n, 3), prev_level;
+    int done = 0;
+    for (int s = 0; s < o.levels; ++s) {
+      for (; done < steps[static_cast<std::size_t>(s)]; ++done) {
+        smooth_once(graph, cur, next);
+        cur.swap(next);
+      }
+      if (s > 0) {
+        const float inv = 1.0f / sigma[static_cast<std::size_t>(s) - 1];
+        for (Eigen::Index i = 0; i < n; ++i)
+          response(s - 1, i) = (prev_level.row(i) - cur.row(i)).dot(sample_normals.row(i)) * inv;
+      }
+      prev_level = cur;
+    }
+  }
+
+  // Extrema of |D| over space (k nearest samples) and scale (adjacent levels).
+  const int k = static_cast<int>(std::min<Eigen::Index>(o.k_extremum + 1, n));
+  std::vector<int> knn_index(static_cast<std::size_t>(n) * static_cast<std::size_t>(k));
+  std::vector<int> knn_count(static_cast<std::size_t>(n));
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    std::vector<float> d2(static_cast<std::size_t>(k));
+    for (Eigen::Index i = r.begin(); i != r.end(); ++i)
+      knn_count[static_cast<std::size_t>(i)] =
+          tree.knn(samples.row(i).transpose(), k, knn_index.data() + static_cast<std::size_t>(i) * k, d2.data());
+  });
+  std::vector<Candidate> candidates;
+  float max_abs = 0;
+  for (int s = 1; s + 1 < dlevels; ++s) {
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const float v = std::abs(response(s, i));
+      max_abs = std::max(max_abs, v);
+      if (v < o.min_response || v == 0) continue;
+      bool is_max = true;
+      const int* nb = knn_index.data() + static_cast<std::size_t>(i) * k;
+      for (int ls = s - 1; ls <= s + 1 && is_max; ++ls) {
+        for (int q = 0; q < knn_count[static_cast<std::size_t>(i)]; ++q) {
+          const int j = nb[q];
+          if (j == i && ls == s) continue;
+          const float u = std::abs(response(ls, j));
+          if (u > v || (u == v && (ls < s || (ls == s && j < i)))) {
+            is_max = false;
+            break;
+          }
+        }
+      }
+      if (is_max) candidates.push_back({static_cast<int>(i), s, v});
+    }
+  }
+  std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
+    return a.response != b.response ? a.response > b.response
+                                    : (a.level != b.level ? a.level < b.level : a.sample < b.sample);
+  });
+  std::vector<Candidate> kept;
+  for (const Candidate& c : candidates) {
+    if (o.max_keypoints > 0 && static_cast<int>(kept.size()) >= o.max_keypoints) break;
+    const float sc = sigma[static_cast<std::size_t>(c.level)];
+    bool suppressed = false;
+    for (const Candidate& a : kept) {
+      if (std::abs(a.level - c.level) > o.levels_per_octave) continue;
+      const float radius = static_cast<float>(o.nms_radius) * std::max(sc, sigma[static_cast<std::size_t>(a.level)]);
+      if ((samples.row(a.sample) - samples.row(c.sample)).squaredNorm() < radius * radius) {
+        suppressed = true;
+        break;
+      }
+    }
+    if (!suppressed) kept.push_back(c);
+  }
+  if (kept.empty())
+    throw InputError(source, "",
+                     "no keypoints: the largest scale-space response " + std::to_string(max_abs) +
+                         " is below min_response " + std::to_string(o.min_response) + " or has no local maximum (" +
+                         std::to_string(n) + " surface samples)");
+
+  // Descriptors.
+  const int m = static_cast<int>(kept.size());
+  const int rb = o.radial_bins, eb = o.elevation_bins;
+  SisiFeatures f;
+  f.positions.resize(m, 3);
+  f.normals.resize(m, 3);
+  f.scales.resize(static_cast<std::size_t>(m));
+  f.responses.resize(static_cast<std::size_t>(m));
+  f.levels.resize(static_cast<std::size_t>(m));
+  f.descriptors.setZero(m, rb * eb);
+  f.spacing = h;
+  f.samples = static_cast<int>(n);
+  tbb::parallel_for(tbb::blocked_range<int>(0, m, 4), [&](const tbb::blocked_range<int>& r) {
+    for (int a = r.begin(); a != r.end(); ++a) {
+      const Candidate& c = kept[static_cast<std::size_t>(a)];
+      const float sc = sigma[static_cast<std::size_t>(c.level)];
+      const Eigen::Vector3f p = samples.row(c.sample).transpose();
+      const float radius = static_cast<float>(o.support_radius) * sc;
+      const auto nb = tree.radius_search(p, radius);
+      // PCA normal over the inner neighbourhood (sorted by distance: a prefix).
+      const float nr2 = static_cast<float>(o.normal_radius * o.normal_radius) * sc * sc;
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d sq = Eigen::Matrix3d::Zero();
+      int count = 0;
+      for (const auto& [j, d2] : nb) {
+        if (d2 > nr2) break;
+        const Eigen::Vector3d q = (samples.row(j).transpose() - p).cast<double>();
+        sum += q;
+        sq.noalias() += q * q.transpose();
+        ++count;
+      }
+      Eigen::Vector3f normal = sample_normals.row(c.sample).transpose();
+      if (count >= 3) {
+        const Eigen::Vector3d mean = sum / count;
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver;
+        solver.computeDirect(sq / count - mean * mean.transpose(), Eigen::ComputeEigenvectors);
+        const Eigen::Vector3d e = solver.eigenvectors().col(0);
+        if (e.allFinite() && e.norm() > 0) normal = e.normalized().cast<float>();
+      }
+      // Sign: towards the side with less of the support's surface.
+      double elevation_sum = 0;
+      for (const auto& [j, d2] : nb) elevation_sum += normal.dot(samples.row(j).transpose() - p);
+      if (elevation_sum > 0) normal = -normal;
+      // Bilinearly binned spin image.
+      float* hist = f.descriptors.row(a).data();
+      const float inv_r = 1.0f / radius;
+      for (const auto& [j, d2] : nb) {
+        const Eigen::Vector3f d = samples.row(j).transpose() - p;
+        const float beta = normal.dot(d) * inv_r;
+        const float alpha = std::sqrt(std::max(0.0f, d2 * inv_r * inv_r - beta * beta));
+        const float ac = std::min(alpha, 1.0f) * static_cast<float>(rb) - 0.5f;
+        const float bc = (std::clamp(beta, -1.0f, 1.0f) + 1.0f) * 0.5f * static_cast<float>(eb) - 0.5f;
+        const int a0 = static_cast<int>(std::floor(ac)), b0 = static_cast<int>(std::floor(bc));
+        const float fa = ac - static_cast<float>(a0), fb = bc - static_cast<float>(b0);
+        for (int da = 0; da < 2; ++da) {
+          const int ai = a0 + da;
+          if (ai < 0 || ai >= rb) continue;
+          const float wa = da ? fa : 1.0f - fa;
+          for (int db = 0; db < 2; ++db) {
+            const int bi = b0 + db;
+            if (bi < 0 || bi >= eb) continue;
+            hist[ai * eb + bi] += wa * (db ? fb : 1.0f - fb);
+          }
+        }
+      }
+      const float norm = f.descriptors.row(a).norm();
+      if (norm > 0) f.descriptors.row(a) /= norm;
+      f.positions.row(a) = p.transpose();
+      f.normals.row(a) = normal.transpose();
+      f.scales[static_cast<std::size_t>(a)] = sc;
+      f.responses[static_cast<std::size_t>(a)] = c.response;
+      f.levels[static_cast<std::size_t>(a)] = c.level;
+    }
+  });
+  return f;
+}
+
+}  // namespace
+
+SisiFeatures compute_sisi_features(const TriangleMesh& mesh, const SisiOptions& options, Rng& rng,
+                                   const std::string& source) {
+  check_options(options);
+  if (mesh.empty()) throw InputError(source, "", "empty mesh (no triangles): cannot compute features");
+  double area = 0;
+  const auto& v = mesh.vertices();
+  const auto& t = mesh.triangles();
+  for (Eigen::Index i = 0; i < t.rows(); ++i) {
+    const Eigen::Vector3d a = v.row(t(i, 0)).transpose().cast<double>();
+    const Eigen::Vector3d b = v.row(t(i, 1)).transpose().cast<double>();
+    const Eigen::Vector3d c = v.row(t(i, 2)).transpose().cast<double>();
+    area += 0.5 * (b - a).cross(c - a).norm();
+  }
+  if (!(area > 0) || !std::isfinite(area))
+    throw InputError(source, "", "empty mesh (zero surface area): cannot compute features");
+  const Points3f dense = sample_surface(mesh, 4 * options.samples, rng);
+  return features_from_samples(thin_to_uniform(dense, options.samples), options, source);
+}
+
+SisiFeatures compute_sisi_features(const PointCloud& cloud, const SisiOptions& options, Rng& /*rng*/,
+                                   const std::string& source) {
+  check_options(options);
+  if (cloud.size() < options.min_points)
+    throw InputError(source, "",
+                     "point cloud too small for features: " + std::to_string(cloud.size()) + " points, need " +
+                         std::to_string(options.min_points));
+  return features_from_samples(thin_to_uniform(cloud.points(), options.samples), options, source);
+}
+
+}  // namespace mrf3d
