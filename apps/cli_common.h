@@ -55,5 +55,8 @@ void register_scan(Registration r);
 void register_compare(Registration r);
 void register_gmm(Registration r);
 void register_denoise(Registration r);
+void register_index(Registration r);
+void register_retrieve(Registration r);
+void register_eval_retrieval(Registration r);
 
 }  // namespace mrf3d::cli

@@ -56,6 +56,9 @@ int main(int argc, char** argv) {
   register_compare(reg);
   register_gmm(reg);
   register_denoise(reg);
+  register_index(reg);
+  register_retrieve(reg);
+  register_eval_retrieval(reg);
 
   try {
     app.parse(argc, argv);

@@ -1,0 +1,196 @@
+// mrf3d eval retrieval: MeanAP, NDCG (seed §2.6) and query time per method over a query set, one folder per
+// category; precision–recall curves as CSV and PNG.
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <numeric>
+#include <sstream>
+
+#include "cli_common.h"
+#include "mrf3d/core/retrieval_metrics.h"
+#include "mrf3d/retrieval/list_category_folders.h"
+#include "mrf3d/retrieval/rtf_index.h"
+#include "mrf3d/util/atomic_write.h"
+#include "mrf3d/util/progress_bar.h"
+#include "mrf3d/util/write_line_plot.h"
+#include "retrieval_common.h"
+
+namespace mrf3d::cli {
+
+namespace {
+
+// One method of the evaluation table: a score for every database model, in the RTF index's model order (higher =
+// more similar), for one query.
+using ScoreFunction = std::function<std::vector<double>(const QueryShape& query, const std::string& source)>;
+
+struct EvalMethod {
+  std::string name;     // as on the command line
+  ScoreFunction score;  // the ranking function
+};
+
+std::vector<double> hits_to_scores(const std::vector<RetrievalHit>& hits, int num_models) {
+  // Full ranking: turn ranks into decreasing scores so rank order is kept exactly (scores of the re-ranked and the
+  // unary-ordered parts are not on one scale).
+  std::vector<double> s(static_cast<std::size_t>(num_models), -1.0);
+  for (std::size_t r = 0; r < hits.size(); ++r)
+    s[static_cast<std::size_t>(hits[r].model)] = static_cast<double>(hits.size() - r);
+  return s;
+}
+
+// The methods table. rtf and rtf-unary come from the index itself. Baselines (issue 4 item 5: shape-google,
+// multiview-depth) plug in here: build their ShapeIndex (retrieval/shape_index.h) over the same database, save it
+// as <IDX>.<method>, and add a branch that loads it with read_shape_index and returns its score(query) re-ordered
+// to the RTF index's models (match by model_name).
+EvalMethod make_method(const std::string& name, const RtfIndex& index, const std::string& /*index_path*/) {
+  const int N = index.num_models();
+  if (name == "rtf" || name == "rtf-unary") {
+    const double lambda = name == "rtf" ? -1.0 : 1.0;
+    return {name, [&index, lambda, N](const QueryShape& q, const std::string& source) {
+              return naming_input(source, [&] {
+                return hits_to_scores(index.search(q.features.descriptors, q.features.positions, N, lambda), N);
+              });
+            }};
+  }
+  throw UsageError("eval retrieval: unknown method '" + name + "' (known: rtf, rtf-unary)");
+}
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  for (std::string item; std::getline(ss, item, ',');)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+}  // namespace
+
+void register_eval_retrieval(Registration r) {
+  struct Args {
+    std::string index, queries, out, methods = "rtf,rtf-unary";
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App& group = command_group(r.root, "eval", "Benchmarks with the project's metrics");
+  CLI::App* sub = group.add_subcommand("retrieval", "Retrieval benchmark: MeanAP, NDCG, query time, PR curves");
+  sub->add_option("--index", args->index, "RTF index file (mrf3d index build)")->required();
+  sub->add_option("--queries", args->queries, "Query folder: one sub-folder per category of meshes / clouds")
+      ->required();
+  sub->add_option("--methods", args->methods, "Comma-separated methods (rtf, rtf-unary)");
+  sub->add_option("--out", args->out, "Output folder: results.json, per_query.csv, pr_curves.csv, pr_curves.png")
+      ->required();
+  add_common_options(*sub, r.common);
+  sub->callback([args, &run = r.run, &common = r.common] {
+    run = [args, &common] {
+      const RtfIndex index = RtfIndex::load(args->index);
+      const int N = index.num_models();
+      std::vector<EvalMethod> methods;
+      for (const auto& m : split_list(args->methods)) methods.push_back(make_method(m, index, args->index));
+      if (methods.empty()) throw UsageError("eval retrieval: --methods is empty");
+      const auto files = list_category_folders(args->queries, kQueryExtensions, 1);
+      for (const auto& f : files) {
+        int rel = 0;
+        for (int n = 0; n < N; ++n) rel += index.model_category(n) == f.category;
+        if (rel == 0)
+          throw InputError((std::filesystem::path(args->queries) / f.category).string(), "",
+                           "category '" + f.category + "' has no model in the index");
+      }
+      constexpr int kLevels = 21;  // recall 0, 0.05, …, 1
+      std::vector<double> levels(kLevels);
+      for (int l = 0; l < kLevels; ++l) levels[static_cast<std::size_t>(l)] = l / double(kLevels - 1);
+      const std::size_t M = methods.size(), Q = files.size();
+      std::vector<double> ap(M * Q), ndcg(M * Q), secs(M * Q), feature_secs(Q);
+      std::vector<std::string> top1(M * Q);
+      std::vector<std::vector<double>> pr(M, std::vector<double>(kLevels, 0.0));
+      {
+        ProgressBar bar("queries", Q);
+        for (std::size_t q = 0; q < Q; ++q) {
+          const std::string source = files[q].path.string();
+          const QueryShape shape = read_query_shape(files[q].path, SisiOptions{}, derive_rng(common.seed, q)());
+          feature_secs[q] = shape.feature_seconds;
+          int R = 0;
+          for (int n = 0; n < N; ++n) R += index.model_category(n) == files[q].category;
+          for (std::size_t m = 0; m < M; ++m) {
+            const auto t0 = std::chrono::steady_clock::now();
+            const std::vector<double> s = methods[m].score(shape, source);
+            secs[m * Q + q] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            std::vector<int> order(static_cast<std::size_t>(N));
+            std::iota(order.begin(), order.end(), 0);
+            std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return s[a] > s[b]; });
+            std::vector<std::uint8_t> relevant(static_cast<std::size_t>(N));
+            for (int i = 0; i < N; ++i)
+              relevant[static_cast<std::size_t>(i)] = index.model_category(order[i]) == files[q].category;
+            ap[m * Q + q] = compute_average_precision(relevant, R);
+            ndcg[m * Q + q] = compute_ndcg(relevant, R);
+            top1[m * Q + q] = index.model_category(order[0]);
+            const auto p = interpolate_precision(compute_precision_recall(relevant, R), levels);
+            for (int l = 0; l < kLevels; ++l) pr[m][static_cast<std::size_t>(l)] += p[static_cast<std::size_t>(l)] / Q;
+          }
+          bar.advance();
+        }
+      }
+      auto mean = [&](const std::vector<double>& v, std::size_t m) {
+        return std::accumulate(v.begin() + static_cast<long>(m * Q), v.begin() + static_cast<long>((m + 1) * Q), 0.0) /
+               static_cast<double>(Q);
+      };
+      const double mean_feature = std::accumulate(feature_secs.begin(), feature_secs.end(), 0.0) / Q;
+      nlohmann::json table = nlohmann::json::array();
+      for (std::size_t m = 0; m < M; ++m) {
+        int correct = 0;
+        for (std::size_t q = 0; q < Q; ++q) correct += top1[m * Q + q] == files[q].category;
+        table.push_back({{"method", methods[m].name},
+                         {"mean_ap", mean(ap, m)},
+                         {"ndcg", mean(ndcg, m)},
+                         {"top1_accuracy", static_cast<double>(correct) / Q},
+                         {"mean_query_seconds", mean(secs, m)}});
+      }
+      nlohmann::json result{{"index", args->index}, {"queries", Q},
+                            {"database_models", N}, {"mean_feature_seconds", mean_feature},
+                            {"methods", table},     {"out", args->out}};
+      write_directory_atomically(args->out, [&](const std::filesystem::path& dir) {
+        std::ofstream(dir / "results.json") << result.dump(2) << "\n";
+        std::ofstream per(dir / "per_query.csv");
+        per << "query,category,method,average_precision,ndcg,top1_category,seconds,feature_seconds\n";
+        for (std::size_t m = 0; m < M; ++m)
+          for (std::size_t q = 0; q < Q; ++q)
+            per << files[q].path.filename().string() << "," << files[q].category << "," << methods[m].name << ","
+                << ap[m * Q + q] << "," << ndcg[m * Q + q] << "," << top1[m * Q + q] << "," << secs[m * Q + q] << ","
+                << feature_secs[q] << "\n";
+        std::ofstream csv(dir / "pr_curves.csv");
+        csv << "recall";
+        for (const auto& m : methods) csv << "," << m.name;
+        csv << "\n";
+        for (int l = 0; l < kLevels; ++l) {
+          csv << levels[static_cast<std::size_t>(l)];
+          for (std::size_t m = 0; m < M; ++m) csv << "," << pr[m][static_cast<std::size_t>(l)];
+          csv << "\n";
+        }
+        std::vector<PlotSeries> series;
+        for (std::size_t m = 0; m < M; ++m) series.push_back({methods[m].name, levels, pr[m]});
+        PlotOptions po;
+        po.title = "Precision-recall (" + std::to_string(Q) + " queries, " + std::to_string(N) + " models)";
+        po.x_label = "recall";
+        po.y_label = "precision";
+        po.x_min = 0, po.x_max = 1, po.y_min = 0, po.y_max = 1;
+        po.markers = true;
+        write_line_plot(dir / "pr_curves.png", series, po);
+      });
+      if (common.json) {
+        print_result(common, result);
+      } else {
+        std::cout << Q << " queries, " << N << " database models, features " << std::setprecision(3) << mean_feature
+                  << " s per query\n";
+        std::cout << std::left << std::setw(18) << "method" << std::right << std::setw(9) << "MeanAP" << std::setw(9)
+                  << "NDCG" << std::setw(9) << "top-1" << std::setw(12) << "query [ms]\n";
+        for (const auto& row : table)
+          std::cout << std::left << std::setw(18) << row["method"].get<std::string>() << std::right << std::fixed
+                    << std::setprecision(3) << std::setw(9) << row["mean_ap"].get<double>() << std::setw(9)
+                    << row["ndcg"].get<double>() << std::setw(9) << row["top1_accuracy"].get<double>() << std::setw(12)
+                    << 1000 * row["mean_query_seconds"].get<double>() << "\n";
+      }
+      return 0;
+    };
+  });
+}
+
+}  // namespace mrf3d::cli

@@ -1,0 +1,38 @@
+#pragma once
+// Shared by `mrf3d index build`, `mrf3d retrieve` and `mrf3d eval retrieval`: the feature settings and reading a
+// query shape (mesh or point cloud) into SISI features.
+#include <chrono>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "mrf3d/io/read_mesh_or_point_cloud.h"
+#include "mrf3d/retrieval/compute_sisi_features.h"
+#include "mrf3d/util/random.h"
+
+namespace mrf3d::cli {
+
+// Mesh files a database folder may hold, and query files (meshes or clouds).
+inline const std::vector<std::string> kMeshExtensions{".obj", ".ply", ".off", ".stl"};
+inline const std::vector<std::string> kQueryExtensions{".obj", ".ply", ".off", ".stl", ".pcd"};
+
+// A query read from disk with its features.
+struct QueryShape {
+  MeshOrPointCloud data;       // the mesh, or the cloud when the file has no triangles
+  SisiFeatures features;       // its SISI features
+  double feature_seconds = 0;  // time to compute them
+};
+
+// Reads a query file and computes its features; every failure is an InputError naming the file.
+inline QueryShape read_query_shape(const std::filesystem::path& path, const SisiOptions& options, std::uint64_t seed) {
+  QueryShape q;
+  q.data = read_mesh_or_point_cloud(path);
+  Rng rng(seed);
+  const auto t0 = std::chrono::steady_clock::now();
+  q.features = q.data.mesh ? compute_sisi_features(*q.data.mesh, options, rng, path.string())
+                           : compute_sisi_features(q.data.cloud, options, rng, path.string());
+  q.feature_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return q;
+}
+
+}  // namespace mrf3d::cli
