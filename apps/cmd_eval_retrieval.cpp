@@ -2,6 +2,7 @@
 // category; precision–recall curves as CSV and PNG.
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -84,6 +85,7 @@ void register_eval_retrieval(Registration r) {
     run = [args, &common] {
       const RtfIndex index = RtfIndex::load(args->index);
       const int N = index.num_models();
+      const SisiOptions sisi = sisi_options_from_metadata(index.metadata(), args->index);
       std::vector<EvalMethod> methods;
       for (const auto& m : split_list(args->methods)) methods.push_back(make_method(m, index, args->index));
       if (methods.empty()) throw UsageError("eval retrieval: --methods is empty");
@@ -99,20 +101,22 @@ void register_eval_retrieval(Registration r) {
       std::vector<double> levels(kLevels);
       for (int l = 0; l < kLevels; ++l) levels[static_cast<std::size_t>(l)] = l / double(kLevels - 1);
       const std::size_t M = methods.size(), Q = files.size();
-      std::vector<double> ap(M * Q), ndcg(M * Q), secs(M * Q), feature_secs(Q);
+      std::vector<double> ap(M * Q), ndcg(M * Q), secs(M * Q), cpu(M * Q), feature_secs(Q);
       std::vector<std::string> top1(M * Q);
       std::vector<std::vector<double>> pr(M, std::vector<double>(kLevels, 0.0));
       {
         ProgressBar bar("queries", Q);
         for (std::size_t q = 0; q < Q; ++q) {
           const std::string source = files[q].path.string();
-          const QueryShape shape = read_query_shape(files[q].path, SisiOptions{}, derive_rng(common.seed, q)());
+          const QueryShape shape = read_query_shape(files[q].path, sisi, derive_rng(common.seed, q)());
           feature_secs[q] = shape.feature_seconds;
           int R = 0;
           for (int n = 0; n < N; ++n) R += index.model_category(n) == files[q].category;
           for (std::size_t m = 0; m < M; ++m) {
             const auto t0 = std::chrono::steady_clock::now();
+            const std::clock_t c0 = std::clock();
             const std::vector<double> s = methods[m].score(shape, source);
+            cpu[m * Q + q] = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
             secs[m * Q + q] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             std::vector<int> order(static_cast<std::size_t>(N));
             std::iota(order.begin(), order.end(), 0);
@@ -142,7 +146,8 @@ void register_eval_retrieval(Registration r) {
                          {"mean_ap", mean(ap, m)},
                          {"ndcg", mean(ndcg, m)},
                          {"top1_accuracy", static_cast<double>(correct) / Q},
-                         {"mean_query_seconds", mean(secs, m)}});
+                         {"mean_query_seconds", mean(secs, m)},
+                         {"mean_query_cpu_seconds", mean(cpu, m)}});
       }
       nlohmann::json result{{"index", args->index}, {"queries", Q},
                             {"database_models", N}, {"mean_feature_seconds", mean_feature},
@@ -181,12 +186,14 @@ void register_eval_retrieval(Registration r) {
         std::cout << Q << " queries, " << N << " database models, features " << std::setprecision(3) << mean_feature
                   << " s per query\n";
         std::cout << std::left << std::setw(18) << "method" << std::right << std::setw(9) << "MeanAP" << std::setw(9)
-                  << "NDCG" << std::setw(9) << "top-1" << std::setw(12) << "query [ms]\n";
+                  << "NDCG" << std::setw(9) << "top-1" << std::setw(12) << "query [ms]" << std::setw(10)
+                  << "CPU [ms]\n";
         for (const auto& row : table)
           std::cout << std::left << std::setw(18) << row["method"].get<std::string>() << std::right << std::fixed
                     << std::setprecision(3) << std::setw(9) << row["mean_ap"].get<double>() << std::setw(9)
                     << row["ndcg"].get<double>() << std::setw(9) << row["top1_accuracy"].get<double>() << std::setw(12)
-                    << 1000 * row["mean_query_seconds"].get<double>() << "\n";
+                    << 1000 * row["mean_query_seconds"].get<double>() << std::setw(10)
+                    << 1000 * row["mean_query_cpu_seconds"].get<double>() << "\n";
       }
       return 0;
     };

@@ -15,6 +15,7 @@ void register_index(Registration r) {
   struct Args {
     std::string db, out;
     RtfIndexOptions options;
+    SisiOptions sisi;
   };
   auto args = std::make_shared<Args>();
   CLI::App& group = command_group(r.root, "index", "Build and inspect shape-retrieval indexes");
@@ -40,13 +41,21 @@ void register_index(Registration r) {
   sub->add_option("--neighbours", o.neighbours, "k of the query's nearest-keypoint graph")->check(CLI::Range(1, 256));
   sub->add_option("--rerank", o.rerank_candidates, "Models re-ranked by the pairwise term (0 = all)")
       ->check(CLI::NonNegativeNumber);
+  sub->add_option("--samples", args->sisi.samples, "SISI surface samples (detector resolution)")
+      ->check(CLI::Range(100, 10000000));
+  sub->add_option("--min-response", args->sisi.min_response, "SISI smallest keypoint response")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--max-keypoints", args->sisi.max_keypoints, "SISI keypoints kept per shape (0 = all)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_flag("!--no-balance", args->options.balance_models, "Do not weight the unary by 1 / (model's features)");
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {
     run = [args, &common] {
       const auto t0 = std::chrono::steady_clock::now();
       const auto files = list_category_folders(args->db, kMeshExtensions, 2);
       RtfIndex index;
-      const SisiOptions sisi;
+      const SisiOptions& sisi = args->sisi;
+      index.set_metadata(sisi_metadata(sisi));
       std::int64_t features = 0;
       {
         ProgressBar bar("features", files.size());

@@ -25,7 +25,8 @@ void register_retrieve(Registration r) {
   sub->callback([args, &run = r.run, &common = r.common] {
     run = [args, &common] {
       const RtfIndex index = RtfIndex::load(args->index);
-      const QueryShape q = read_query_shape(args->query, SisiOptions{}, common.seed);
+      const QueryShape q =
+          read_query_shape(args->query, sisi_options_from_metadata(index.metadata(), args->index), common.seed);
       const auto t0 = std::chrono::steady_clock::now();
       RtfSearchStats stats;
       const auto hits = naming_input(args->query, [&] {

@@ -3,11 +3,13 @@
 // query shape (mesh or point cloud) into SISI features.
 #include <chrono>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "mrf3d/io/read_mesh_or_point_cloud.h"
 #include "mrf3d/retrieval/compute_sisi_features.h"
+#include "mrf3d/util/error.h"
 #include "mrf3d/util/random.h"
 
 namespace mrf3d::cli {
@@ -15,6 +17,26 @@ namespace mrf3d::cli {
 // Mesh files a database folder may hold, and query files (meshes or clouds).
 inline const std::vector<std::string> kMeshExtensions{".obj", ".ply", ".off", ".stl"};
 inline const std::vector<std::string> kQueryExtensions{".obj", ".ply", ".off", ".stl", ".pcd"};
+
+// The SISI settings an index was built with travel in its metadata (JSON) so queries get the same features.
+inline std::string sisi_metadata(const SisiOptions& o) {
+  return nlohmann::json{
+      {"sisi", {{"samples", o.samples}, {"min_response", o.min_response}, {"max_keypoints", o.max_keypoints}}}}
+      .dump();
+}
+inline SisiOptions sisi_options_from_metadata(const std::string& text, const std::string& source) {
+  SisiOptions o;
+  if (text.empty()) return o;
+  try {
+    const auto j = nlohmann::json::parse(text).at("sisi");
+    o.samples = j.at("samples").get<int>();
+    o.min_response = j.at("min_response").get<double>();
+    o.max_keypoints = j.at("max_keypoints").get<int>();
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(source, "metadata", std::string("bad feature settings: ") + e.what());
+  }
+  return o;
+}
 
 // A query read from disk with its features.
 struct QueryShape {

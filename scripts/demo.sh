@@ -27,4 +27,21 @@ echo "== 3. capture: a 40-frame hand-held orbit (depth + colour), then fuse it w
 "$MRF3D" capture "$MESH" --mode orbit --frames 40 --size 0.25 --seed 7 --out "$OUT/milk_orbit"
 "$MRF3D" fuse "$OUT/milk_orbit" --track --out "$OUT/milk_orbit_fused.ply"
 echo
+echo "== 4. retrieval (seed ch. 2): index 3 procedural shapes of each of 4 categories, scan held-out ones, search"
+python3 scripts/make_demo_shapes.py "$OUT/shapes" 4 1
+rm -rf "$OUT/retrieval_db" && mkdir -p "$OUT/retrieval_db"
+for dir in "$OUT"/shapes/*/; do
+  cat=$(basename "$dir")
+  mkdir -p "$OUT/retrieval_db/$cat"
+  cp "$dir$cat"[012].obj "$OUT/retrieval_db/$cat/"      # variant 3 of each category stays out of the index
+done
+"$MRF3D" index build --db "$OUT/retrieval_db" --out "$OUT/shapes.idx" --trees 32 --seed 7
+for cat in ring table; do
+  "$MRF3D" scan --mesh "$OUT/shapes/$cat/${cat}3.obj" --views 3 --seed 7 --out "$OUT/${cat}3_scan.ply" --json > /dev/null
+  echo "-- query: a 3-view noisy scan of ${cat}3 (a $cat not in the index)"
+  "$MRF3D" retrieve --index "$OUT/shapes.idx" "$OUT/${cat}3_scan.ply" --top 5
+done
+echo "-- query: the milk-carton scan of step 1 (no carton in the index; the nearest category is box)"
+"$MRF3D" retrieve --index "$OUT/shapes.idx" "$OUT/milk_scan.ply" --top 5
+echo
 echo "Outputs are in $OUT/ (PLY meshes open in MeshLab or Open3D)."

@@ -79,7 +79,7 @@ void write_options(BinaryWriter& w, const RtfIndexOptions& o) {
   for (int v : {o.unary_trees, o.unary_depth, o.voxel_grid, o.voxel_trees, o.voxel_depth, o.split.num_directions,
                 o.split.thresholds_per_direction, o.split.nonzeros, o.split.mean_difference_directions,
                 static_cast<int>(o.optimize_threshold), o.max_eval_samples, o.max_features_per_model, o.neighbours,
-                o.rerank_candidates})
+                o.rerank_candidates, static_cast<int>(o.balance_models)})
     w.write_pod<std::int32_t>(v);
   w.write_pod<float>(o.sample_fraction);
   w.write_pod<double>(o.lambda);
@@ -93,6 +93,7 @@ RtfIndexOptions read_options(BinaryReader& r) {
   o.optimize_threshold = r.read_pod<std::int32_t>() != 0;
   for (int* v : {&o.max_eval_samples, &o.max_features_per_model, &o.neighbours, &o.rerank_candidates})
     *v = r.read_pod<std::int32_t>();
+  o.balance_models = r.read_pod<std::int32_t>() != 0;
   o.sample_fraction = r.read_pod<float>();
   o.lambda = r.read_pod<double>();
   try {
@@ -170,6 +171,11 @@ void RtfIndex::build(const RtfIndexOptions& options, Rng& rng, const std::functi
   unary_ =
       train_trees(X, labels, N, options.unary_trees, options.unary_depth, options.sample_fraction, options, unary_rng);
   num_training_features_ = total;
+  model_weights_.assign(static_cast<std::size_t>(N), 1.0f);
+  if (options.balance_models)
+    for (int n = 0; n < N; ++n)
+      model_weights_[static_cast<std::size_t>(n)] = static_cast<float>(
+          static_cast<double>(total) / N / static_cast<double>(keep[static_cast<std::size_t>(n)].size()));
   X.resize(0, 0);
   if (progress) progress(1, steps);
   // Voxel forests, one per model.
@@ -209,6 +215,7 @@ void RtfIndex::unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, Ro
                           for (std::size_t c = 0; c < leaf.classes.size(); ++c)
                             out[leaf.classes[c]] += w * leaf.probabilities[c];
                         }
+                        for (int n = 0; n < N; ++n) out[n] *= model_weights_[static_cast<std::size_t>(n)];
                       }
                     });
 }
@@ -330,6 +337,8 @@ void RtfIndex::save(const std::filesystem::path& path) const {
     for (int a = 0; a < 3; ++a) out.write_pod<float>(box_min_[static_cast<std::size_t>(n)][a]);
     for (int a = 0; a < 3; ++a) out.write_pod<float>(box_size_[static_cast<std::size_t>(n)][a]);
   }
+  out.write_vector<float>(model_weights_);
+  out.write_string(metadata_);
   out.write_pod<std::uint64_t>(raw.size());
   out.write_vector<std::uint8_t>(packed);
   write_binary_file(path, kIndexFormat, kIndexVersion, out);
@@ -356,6 +365,10 @@ RtfIndex RtfIndex::load(const std::filesystem::path& path) {
         (idx.box_size_.back().array() < 0).any())
       in.fail("model " + std::to_string(n), "bad bounding box");
   }
+  idx.model_weights_ = in.read_vector<float>(N, "model weights");
+  for (float w : idx.model_weights_)
+    if (!(w > 0.0f) || !std::isfinite(w)) in.fail("model weights", "not positive and finite");
+  idx.metadata_ = in.read_string();
   const auto raw_size = in.read_pod<std::uint64_t>();
   const std::vector<std::uint8_t> packed = in.read_vector<std::uint8_t>();
   in.expect_end();

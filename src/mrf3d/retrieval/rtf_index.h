@@ -51,6 +51,8 @@ struct RtfIndexOptions {
   double lambda = 0.9;         // λ of H = λI + (1 − λ)V
   int neighbours = 8;          // k of the query's k-nearest-keypoint graph
   int rerank_candidates = 32;  // models re-ranked by the pairwise term (0 = all)
+  bool balance_models = true;  // weight model n's unary column by F̄ / F_n (F_n: its training features), so models
+                               // with many keypoints do not collect probability mass from every query (hubs)
 };
 
 // One ranked database model.
@@ -106,6 +108,9 @@ class RtfIndex {
   const std::string& model_category(int n) const { return categories_.at(static_cast<std::size_t>(n)); }
   const RtfIndexOptions& options() const noexcept { return options_; }
   std::int64_t num_training_features() const noexcept { return num_training_features_; }
+  // Free text stored with the index (e.g. the feature settings the application used); saved and loaded as is.
+  const std::string& metadata() const noexcept { return metadata_; }
+  void set_metadata(std::string text) { metadata_ = std::move(text); }
 
   // Unary scores μ (n × num_models()): row i = mean leaf histogram of descriptors.row(i) over the unary trees.
   void unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, RowMatrixXf& mu) const;
@@ -121,6 +126,8 @@ class RtfIndex {
   std::vector<LinearSplitTree> unary_;               // the unary forest's trees (classes = model ids)
   std::vector<std::vector<LinearSplitTree>> voxel_;  // per model: its voxel forest's trees (classes = voxel ids)
   std::int64_t num_training_features_ = 0;           // features the unary forest was trained on
+  std::vector<float> model_weights_;                 // per model: unary column weight (1, or F̄ / F_n balanced)
+  std::string metadata_;                             // application text
   // Added features, dropped by build():
   std::vector<RowMatrixXf> pending_descriptors_;  // per model
   std::vector<Points3f> pending_positions_;       // per model

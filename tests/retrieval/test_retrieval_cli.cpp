@@ -1,0 +1,137 @@
+// mrf3d index build / retrieve / eval retrieval end to end: a noise-free scan of a database model ranks its own
+// category first; bad input → message, exit 1, nothing written.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "test_data.h"
+
+namespace fs = std::filesystem;
+using mrf3d::test::run_cli;
+
+namespace {
+
+const char* const kCategories[] = {"Mug", "Sword", "Bed", "Fish"};
+
+// A small database from the shared SHREC-style meshes: 3 models of each of 4 categories (symbolic links).
+fs::path small_database(const fs::path& dir) {
+  const fs::path src = mrf3d::test::shared_data() / "meshes/shapedb_infomr";
+  for (const char* c : kCategories) {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(src / c)) files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    fs::create_directories(dir / "db" / c);
+    for (std::size_t i = 0; i < 3 && i < files.size(); ++i)
+      fs::create_symlink(files[i], dir / "db" / c / files[i].filename());
+  }
+  return dir / "db";
+}
+
+bool have_data() { return fs::exists(mrf3d::test::shared_data() / "meshes/shapedb_infomr/Mug"); }
+
+}  // namespace
+
+TEST(RetrievalCli, NoiseFreeScanRanksItsCategoryFirst) {
+  if (!have_data()) GTEST_SKIP() << "shapedb_infomr not found";
+  const fs::path dir = mrf3d::test::fresh_temp_dir("retrieval_cli");
+  const fs::path db = small_database(dir);
+  const std::string idx = (dir / "db.idx").string();
+  auto r = run_cli({"index", "build", "--db", db.string(), "--out", idx, "--trees", "32", "--seed", "3", "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto built = nlohmann::json::parse(r.out);
+  EXPECT_EQ(built["models"], 12);
+  EXPECT_EQ(built["categories"], 4);
+  EXPECT_GT(built["index_bytes"].get<double>(), 0);
+
+  int first = 0, total = 0;
+  fs::create_directories(dir / "queries");
+  for (const char* c : {"Mug", "Sword"}) {
+    const fs::path model = *fs::directory_iterator(db / c);  // any indexed model of the category
+    const std::string scan = (dir / "queries" / (std::string(c) + ".ply")).string();
+    r = run_cli({"scan", "--mesh", model.string(), "--out", scan, "--views", "4", "--no-noise", "--seed", "5"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    r = run_cli({"retrieve", "--index", idx, scan, "--top", "3", "--json"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto res = nlohmann::json::parse(r.out);
+    ASSERT_EQ(res["results"].size(), 3u);
+    first += res["results"][0]["category"] == c;
+    ++total;
+    fs::create_directories(dir / "qset" / c);
+    fs::copy_file(scan, dir / "qset" / c / "scan.ply");
+  }
+  EXPECT_EQ(first, total);
+
+  // eval retrieval on these two queries: every output written, MeanAP in [0, 1].
+  const fs::path out = dir / "eval";
+  r = run_cli(
+      {"eval", "retrieval", "--index", idx, "--queries", (dir / "qset").string(), "--out", out.string(), "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto ev = nlohmann::json::parse(r.out);
+  ASSERT_EQ(ev["methods"].size(), 2u);
+  for (const auto& m : ev["methods"]) {
+    EXPECT_GE(m["mean_ap"].get<double>(), 0.0);
+    EXPECT_LE(m["mean_ap"].get<double>(), 1.0);
+    EXPECT_GT(m["ndcg"].get<double>(), 0.0);
+  }
+  for (const char* f : {"results.json", "per_query.csv", "pr_curves.csv", "pr_curves.png"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+
+  // Bad queries: empty mesh, a too-small cloud; an unknown method; a query category not in the index.
+  const fs::path empty = dir / "empty.obj", tiny = dir / "tiny.pcd";
+  std::ofstream(empty) << "# no geometry\n";
+  {
+    std::ofstream t(tiny);
+    t << "VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 5\nHEIGHT 1\nPOINTS 5\nDATA ascii\n";
+    for (int i = 0; i < 5; ++i) t << i << " 0 0\n";
+  }
+  for (const fs::path& q : {empty, tiny}) {
+    r = run_cli({"retrieve", "--index", idx, q.string()});
+    EXPECT_EQ(r.exit_code, 1) << q;
+    EXPECT_NE(r.err.find(q.filename().string()), std::string::npos) << r.err;
+  }
+  r = run_cli({"eval", "retrieval", "--index", idx, "--queries", (dir / "qset").string(), "--out",
+               (dir / "eval2").string(), "--methods", "nope"});
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_FALSE(fs::exists(dir / "eval2"));
+  fs::create_directories(dir / "qset" / "Rocket");
+  fs::copy_file(dir / "queries" / "Mug.ply", dir / "qset" / "Rocket" / "x.ply");
+  r = run_cli(
+      {"eval", "retrieval", "--index", idx, "--queries", (dir / "qset").string(), "--out", (dir / "eval3").string()});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("Rocket"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "eval3"));
+}
+
+TEST(RetrievalCli, BadDatabaseAndIndexFiles) {
+  const fs::path dir = mrf3d::test::fresh_temp_dir("retrieval_cli_bad");
+  // A database folder with no models.
+  fs::create_directories(dir / "empty_db" / "Mug");
+  auto r = run_cli({"index", "build", "--db", (dir / "empty_db").string(), "--out", (dir / "a.idx").string()});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("no shape files"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "a.idx"));
+  // A category with one model.
+  fs::create_directories(dir / "one_db" / "A");
+  fs::create_directories(dir / "one_db" / "B");
+  const fs::path milk = mrf3d::test::repo_root() / "data/embedded/meshes/milk.ply";
+  fs::copy_file(milk, dir / "one_db" / "A" / "m1.ply");
+  fs::copy_file(milk, dir / "one_db" / "A" / "m2.ply");
+  fs::copy_file(milk, dir / "one_db" / "B" / "m3.ply");
+  r = run_cli({"index", "build", "--db", (dir / "one_db").string(), "--out", (dir / "b.idx").string()});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("one_db/B"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "b.idx"));
+  // Index files that are not indexes: garbage, empty; retrieve and eval exit 1 naming the file.
+  std::ofstream(dir / "garbage.idx") << "not an index at all";
+  std::ofstream(dir / "empty.idx");
+  for (const char* f : {"garbage.idx", "empty.idx"}) {
+    r = run_cli({"retrieve", "--index", (dir / f).string(), milk.string()});
+    EXPECT_EQ(r.exit_code, 1);
+    EXPECT_NE(r.err.find(f), std::string::npos) << r.err;
+    r = run_cli({"eval", "retrieval", "--index", (dir / f).string(), "--queries", (dir / "one_db").string(), "--out",
+                 (dir / "ev").string()});
+    EXPECT_EQ(r.exit_code, 1);
+    EXPECT_FALSE(fs::exists(dir / "ev"));
+  }
+}
