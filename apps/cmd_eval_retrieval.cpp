@@ -44,10 +44,11 @@ std::vector<double> hits_to_scores(const std::vector<RetrievalHit>& hits, int nu
 // multiview-depth) plug in here: build their ShapeIndex (retrieval/shape_index.h) over the same database, save it
 // as <IDX>.<method>, and add a branch that loads it with read_shape_index and returns its score(query) re-ordered
 // to the RTF index's models (match by model_name).
-EvalMethod make_method(const std::string& name, const RtfIndex& index, const std::string& /*index_path*/) {
+EvalMethod make_method(const std::string& name, const RtfIndex& index, const std::string& /*index_path*/,
+                       double rtf_lambda) {
   const int N = index.num_models();
   if (name == "rtf" || name == "rtf-unary") {
-    const double lambda = name == "rtf" ? -1.0 : 1.0;
+    const double lambda = name == "rtf" ? rtf_lambda : 1.0;
     return {name, [&index, lambda, N](const QueryShape& q, const std::string& source) {
               return naming_input(source, [&] {
                 return hits_to_scores(index.search(q.features.descriptors, q.features.positions, N, lambda), N);
@@ -70,6 +71,7 @@ std::vector<std::string> split_list(const std::string& s) {
 void register_eval_retrieval(Registration r) {
   struct Args {
     std::string index, queries, out, methods = "rtf,rtf-unary";
+    double lambda = -1;
   };
   auto args = std::make_shared<Args>();
   CLI::App& group = command_group(r.root, "eval", "Benchmarks with the project's metrics");
@@ -78,6 +80,8 @@ void register_eval_retrieval(Registration r) {
   sub->add_option("--queries", args->queries, "Query folder: one sub-folder per category of meshes / clouds")
       ->required();
   sub->add_option("--methods", args->methods, "Comma-separated methods (rtf, rtf-unary)");
+  sub->add_option("--lambda", args->lambda, "λ of the rtf method (default: the index's)")
+      ->check(CLI::Range(0.001, 1.0));
   sub->add_option("--out", args->out, "Output folder: results.json, per_query.csv, pr_curves.csv, pr_curves.png")
       ->required();
   add_common_options(*sub, r.common);
@@ -87,7 +91,8 @@ void register_eval_retrieval(Registration r) {
       const int N = index.num_models();
       const SisiOptions sisi = sisi_options_from_metadata(index.metadata(), args->index);
       std::vector<EvalMethod> methods;
-      for (const auto& m : split_list(args->methods)) methods.push_back(make_method(m, index, args->index));
+      for (const auto& m : split_list(args->methods))
+        methods.push_back(make_method(m, index, args->index, args->lambda));
       if (methods.empty()) throw UsageError("eval retrieval: --methods is empty");
       const auto files = list_category_folders(args->queries, kQueryExtensions, 1);
       for (const auto& f : files) {
