@@ -56,5 +56,8 @@ void register_compare(Registration r);
 void register_gmm(Registration r);
 void register_denoise(Registration r);
 void register_garment(Registration r);
+void register_index(Registration r);
+void register_retrieve(Registration r);
+void register_eval_retrieval(Registration r);
 
 }  // namespace mrf3d::cli

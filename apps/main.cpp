@@ -57,6 +57,9 @@ int main(int argc, char** argv) {
   register_gmm(reg);
   register_denoise(reg);
   register_garment(reg);
+  register_index(reg);
+  register_retrieve(reg);
+  register_eval_retrieval(reg);
 
   try {
     app.parse(argc, argv);
