@@ -25,6 +25,7 @@ namespace {
 void check_options(const SisiOptions& o) {
   auto bad = [](const std::string& what) { throw Error("compute_sisi_features: invalid option: " + what); };
   if (o.samples < 50) bad("samples < 50");
+  if (o.descriptor_oversampling < 1) bad("descriptor_oversampling < 1");
   if (o.min_points < 10) bad("min_points < 10");
   if (o.normal_neighbours < 3) bad("normal_neighbours < 3");
   if (!(o.smoothing_width > 0) || !std::isfinite(o.smoothing_width)) bad("smoothing_width must be > 0");
@@ -169,7 +170,8 @@ struct Candidate {
   float response;  // |D_s|
 };
 
-SisiFeatures features_from_samples(const Points3f& samples, const SisiOptions& o, const std::string& source) {
+SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dense, const SisiOptions& o,
+                                   const std::string& source) {
   const Eigen::Index n = samples.rows();
   if (n < o.min_points)
     throw InputError(source, "",
@@ -281,7 +283,8 @@ SisiFeatures features_from_samples(const Points3f& samples, const SisiOptions& o
                          " is below min_response " + std::to_string(o.min_response) + " or has no local maximum (" +
                          std::to_string(n) + " surface samples)");
 
-  // Descriptors.
+  // Descriptors, over the denser sample set.
+  const KdTree3f dense_tree(dense);
   const int m = static_cast<int>(kept.size());
   const int rb = o.radial_bins, eb = o.elevation_bins;
   SisiFeatures f;
@@ -299,7 +302,7 @@ SisiFeatures features_from_samples(const Points3f& samples, const SisiOptions& o
       const float sc = sigma[static_cast<std::size_t>(c.level)];
       const Eigen::Vector3f p = samples.row(c.sample).transpose();
       const float radius = static_cast<float>(o.support_radius) * sc;
-      const auto nb = tree.radius_search(p, radius);
+      const auto nb = dense_tree.radius_search(p, radius);
       // PCA normal over the inner neighbourhood (sorted by distance: a prefix).
       const float nr2 = static_cast<float>(o.normal_radius * o.normal_radius) * sc * sc;
       Eigen::Vector3d sum = Eigen::Vector3d::Zero();
@@ -307,7 +310,7 @@ SisiFeatures features_from_samples(const Points3f& samples, const SisiOptions& o
       int count = 0;
       for (const auto& [j, d2] : nb) {
         if (d2 > nr2) break;
-        const Eigen::Vector3d q = (samples.row(j).transpose() - p).cast<double>();
+        const Eigen::Vector3d q = (dense.row(j).transpose() - p).cast<double>();
         sum += q;
         sq.noalias() += q * q.transpose();
         ++count;
@@ -322,13 +325,13 @@ SisiFeatures features_from_samples(const Points3f& samples, const SisiOptions& o
       }
       // Sign: towards the side with less of the support's surface.
       double elevation_sum = 0;
-      for (const auto& [j, d2] : nb) elevation_sum += normal.dot(samples.row(j).transpose() - p);
+      for (const auto& [j, d2] : nb) elevation_sum += normal.dot(dense.row(j).transpose() - p);
       if (elevation_sum > 0) normal = -normal;
       // Bilinearly binned spin image.
       float* hist = f.descriptors.row(a).data();
       const float inv_r = 1.0f / radius;
       for (const auto& [j, d2] : nb) {
-        const Eigen::Vector3f d = samples.row(j).transpose() - p;
+        const Eigen::Vector3f d = dense.row(j).transpose() - p;
         const float beta = normal.dot(d) * inv_r;
         const float alpha = std::sqrt(std::max(0.0f, d2 * inv_r * inv_r - beta * beta));
         const float ac = std::min(alpha, 1.0f) * static_cast<float>(rb) - 0.5f;
@@ -375,8 +378,8 @@ SisiFeatures compute_sisi_features(const TriangleMesh& mesh, const SisiOptions& 
   }
   if (!(area > 0) || !std::isfinite(area))
     throw InputError(source, "", "empty mesh (zero surface area): cannot compute features");
-  const Points3f dense = sample_surface(mesh, 4 * options.samples, rng);
-  return features_from_samples(thin_to_uniform(dense, options.samples), options, source);
+  const Points3f dense = sample_surface(mesh, options.descriptor_oversampling * options.samples, rng);
+  return features_from_samples(thin_to_uniform(dense, options.samples), dense, options, source);
 }
 
 SisiFeatures compute_sisi_features(const PointCloud& cloud, const SisiOptions& options, Rng& /*rng*/,
@@ -386,7 +389,10 @@ SisiFeatures compute_sisi_features(const PointCloud& cloud, const SisiOptions& o
     throw InputError(source, "",
                      "point cloud too small for features: " + std::to_string(cloud.size()) + " points, need " +
                          std::to_string(options.min_points));
-  return features_from_samples(thin_to_uniform(cloud.points(), options.samples), options, source);
+  const Points3f dense = cloud.size() > options.descriptor_oversampling * options.samples
+                             ? thin_to_uniform(cloud.points(), options.descriptor_oversampling * options.samples)
+                             : cloud.points();
+  return features_from_samples(thin_to_uniform(dense, options.samples), dense, options, source);
 }
 
 }  // namespace mrf3d

@@ -40,21 +40,22 @@ namespace mrf3d {
 using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 struct SisiOptions {
-  int samples = 4000;            // surface samples after thinning (the detector's resolution)
-  int min_points = 200;          // fewer input points (cloud) or thinned samples → "point cloud too small"
-  int normal_neighbours = 12;    // k of the per-sample PCA normals used by the detector
-  double smoothing_width = 1.0;  // τ of one smoothing step, in units of the sample spacing h
-  double sigma_min = 2.0;        // σ of level 0, in units of h
-  int levels_per_octave = 3;     // scale levels per doubling of σ
-  int levels = 9;                // smoothed levels (levels − 1 displacement levels; extrema on the inner ones)
-  int k_extremum = 10;           // spatial neighbours an extremum must beat at each of its three levels
-  double min_response = 0.02;    // smallest |D| of a keypoint (dimensionless)
-  double nms_radius = 1.0;       // non-maximum suppression radius, in units of the keypoint's σ
-  int max_keypoints = 256;       // strongest keypoints kept (0 = all)
-  double support_radius = 3.0;   // spin-image support radius, in units of the keypoint's σ
-  double normal_radius = 1.5;    // keypoint normal neighbourhood radius, in units of its σ
-  int radial_bins = 16;          // spin-image bins along α
-  int elevation_bins = 8;        // spin-image bins along β
+  int samples = 4000;               // surface samples after thinning (the detector's resolution)
+  int descriptor_oversampling = 4;  // spin images count the samples of a set this many times denser (less noise)
+  int min_points = 200;             // fewer input points (cloud) or thinned samples → "point cloud too small"
+  int normal_neighbours = 12;       // k of the per-sample PCA normals used by the detector
+  double smoothing_width = 1.0;     // τ of one smoothing step, in units of the sample spacing h
+  double sigma_min = 2.0;           // σ of level 0, in units of h
+  int levels_per_octave = 3;        // scale levels per doubling of σ
+  int levels = 9;                   // smoothed levels (levels − 1 displacement levels; extrema on the inner ones)
+  int k_extremum = 6;               // spatial neighbours an extremum must beat at each of its three levels
+  double min_response = 0.01;       // smallest |D| of a keypoint (dimensionless)
+  double nms_radius = 0.5;          // non-maximum suppression radius, in units of the keypoint's σ
+  int max_keypoints = 256;          // strongest keypoints kept (0 = all)
+  double support_radius = 3.0;      // spin-image support radius, in units of the keypoint's σ
+  double normal_radius = 1.5;       // keypoint normal neighbourhood radius, in units of its σ
+  int radial_bins = 16;             // spin-image bins along α
+  int elevation_bins = 8;           // spin-image bins along β
 };
 
 struct SisiFeatures {
