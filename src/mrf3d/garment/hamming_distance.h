@@ -1,0 +1,44 @@
+#pragma once
+// Distances between garment codes (seed §4.3.3).
+//   eq. 4.3  D(a, b) = min_s ‖R_s a ⊕ b‖₁ over the Φ sector shifts s, where R_s a = rotate_sectors(a, s);
+//   eq. 4.4  D_w(a, b) = wᵀ(R_ŝ a ⊕ b) with ŝ the shift that minimises eq. 4.3 (ties: the smallest s).
+// With the sector-major layout of garment_code.h a shift is a word offset: each shift costs words() XORs and
+// popcounts (AVX-512 VPOPCNTQ where the CPU has it, else the POPCNT instruction; chosen at run time).
+// `a` is the code that is turned (a database entry); `b` stays fixed (the query), so weights are in b's frame.
+#include <cstdint>
+#include <span>
+
+#include "mrf3d/garment/garment_code.h"
+
+namespace mrf3d {
+
+// Plain Hamming distance of every shift: out[s] = ‖R_s a ⊕ b‖₁ for s = 0 … Φ−1. `b2` is b repeated twice
+// (2·words() words, see double_code), so that every shift reads one contiguous window.
+void hamming_all_shifts(const std::uint64_t* a, const std::uint64_t* b2, const GarmentCodeLayout& layout, int* out);
+
+// b followed by b again (the input of hamming_all_shifts).
+GarmentCode double_code(std::span<const std::uint64_t> b);
+
+// Eq. 4.3. Inputs: a, b with layout.words() words each. Output: the distance; *best_shift (if given) = ŝ.
+// Throws mrf3d::Error if a size does not match the layout.
+int rotation_invariant_hamming(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,
+                               const GarmentCodeLayout& layout, int* best_shift = nullptr);
+
+// ‖R_s a ⊕ b‖₁ for one shift s (any integer; taken mod Φ).
+int hamming_at_shift(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,
+                     const GarmentCodeLayout& layout, int shift);
+
+// wᵀ(R_s a ⊕ b) for one shift; `weights` has layout.words()·64 entries indexed by GarmentCodeLayout::weight_index
+// (padding bits are never set, so their weights do not matter). Throws mrf3d::Error on a size mismatch.
+float weighted_hamming_at_shift(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,
+                                const GarmentCodeLayout& layout, int shift, std::span<const float> weights);
+
+// Eq. 4.4 at the shift ŝ of eq. 4.3; *best_shift (if given) = ŝ.
+float weighted_rotation_invariant_hamming(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,
+                                          const GarmentCodeLayout& layout, std::span<const float> weights,
+                                          int* best_shift = nullptr);
+
+// Which kernel hamming_all_shifts uses on this CPU: "avx512-vpopcntdq", "popcnt" or "portable".
+const char* hamming_kernel_name();
+
+}  // namespace mrf3d

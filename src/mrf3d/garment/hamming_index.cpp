@@ -1,0 +1,169 @@
+#include "mrf3d/garment/hamming_index.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "mrf3d/garment/hamming_distance.h"
+#include "mrf3d/util/binary_file.h"
+#include "mrf3d/util/error.h"
+
+namespace mrf3d {
+
+namespace {
+
+struct Hit {
+  float distance;     // plain or weighted
+  std::int64_t slot;  // position in the index (insertion order)
+  int shift;          // ŝ
+  bool operator<(const Hit& o) const { return distance < o.distance || (distance == o.distance && slot < o.slot); }
+};
+
+// Keeps the k best hits seen (a max-heap on (distance, slot)).
+class TopK {
+ public:
+  explicit TopK(int k) : k_(static_cast<std::size_t>(k)) { heap_.reserve(k_ + 1); }
+  float worst() const { return heap_.size() < k_ ? std::numeric_limits<float>::infinity() : heap_.front().distance; }
+  void push(const Hit& h) {
+    if (heap_.size() < k_) {
+      heap_.push_back(h);
+      std::push_heap(heap_.begin(), heap_.end());
+    } else if (h < heap_.front()) {
+      std::pop_heap(heap_.begin(), heap_.end());
+      heap_.back() = h;
+      std::push_heap(heap_.begin(), heap_.end());
+    }
+  }
+  std::vector<Hit>& hits() { return heap_; }
+
+ private:
+  std::size_t k_;
+  std::vector<Hit> heap_;
+};
+
+}  // namespace
+
+HammingIndex::HammingIndex(const GarmentCodeLayout& layout) : layout_(layout) { validate_layout(layout_); }
+
+void HammingIndex::add(std::span<const std::uint64_t> codes, std::span<const std::int64_t> ids) {
+  const std::size_t w = static_cast<std::size_t>(words());
+  if (codes.size() != ids.size() * w)
+    throw Error("HammingIndex::add: " + std::to_string(codes.size()) + " words for " + std::to_string(ids.size()) +
+                " ids; expected " + std::to_string(ids.size() * w));
+  codes_.insert(codes_.end(), codes.begin(), codes.end());
+  ids_.insert(ids_.end(), ids.begin(), ids.end());
+}
+
+void HammingIndex::set_weights(std::vector<float> weights) {
+  if (!weights.empty()) {
+    if (weights.size() != static_cast<std::size_t>(words()) * 64)
+      throw Error("HammingIndex::set_weights: " + std::to_string(weights.size()) + " weights, the layout needs " +
+                  std::to_string(words() * 64));
+    for (const float v : weights)
+      if (!(v >= 0) || !std::isfinite(v)) throw Error("HammingIndex::set_weights: weights must be finite and >= 0");
+  }
+  weights_ = std::move(weights);
+}
+
+void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::span<float> distances,
+                          std::span<std::int64_t> labels, HammingMetric metric, std::span<int> shifts) const {
+  const std::size_t w = static_cast<std::size_t>(words());
+  if (k < 1) throw Error("HammingIndex::search: k must be at least 1");
+  if (queries.size() % w != 0)
+    throw Error("HammingIndex::search: the queries are not a whole number of " + std::to_string(w) + "-word codes");
+  const std::size_t nq = queries.size() / w, kk = static_cast<std::size_t>(k);
+  if (distances.size() != nq * kk || labels.size() != nq * kk || (!shifts.empty() && shifts.size() != nq * kk))
+    throw Error("HammingIndex::search: output arrays must hold queries × k = " + std::to_string(nq * kk) + " values");
+  if (metric == HammingMetric::weighted && weights_.empty())
+    throw Error("HammingIndex::search: the weighted metric needs weights (learn them first)");
+  const std::int64_t n = ntotal();
+  const std::int64_t block = 2048;
+  const std::int64_t blocks = (n + block - 1) / block;
+  const int sectors = layout_.sectors;
+  for (std::size_t q = 0; q < nq; ++q) {
+    const std::span<const std::uint64_t> query = queries.subspan(q * w, w);
+    const GarmentCode q2 = double_code(query);
+    std::vector<std::vector<Hit>> partial(static_cast<std::size_t>(blocks));
+    tbb::parallel_for(std::int64_t{0}, blocks, [&](std::int64_t b) {
+      TopK top(k);
+      std::vector<int> d(static_cast<std::size_t>(sectors));
+      const std::int64_t end = std::min(n, (b + 1) * block);
+      for (std::int64_t i = b * block; i < end; ++i) {
+        const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
+        hamming_all_shifts(a, q2.data(), layout_, d.data());
+        const int s = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
+        float dist = static_cast<float>(d[static_cast<std::size_t>(s)]);
+        if (metric == HammingMetric::weighted)
+          dist = weighted_hamming_at_shift(std::span(a, w), query, layout_, s, weights_);
+        if (dist <= top.worst()) top.push(Hit{dist, i, s});
+      }
+      partial[static_cast<std::size_t>(b)] = std::move(top.hits());
+    });
+    std::vector<Hit> all;
+    for (auto& p : partial) all.insert(all.end(), p.begin(), p.end());
+    std::sort(all.begin(), all.end());
+    for (std::size_t j = 0; j < kk; ++j) {
+      const std::size_t o = q * kk + j;
+      if (j < all.size()) {
+        distances[o] = all[j].distance;
+        labels[o] = ids_[static_cast<std::size_t>(all[j].slot)];
+        if (!shifts.empty()) shifts[o] = all[j].shift;
+      } else {
+        distances[o] = std::numeric_limits<float>::infinity();
+        labels[o] = -1;
+        if (!shifts.empty()) shifts[o] = 0;
+      }
+    }
+  }
+}
+
+void HammingIndex::reset() {
+  codes_.clear();
+  ids_.clear();
+}
+
+void HammingIndex::save(const std::filesystem::path& path) const {
+  BinaryWriter out;
+  out.write_pod<std::int32_t>(layout_.layers);
+  out.write_pod<std::int32_t>(layout_.rings);
+  out.write_pod<std::int32_t>(layout_.sectors);
+  out.write_pod<std::uint64_t>(static_cast<std::uint64_t>(ntotal()));
+  out.write_vector<std::uint64_t>(codes_);
+  out.write_vector<std::int64_t>(ids_);
+  out.write_vector<float>(weights_);
+  out.write_string(metadata);
+  write_binary_file(path, kFormat, kVersion, out);
+}
+
+HammingIndex HammingIndex::load(const std::filesystem::path& path) {
+  BinaryReader in = read_binary_file(path, kFormat, kVersion);
+  GarmentCodeLayout l;
+  l.layers = in.read_pod<std::int32_t>();
+  l.rings = in.read_pod<std::int32_t>();
+  l.sectors = in.read_pod<std::int32_t>();
+  try {
+    validate_layout(l);
+  } catch (const Error& e) {
+    in.fail("layout", e.what());
+  }
+  HammingIndex index(l);
+  const std::uint64_t n = in.read_pod<std::uint64_t>();
+  if (n > (in.remaining() / 8) / static_cast<std::uint64_t>(l.words()))
+    in.fail("ntotal", std::to_string(n) + " codes cannot fit in the file");
+  index.codes_ = in.read_vector<std::uint64_t>(static_cast<std::int64_t>(n * l.words()), "codes");
+  index.ids_ = in.read_vector<std::int64_t>(static_cast<std::int64_t>(n), "ids");
+  std::vector<float> weights = in.read_vector<float>(-1, "weights");
+  try {
+    index.set_weights(std::move(weights));
+  } catch (const Error& e) {
+    in.fail("weights", e.what());
+  }
+  index.metadata = in.read_string();
+  in.expect_end();
+  return index;
+}
+
+}  // namespace mrf3d

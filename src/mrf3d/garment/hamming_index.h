@@ -1,0 +1,73 @@
+#pragma once
+// HammingIndex: a flat (brute-force) index of garment codes under the rotation-invariant Hamming distance, FAISS
+// style: add codes with ids, search the k nearest for a batch of queries, reset, save / load. Codes are stored in
+// one flat uint64 array (ntotal × words). Optionally it carries learned per-bit weights (eq. 4.4) and a free-form
+// metadata string (how the codes were made, e.g. JSON of the feature options).
+//
+// Search: for every stored code a, the distances of all Φ shifts of a against the query (hamming_all_shifts),
+// ŝ = argmin; plain distance = that minimum (eq. 4.3), weighted distance = wᵀ(R_ŝ a ⊕ q) (eq. 4.4). Results are
+// sorted by distance, ties by insertion order; parallel over blocks of the database, deterministic.
+//
+// File format "mrf3d.hamming-index" version 1 (util/binary_file.h container, CRC-32): layout (3 × i32), ntotal
+// (u64), codes (u64 array), ids (i64 array), weights (f32 array, empty = none), metadata (string).
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "mrf3d/garment/garment_code.h"
+
+namespace mrf3d {
+
+enum class HammingMetric {
+  plain,     // eq. 4.3
+  weighted,  // eq. 4.4 with the index's weights
+};
+
+class HammingIndex {
+ public:
+  // Throws mrf3d::Error on an invalid layout.
+  explicit HammingIndex(const GarmentCodeLayout& layout = {});
+
+  // Appends n = ids.size() codes (codes: n × words() words). Throws mrf3d::Error on a size mismatch.
+  void add(std::span<const std::uint64_t> codes, std::span<const std::int64_t> ids);
+
+  // Sets the eq. 4.4 weights: words()·64 finite non-negative values (GarmentCodeLayout::weight_index); empty
+  // clears them. Throws mrf3d::Error otherwise.
+  void set_weights(std::vector<float> weights);
+
+  // Inputs: queries (nq × words() words), k ≥ 1, metric (weighted needs weights). Outputs (nq × k each, row-major;
+  // rows padded with distance +inf, label −1, shift 0 when k > ntotal): distances, labels (the ids given to add),
+  // shifts (ŝ of each result, optional). Throws mrf3d::Error on a size mismatch or missing weights.
+  void search(std::span<const std::uint64_t> queries, int k, std::span<float> distances, std::span<std::int64_t> labels,
+              HammingMetric metric = HammingMetric::plain, std::span<int> shifts = {}) const;
+
+  void reset();  // removes every code (keeps layout, weights and metadata)
+
+  // Writes the index atomically. Throws mrf3d::Error if it cannot be written.
+  void save(const std::filesystem::path& path) const;
+  // Reads an index. Throws mrf3d::InputError naming the file on a wrong format or version, a bad checksum, a
+  // truncated file or inconsistent sizes.
+  static HammingIndex load(const std::filesystem::path& path);
+
+  std::int64_t ntotal() const noexcept { return static_cast<std::int64_t>(ids_.size()); }
+  const GarmentCodeLayout& layout() const noexcept { return layout_; }
+  int words() const noexcept { return layout_.words(); }
+  const std::vector<std::uint64_t>& codes() const noexcept { return codes_; }
+  const std::vector<std::int64_t>& ids() const noexcept { return ids_; }
+  const std::vector<float>& weights() const noexcept { return weights_; }
+  bool has_weights() const noexcept { return !weights_.empty(); }
+  std::string metadata;  // free-form description of how the codes were made (saved with the index)
+
+  static constexpr const char* kFormat = "mrf3d.hamming-index";  // container format name
+  static constexpr std::uint32_t kVersion = 1;                   // container version
+
+ private:
+  GarmentCodeLayout layout_;          // code geometry
+  std::vector<std::uint64_t> codes_;  // ntotal × words, flat
+  std::vector<std::int64_t> ids_;     // one per code
+  std::vector<float> weights_;        // words·64 or empty
+};
+
+}  // namespace mrf3d

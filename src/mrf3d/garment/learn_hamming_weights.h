@@ -1,0 +1,50 @@
+#pragma once
+// Domain adaptation (seed §4.4.2, eq. 4.5): per-bit weights w of the Hamming distance, learned by a ranking SVM
+// from a calibration set of real (reconstructed) captures whose true database pose is known. For every
+// calibration query q_j, every database code x_i of its pose and every code x_k of another pose, the constraint
+// wᵀ(x̂_i ⊕ q_j) < wᵀ(x̂_k ⊕ q_j) becomes the pairwise-difference example d = (x̂_k ⊕ q_j) − (x̂_i ⊕ q_j) with label
+// +1 (and −d with label −1, so that both classes exist); x̂ is a database code turned to its best shift against the
+// query (eq. 4.3). liblinear's L2-regularised L2-loss SVM in the primal (solver L2R_L2LOSS_SVC, no bias) solves
+// it — a squared-hinge relaxation of eq. 4.5, in place of the seed's SVM^rank cutting planes.
+//
+// Non-negativity: a distance needs w ≥ 0; liblinear has no bound constraints, so negative weights are clipped to 0
+// after training (their count is reported). The weights are then scaled to mean 1 over the code's bits (the
+// ranking is scale-invariant); if every weight clips to 0 the unit weights are returned and `fallback` is set.
+//
+// Tied sectors (default): the azimuth origin of a capture is arbitrary (where the turntable started), so a weight
+// per absolute sector has no meaning; with tie_sectors the SVM learns one weight per (layer, ring), shared by the
+// Φ sectors (features summed over the sectors), N·R unknowns instead of N·R·Φ.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "mrf3d/garment/garment_code.h"
+#include "mrf3d/garment/hamming_index.h"
+
+namespace mrf3d {
+
+struct LearnWeightsOptions {
+  double C = 10;            // SVM penalty (seed §4.5.3: C = 10)
+  double eps = 0.01;        // liblinear stopping tolerance
+  bool tie_sectors = true;  // one weight per (layer, ring); false: one per bit (seed)
+  int max_negatives = 0;    // per query: keep only the hardest negatives under the plain distance (0 = all)
+};
+
+struct LearnedWeights {
+  std::vector<float> weights;  // layout.words()·64 (GarmentCodeLayout::weight_index), ≥ 0, mean 1 over the bits
+  int pairs = 0;               // ranking constraints (pairwise differences) given to the SVM
+  int clipped = 0;             // learned weights below 0, set to 0
+  bool fallback = false;       // every weight clipped: unit weights returned
+  double top1_plain = 0;       // calibration queries whose nearest entry has their pose, plain distance
+  double top1_weighted = 0;    // the same with the learned weights
+};
+
+// Inputs: `database` (codes; its ids are ignored), `database_labels` (pose of each stored code, in insertion
+// order), `queries` (n × words() words of calibration captures), `query_labels` (their true poses), options.
+// Output: the weights and training figures. Throws mrf3d::Error on a size mismatch, an empty set, a query whose
+// pose has no database code or no other pose to rank against, or a liblinear failure.
+LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<const std::int64_t> database_labels,
+                                     std::span<const std::uint64_t> queries, std::span<const std::int64_t> query_labels,
+                                     const LearnWeightsOptions& options = {});
+
+}  // namespace mrf3d

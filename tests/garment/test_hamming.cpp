@@ -1,0 +1,182 @@
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <random>
+
+#include "mrf3d/garment/hamming_distance.h"
+#include "mrf3d/garment/hamming_index.h"
+#include "mrf3d/util/error.h"
+#include "mrf3d/util/random.h"
+#include "test_data.h"
+
+namespace mrf3d {
+namespace {
+
+GarmentCode random_code(const GarmentCodeLayout& l, Rng& rng, double p = 0.5) {
+  GarmentCode c(static_cast<std::size_t>(l.words()), 0);
+  std::bernoulli_distribution bit(p);
+  for (int s = 0; s < l.sectors; ++s)
+    for (int layer = 0; layer < l.layers; ++layer)
+      for (int ring = 0; ring < l.rings; ++ring)
+        if (bit(rng)) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
+  return c;
+}
+
+// Bit-by-bit reference of ‖R_s a ⊕ b‖₁ through code_bit.
+int reference_distance(const GarmentCode& a, const GarmentCode& b, const GarmentCodeLayout& l, int s) {
+  int d = 0;
+  for (int sector = 0; sector < l.sectors; ++sector)
+    for (int layer = 0; layer < l.layers; ++layer)
+      for (int ring = 0; ring < l.rings; ++ring)
+        d += code_bit(a, l, layer, ring, ((sector - s) % l.sectors + l.sectors) % l.sectors) !=
+             code_bit(b, l, layer, ring, sector);
+  return d;
+}
+
+TEST(GarmentHamming, SectorShiftedCopyHasDistanceZero) {
+  const GarmentCodeLayout l;
+  Rng rng(1);
+  for (int shift = 0; shift < l.sectors; ++shift) {
+    const GarmentCode a = random_code(l, rng);
+    const GarmentCode b = rotate_sectors(a, l, shift);
+    int best = -1;
+    EXPECT_EQ(rotation_invariant_hamming(a, b, l, &best), 0);
+    EXPECT_EQ(best, shift);
+    // Turning the other way back gives the original.
+    EXPECT_EQ(rotate_sectors(b, l, -shift), a);
+    EXPECT_GT(hamming_at_shift(a, b, l, shift + 1), 0);
+  }
+}
+
+TEST(GarmentHamming, KernelMatchesBitByBitReference) {
+  // The default layout (4 words per sector) and one with padding and an odd word count (3 × 5 × 7).
+  for (const GarmentCodeLayout l : {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}, GarmentCodeLayout{16, 9, 5}}) {
+    Rng rng(2);
+    for (int trial = 0; trial < 5; ++trial) {
+      const GarmentCode a = random_code(l, rng), b = random_code(l, rng, 0.3);
+      const GarmentCode b2 = double_code(b);
+      std::vector<int> all(static_cast<std::size_t>(l.sectors));
+      hamming_all_shifts(a.data(), b2.data(), l, all.data());
+      int best = 1 << 30;
+      for (int s = 0; s < l.sectors; ++s) {
+        const int ref = reference_distance(a, b, l, s);
+        EXPECT_EQ(all[static_cast<std::size_t>(s)], ref) << "shift " << s;
+        EXPECT_EQ(hamming_at_shift(a, b, l, s), ref);
+        best = std::min(best, ref);
+      }
+      EXPECT_EQ(rotation_invariant_hamming(a, b, l), best);
+    }
+  }
+  SUCCEED() << hamming_kernel_name();
+}
+
+TEST(GarmentHamming, UnitWeightsEqualPlainDistance) {
+  const GarmentCodeLayout l;
+  Rng rng(3);
+  const std::vector<float> unit(static_cast<std::size_t>(l.words()) * 64, 1.0f);
+  for (int trial = 0; trial < 10; ++trial) {
+    const GarmentCode a = random_code(l, rng), b = random_code(l, rng);
+    int s_plain = -1, s_weighted = -2;
+    const int plain = rotation_invariant_hamming(a, b, l, &s_plain);
+    EXPECT_EQ(weighted_rotation_invariant_hamming(a, b, l, unit, &s_weighted), static_cast<float>(plain));
+    EXPECT_EQ(s_plain, s_weighted);
+  }
+  // A weight counts exactly where the bits differ.
+  GarmentCode a(static_cast<std::size_t>(l.words()), 0), b = a;
+  a[l.word(2, 3, 5)] |= std::uint64_t{1} << l.bit(2, 3);
+  std::vector<float> w(unit.size(), 0.0f);
+  w[l.weight_index(2, 3, 5)] = 2.5f;
+  EXPECT_EQ(weighted_hamming_at_shift(a, b, l, 0, w), 2.5f);
+  EXPECT_EQ(weighted_hamming_at_shift(a, b, l, 1, w), 0.0f);  // the set bit moved to sector 6
+  EXPECT_THROW(weighted_hamming_at_shift(a, b, l, 0, std::vector<float>(7)), Error);
+}
+
+TEST(HammingIndex, SearchFindsShiftedCopiesInOrder) {
+  const GarmentCodeLayout l;
+  Rng rng(4);
+  HammingIndex index(l);
+  std::vector<GarmentCode> codes;
+  for (int i = 0; i < 300; ++i) codes.push_back(random_code(l, rng));
+  for (int i = 0; i < 300; ++i) {
+    const std::int64_t id = 1000 + i;
+    index.add(codes[static_cast<std::size_t>(i)], std::span(&id, 1));
+  }
+  ASSERT_EQ(index.ntotal(), 300);
+  // Queries: entry 17 turned by 5 sectors, and entry 200 with 40 bits flipped.
+  GarmentCode q = rotate_sectors(codes[17], l, 5);
+  GarmentCode q2 = codes[200];
+  for (int f = 0; f < 40; ++f) q2[static_cast<std::size_t>(f)] ^= std::uint64_t{1} << (f % 64);
+  q.insert(q.end(), q2.begin(), q2.end());
+  std::vector<float> d(2 * 3);
+  std::vector<std::int64_t> labels(2 * 3);
+  std::vector<int> shifts(2 * 3);
+  index.search(q, 3, d, labels, HammingMetric::plain, shifts);
+  EXPECT_EQ(labels[0], 1017);
+  EXPECT_EQ(d[0], 0.0f);
+  EXPECT_EQ(shifts[0], 5);
+  EXPECT_LE(d[0], d[1]);
+  EXPECT_LE(d[1], d[2]);
+  EXPECT_EQ(labels[3], 1200);
+  EXPECT_EQ(d[3], 40.0f);
+  EXPECT_GT(d[4], 1500.0f);  // random codes are far apart
+  // k beyond ntotal pads.
+  HammingIndex small(l);
+  const std::int64_t id = 7;
+  small.add(codes[0], std::span(&id, 1));
+  std::vector<float> d2(2);
+  std::vector<std::int64_t> l2(2);
+  small.search(codes[0], 2, d2, l2);
+  EXPECT_EQ(l2[0], 7);
+  EXPECT_EQ(l2[1], -1);
+  EXPECT_TRUE(std::isinf(d2[1]));
+  EXPECT_THROW(small.search(codes[0], 2, d2, l2, HammingMetric::weighted), Error);  // no weights
+}
+
+TEST(HammingIndex, SaveLoadRoundTripAndCorruptionIsRejected) {
+  const GarmentCodeLayout l;
+  Rng rng(5);
+  HammingIndex index(l);
+  for (int i = 0; i < 20; ++i) {
+    const std::int64_t id = 3 * i;
+    index.add(random_code(l, rng), std::span(&id, 1));
+  }
+  std::vector<float> w(static_cast<std::size_t>(l.words()) * 64, 0.5f);
+  w[3] = 2;
+  index.set_weights(w);
+  index.metadata = R"({"feature":"direct"})";
+  const auto dir = test::fresh_temp_dir("hamming_index");
+  const auto path = dir / "db.idx";
+  index.save(path);
+  const HammingIndex back = HammingIndex::load(path);
+  EXPECT_EQ(back.layout(), l);
+  EXPECT_EQ(back.codes(), index.codes());
+  EXPECT_EQ(back.ids(), index.ids());
+  EXPECT_EQ(back.weights(), index.weights());
+  EXPECT_EQ(back.metadata, index.metadata);
+
+  // Flip one payload byte: the checksum catches it, and the message names the file.
+  std::vector<char> bytes;
+  {
+    std::ifstream in(path, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  bytes[bytes.size() / 2] ^= 0x10;
+  const auto bad = dir / "bad.idx";
+  std::ofstream(bad, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  try {
+    HammingIndex::load(bad);
+    FAIL() << "a corrupted index was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.idx"), std::string::npos) << e.what();
+  }
+  // Truncated.
+  std::ofstream(dir / "short.idx", std::ios::binary).write(bytes.data(), 40);
+  EXPECT_THROW(HammingIndex::load(dir / "short.idx"), InputError);
+  EXPECT_THROW(index.set_weights(std::vector<float>(w.size(), -1.0f)), Error);
+}
+
+}  // namespace
+}  // namespace mrf3d
