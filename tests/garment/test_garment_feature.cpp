@@ -99,7 +99,7 @@ TEST(GarmentRecognition, NoiseFreeCaptureOfAnEntryFindsThatEntry) {
     ASSERT_TRUE(read_hanging_capture_json(capture, read, read_truth));
     EXPECT_EQ(read_truth.entry, static_cast<int>(entry));
     EXPECT_EQ(read.frames, rig.frames);
-    const HangingReconstruction r = reconstruct_hanging_garment(db[entry], rig);
+    const HangingReconstruction r = reconstruct_hanging_capture_folder(capture, read);
     const GarmentFeature f = compute_volume_feature(*r.volume, r.world_to_garment);
     float d[2];
     std::int64_t label[2];

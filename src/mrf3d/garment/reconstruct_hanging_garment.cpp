@@ -1,9 +1,12 @@
 #include "mrf3d/garment/reconstruct_hanging_garment.h"
 
 #include <chrono>
+#include <cmath>
 #include <optional>
 
 #include "mrf3d/geometry/transform_mesh.h"
+#include "mrf3d/io/read_image.h"
+#include "mrf3d/sensor/capture_folder.h"
 #include "mrf3d/sensor/kinect_noise_model.h"
 #include "mrf3d/sensor/raycasting_scene.h"
 #include "mrf3d/util/error.h"
@@ -86,6 +89,26 @@ HangingReconstruction reconstruct_hanging_garment(const TriangleMesh& garment_me
   r.render_seconds = render_seconds;
   r.fuse_seconds -= render_seconds;
   return r;
+}
+
+HangingReconstruction reconstruct_hanging_capture_folder(const std::filesystem::path& dir,
+                                                         const HangingCaptureOptions& options, int max_frames,
+                                                         const std::function<void()>& progress) {
+  CaptureFolderOverrides overrides;
+  overrides.max_frames = max_frames;
+  const CaptureFolder folder = open_capture_folder(dir, overrides);
+  const auto& a = folder.intrinsic;
+  const auto& b = options.intrinsic;
+  if (a.width() != b.width() || a.height() != b.height() || std::abs(a.fx() - b.fx()) > 1e-6 ||
+      std::abs(a.fy() - b.fy()) > 1e-6)
+    throw InputError(dir.string(), "intrinsics", "the capture's camera differs from the rig's");
+  DepthFrameSource source;
+  source.count = static_cast<int>(folder.depth_files.size());
+  source.intrinsic = folder.intrinsic;
+  source.depth = [&](int i) {
+    return read_depth_image(folder.depth_files[static_cast<std::size_t>(i)], folder.depth_scale);
+  };
+  return reconstruct_hanging_capture(source, options, progress);
 }
 
 }  // namespace mrf3d

@@ -4,6 +4,7 @@
 // surface (or taken from the turntable when `known_rotation`), and the frames are averaged into a truncated SDF.
 // The volume lies in the world frame of the first frame (the garment's pose at frame 0).
 #include <Eigen/Core>
+#include <filesystem>
 #include <functional>
 #include <memory>
 
@@ -35,5 +36,12 @@ HangingReconstruction reconstruct_hanging_capture(const DepthFrameSource& frames
 HangingReconstruction reconstruct_hanging_garment(const TriangleMesh& garment_mesh,
                                                   const HangingCaptureOptions& options,
                                                   const std::function<void()>& progress = {});
+
+// Reconstructs a capture folder (sensor/capture_folder.h layout) taken with the rig `options`; `max_frames` > 0
+// keeps only the first frames. Throws mrf3d::InputError naming the folder when it holds no frame or its
+// intrinsics differ from the rig's, and what the other overloads throw.
+HangingReconstruction reconstruct_hanging_capture_folder(const std::filesystem::path& dir,
+                                                         const HangingCaptureOptions& options, int max_frames = 0,
+                                                         const std::function<void()>& progress = {});
 
 }  // namespace mrf3d

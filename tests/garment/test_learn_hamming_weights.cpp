@@ -1,0 +1,80 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "mrf3d/garment/hamming_index.h"
+#include "mrf3d/garment/learn_hamming_weights.h"
+#include "mrf3d/util/error.h"
+#include "mrf3d/util/random.h"
+
+namespace mrf3d {
+namespace {
+
+// Database: 30 poses with random codes. Calibration queries: a pose's code turned by a random shift, with the
+// bottom 4 layers replaced by noise (the "material-dependent" part) and 2 % of the other bits flipped. The learned
+// weights must trust the top layers more than the noisy bottom ones, and must not rank worse than no weights.
+TEST(LearnHammingWeights, DownweightsUnreliableLayers) {
+  const GarmentCodeLayout l;
+  Rng rng(9);
+  std::bernoulli_distribution half(0.5), rare(0.02);
+  std::uniform_int_distribution<int> any_shift(0, l.sectors - 1);
+  const int poses = 30;
+  HammingIndex db(l);
+  std::vector<std::int64_t> db_labels;
+  std::vector<GarmentCode> codes;
+  for (int p = 0; p < poses; ++p) {
+    GarmentCode c(static_cast<std::size_t>(l.words()), 0);
+    for (int s = 0; s < l.sectors; ++s)
+      for (int layer = 0; layer < l.layers; ++layer)
+        for (int ring = 0; ring < l.rings; ++ring)
+          if (half(rng)) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
+    const std::int64_t id = p;
+    db.add(c, std::span(&id, 1));
+    db_labels.push_back(p);
+    codes.push_back(c);
+  }
+  std::vector<std::uint64_t> queries;
+  std::vector<std::int64_t> query_labels;
+  for (int j = 0; j < 40; ++j) {
+    const int p = j % poses;
+    GarmentCode c = codes[static_cast<std::size_t>(p)];
+    for (int s = 0; s < l.sectors; ++s)
+      for (int layer = 0; layer < l.layers; ++layer)
+        for (int ring = 0; ring < l.rings; ++ring) {
+          const std::uint64_t m = std::uint64_t{1} << l.bit(layer, ring);
+          std::uint64_t& w = c[l.word(layer, ring, s)];
+          if (layer >= 12)
+            w = half(rng) ? (w | m) : (w & ~m);
+          else if (rare(rng))
+            w ^= m;
+        }
+    c = rotate_sectors(c, l, any_shift(rng));
+    queries.insert(queries.end(), c.begin(), c.end());
+    query_labels.push_back(p);
+  }
+  LearnWeightsOptions o;
+  o.max_negatives = 10;
+  const LearnedWeights w = learn_hamming_weights(db, db_labels, queries, query_labels, o);
+  ASSERT_EQ(w.weights.size(), static_cast<std::size_t>(l.words()) * 64);
+  EXPECT_GT(w.pairs, 0);
+  EXPECT_FALSE(w.fallback);
+  double top = 0, bottom = 0;
+  for (int s = 0; s < l.sectors; ++s)
+    for (int ring = 0; ring < l.rings; ++ring) {
+      for (int layer = 0; layer < 4; ++layer) top += w.weights[l.weight_index(layer, ring, s)];
+      for (int layer = 12; layer < 16; ++layer) bottom += w.weights[l.weight_index(layer, ring, s)];
+      // Tied sectors: every sector has the same weight.
+      EXPECT_EQ(w.weights[l.weight_index(3, ring, s)], w.weights[l.weight_index(3, ring, 0)]);
+    }
+  EXPECT_GT(top, 2 * bottom) << "top " << top << " bottom " << bottom;
+  for (const float v : w.weights) EXPECT_GE(v, 0.0f);
+  EXPECT_GE(w.top1_weighted, w.top1_plain);
+
+  // A query whose pose is not in the database is an error.
+  std::vector<std::int64_t> bad = query_labels;
+  bad[0] = 999;
+  EXPECT_THROW(learn_hamming_weights(db, db_labels, queries, bad, o), Error);
+}
+
+}  // namespace
+}  // namespace mrf3d
