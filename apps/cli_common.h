@@ -55,5 +55,6 @@ void register_scan(Registration r);
 void register_compare(Registration r);
 void register_gmm(Registration r);
 void register_denoise(Registration r);
+void register_garment_recognize(Registration r);
 
 }  // namespace mrf3d::cli

@@ -56,6 +56,7 @@ int main(int argc, char** argv) {
   register_compare(reg);
   register_gmm(reg);
   register_denoise(reg);
+  register_garment_recognize(reg);
 
   try {
     app.parse(argc, argv);

@@ -48,14 +48,15 @@ inline TriangleMesh stacked_cylinders(float r_top, float r_bottom, float h, floa
   return revolve({{0, r_top}, {-h / 2, r_top}, {-h / 2 - 1e-4f, r_bottom}, {-h, r_bottom}}, aspect);
 }
 
-// A small database of distinct hanging shapes (every one ≤ 0.25 m in radius and ≤ 0.6 m high). Every wall is
+// A small database of distinct hanging shapes (every one ≤ 0.25 m in radius and ≤ 0.6 m high, all with the same
+// vertex count, as the entries of one garment database). Every wall is
 // sloped: a vertical prism would leave ICP's vertical translation unconstrained (its caps are not seen from a
 // camera level with the garment), unlike a real garment's folds.
 inline std::vector<TriangleMesh> synthetic_garments() {
   std::vector<TriangleMesh> g;
   g.push_back(revolve({{0, 0.02f}, {-0.15f, 0.18f}, {-0.3f, 0.1f}, {-0.45f, 0.18f}}, 0.45f));        // two bulbs
-  g.push_back(revolve({{0, 0.03f}, {-0.6f, 0.2f}}, 0.35f));                                          // a flat cone
-  g.push_back(revolve({{0, 0.03f}, {-0.1f, 0.2f}, {-0.5f, 0.06f}}, 0.5f));                           // a spindle
+  g.push_back(revolve({{0, 0.03f}, {-0.2f, 0.0867f}, {-0.4f, 0.1433f}, {-0.6f, 0.2f}}, 0.35f));      // a flat cone
+  g.push_back(revolve({{0, 0.03f}, {-0.1f, 0.2f}, {-0.3f, 0.13f}, {-0.5f, 0.06f}}, 0.5f));           // a spindle
   g.push_back(revolve({{0, 0.04f}, {-0.2f, 0.16f}, {-0.35f, 0.1f}, {-0.55f, 0.14f}}, 0.6f, 0.03f));  // off-axis
   g.push_back(revolve({{0, 0.02f}, {-0.25f, 0.22f}, {-0.3f, 0.12f}, {-0.4f, 0.05f}}, 0.4f));         // a wide top
   return g;
