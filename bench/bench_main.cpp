@@ -6,6 +6,7 @@
 #include <string>
 
 #include "bench_fusion.h"
+#include "bench_garment.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"mrf3d-bench: measured figures for mrf3d (and its peers where available)"};
@@ -19,9 +20,21 @@ int main(int argc, char** argv) {
   fusion_cmd->add_option("--threads", fusion.threads, "worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
   fusion_cmd->add_flag("--json", fusion.json, "print one JSON object");
 
+  mrf3d::bench::GarmentBenchOptions garment;
+  CLI::App* garment_cmd = app.add_subcommand("garment", "Garment codes: Hamming scan, features, reconstruction time");
+  garment_cmd->add_option("--small-db", garment.small_db, "codes of the cache-resident database")
+      ->check(CLI::Range(0, 100000000));
+  garment_cmd->add_option("--large-db", garment.large_db, "codes of the large database")
+      ->check(CLI::Range(0, 100000000));
+  garment_cmd->add_option("--queries", garment.queries, "queries per scan")->check(CLI::Range(1, 100000));
+  garment_cmd->add_option("--frames", garment.frames, "reconstruction frames (0 = skip)")->check(CLI::Range(0, 10000));
+  garment_cmd->add_flag("--known-rotation", garment.known_rotation, "reconstruct with the known turntable rotation");
+  garment_cmd->add_flag("--json", garment.json, "print one JSON object");
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (fusion_cmd->parsed()) return mrf3d::bench::run_fusion_bench(fusion);
+    if (garment_cmd->parsed()) return mrf3d::bench::run_garment_bench(garment);
   } catch (const std::exception& e) {
     std::cerr << "mrf3d-bench: " << e.what() << "\n";
     return 1;

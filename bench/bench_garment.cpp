@@ -1,0 +1,206 @@
+#include "bench_garment.h"
+
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+
+#include <chrono>
+#include <ctime>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include "mrf3d/garment/compute_garment_feature.h"
+#include "mrf3d/garment/hamming_distance.h"
+#include "mrf3d/garment/hamming_index.h"
+#include "mrf3d/garment/reconstruct_hanging_garment.h"
+#include "mrf3d/util/random.h"
+
+namespace mrf3d::bench {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// A hanging garment stand-in: an elliptic closed surface swept along a (z, radius) profile below the origin.
+TriangleMesh hanging_shape() {
+  const std::vector<std::pair<float, float>> profile{{0, 0.03f},      {-0.15f, 0.2f}, {-0.3f, 0.14f},
+                                                     {-0.45f, 0.22f}, {-0.6f, 0.16f}, {-0.7f, 0.1f}};
+  const int segments = 96, rings = static_cast<int>(profile.size());
+  const float aspect = 0.45f;
+  Points3f v(rings * segments + 2, 3);
+  for (int r = 0; r < rings; ++r)
+    for (int s = 0; s < segments; ++s) {
+      const float a = 2 * std::numbers::pi_v<float> * s / segments;
+      v.row(r * segments + s) << profile[r].second * std::cos(a), aspect * profile[r].second * std::sin(a),
+          profile[r].first;
+    }
+  const int top = rings * segments, bottom = top + 1;
+  v.row(top) << 0, 0, profile.front().first;
+  v.row(bottom) << 0, 0, profile.back().first;
+  std::vector<int> t;
+  for (int r = 0; r + 1 < rings; ++r)
+    for (int s = 0; s < segments; ++s) {
+      const int a = r * segments + s, b = r * segments + (s + 1) % segments;
+      t.insert(t.end(), {a, a + segments, b, b, a + segments, b + segments});
+    }
+  for (int s = 0; s < segments; ++s) {
+    t.insert(t.end(), {top, s, (s + 1) % segments});
+    t.insert(t.end(), {bottom, (rings - 1) * segments + (s + 1) % segments, (rings - 1) * segments + s});
+  }
+  Triangles3i tri(static_cast<Eigen::Index>(t.size() / 3), 3);
+  for (std::size_t i = 0; i < t.size(); ++i)
+    tri(static_cast<Eigen::Index>(i / 3), static_cast<Eigen::Index>(i % 3)) = t[i];
+  return TriangleMesh(std::move(v), std::move(tri));
+}
+
+std::vector<std::uint64_t> random_codes(std::size_t n, std::size_t words, Rng& rng) {
+  std::vector<std::uint64_t> c(n * words);
+  for (auto& w : c) w = rng();
+  return c;
+}
+
+// CPU seconds used by the process (all threads): on a shared machine wall time overstates the cost.
+double cpu_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
+struct ScanFigures {
+  double codes_per_s;            // database codes scanned per wall second (all Φ shifts each)
+  double code_shifts_per_s;      // codes × shifts per wall second
+  double codes_per_cpu_s;        // codes per CPU second (= per core, whatever the machine's load)
+  double code_shifts_per_cpu_s;  // codes × shifts per CPU second
+  double ms_per_query;           // one query against the whole database (wall)
+};
+
+ScanFigures scan(const HammingIndex& index, const std::vector<std::uint64_t>& queries, HammingMetric metric) {
+  const std::size_t nq = queries.size() / static_cast<std::size_t>(index.words());
+  std::vector<float> d(nq);
+  std::vector<std::int64_t> l(nq);
+  index.search(std::span(queries).subspan(0, static_cast<std::size_t>(index.words())), 1, std::span(d).subspan(0, 1),
+               std::span(l).subspan(0, 1), metric);  // warm-up
+  const auto t0 = Clock::now();
+  const double c0 = cpu_seconds();
+  index.search(queries, 1, d, l, metric);
+  const double s = seconds_since(t0), c = cpu_seconds() - c0;
+  const double codes = static_cast<double>(index.ntotal()) * static_cast<double>(nq);
+  const double sectors = index.layout().sectors;
+  return {codes / s, codes * sectors / s, codes / c, codes * sectors / c, 1000 * s / static_cast<double>(nq)};
+}
+
+}  // namespace
+
+int run_garment_bench(const GarmentBenchOptions& o) {
+  const GarmentCodeLayout layout;
+  const std::size_t words = static_cast<std::size_t>(layout.words());
+  Rng rng(1);
+  nlohmann::json out;
+  out["kernel"] = hamming_kernel_name();
+  out["code_bits"] = layout.bits();
+  out["cores"] = tbb::info::default_concurrency();
+  std::vector<float> weights(words * 64);
+  std::uniform_real_distribution<float> u(0.2f, 2.0f);
+  for (auto& w : weights) w = u(rng);
+
+  nlohmann::json scans = nlohmann::json::array();
+  for (const int n : {o.small_db, o.large_db}) {
+    if (n <= 0) continue;
+    HammingIndex index(layout);
+    const std::vector<std::uint64_t> codes = random_codes(static_cast<std::size_t>(n), words, rng);
+    std::vector<std::int64_t> ids(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) ids[static_cast<std::size_t>(i)] = i;
+    index.add(codes, ids);
+    index.set_weights(weights);
+    const std::vector<std::uint64_t> queries = random_codes(static_cast<std::size_t>(o.queries), words, rng);
+    for (const int threads : {1, 0}) {
+      std::unique_ptr<tbb::global_control> limit;
+      if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, 1);
+      for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted}) {
+        const ScanFigures f = scan(index, queries, m);
+        scans.push_back({{"database_codes", n},
+                         {"database_mb", static_cast<double>(n) * static_cast<double>(words) * 8 / 1e6},
+                         {"threads", threads == 1 ? 1 : tbb::info::default_concurrency()},
+                         {"metric", m == HammingMetric::plain ? "plain" : "weighted"},
+                         {"codes_per_s", f.codes_per_s},
+                         {"code_shifts_per_s", f.code_shifts_per_s},
+                         {"codes_per_cpu_s", f.codes_per_cpu_s},
+                         {"code_shifts_per_cpu_s", f.code_shifts_per_cpu_s},
+                         {"ms_per_query", f.ms_per_query}});
+      }
+    }
+  }
+  out["scan"] = scans;
+
+  // Feature extraction.
+  const TriangleMesh shape = hanging_shape();
+  {
+    compute_mesh_feature(shape);
+    const auto t0 = Clock::now();
+    const double c0 = cpu_seconds();
+    const int reps = 10;
+    for (int i = 0; i < reps; ++i) compute_mesh_feature(shape);
+    out["mesh_feature_ms"] = 1000 * seconds_since(t0) / reps;
+    out["mesh_feature_cpu_ms"] = 1000 * (cpu_seconds() - c0) / reps;
+  }
+
+  if (o.frames > 0) {
+    HangingCaptureOptions rig;  // the seed's rig and volume
+    rig.frames = o.frames;
+    rig.known_rotation = o.known_rotation;
+    rig.seed = 7;
+    const auto t0 = Clock::now();
+    const double c0 = cpu_seconds();
+    const HangingReconstruction r = reconstruct_hanging_garment(shape, rig);
+    const double total = seconds_since(t0), total_cpu = cpu_seconds() - c0;
+    const auto t1 = Clock::now();
+    const double c1 = cpu_seconds();
+    const GarmentFeature f = compute_volume_feature(*r.volume, r.world_to_garment);
+    const double feature_ms = 1000 * seconds_since(t1), feature_cpu_ms = 1000 * (cpu_seconds() - c1);
+    // Search that code in a database of small_db random codes plus the shape's own direct code.
+    HammingIndex index(layout);
+    const std::vector<std::uint64_t> codes =
+        random_codes(static_cast<std::size_t>(std::max(o.small_db, 1)), words, rng);
+    std::vector<std::int64_t> ids(codes.size() / words);
+    for (std::size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<std::int64_t>(i) + 1;
+    index.add(codes, ids);
+    const GarmentFeature direct = compute_mesh_feature(shape);
+    const std::int64_t zero = 0;
+    index.add(direct.code, std::span(&zero, 1));
+    float d = 0;
+    std::int64_t label = -1;
+    const auto t2 = Clock::now();
+    index.search(f.code, 1, std::span(&d, 1), std::span(&label, 1));
+    const double search_ms = 1000 * seconds_since(t2);
+    const auto& vo = r.volume->options();
+    out["reconstruction"] = {{"frames", r.frames},
+                             {"volume_dims", {vo.dims.x(), vo.dims.y(), vo.dims.z()}},
+                             {"voxel_size_m", vo.voxel_size},
+                             {"rotation", o.known_rotation ? "known" : "icp"},
+                             {"render_seconds", r.render_seconds},
+                             {"fuse_seconds", r.fuse_seconds},
+                             {"fuse_ms_per_frame", 1000 * r.fuse_seconds / r.frames},
+                             {"total_seconds", total},
+                             {"volume_feature_ms", feature_ms},
+                             {"volume_feature_cpu_ms", feature_cpu_ms},
+                             {"total_cpu_seconds", total_cpu},
+                             {"search_ms", search_ms},
+                             {"recognition_ms", feature_ms + search_ms},
+                             {"matched_own_direct_code", label == 0},
+                             {"distance_to_direct_code", d},
+                             {"inside_cells_volume", f.inside_cells},
+                             {"inside_cells_direct", direct.inside_cells}};
+  }
+  if (o.json) {
+    std::cout << out.dump(2) << "\n";
+  } else {
+    std::cout << out.dump(1) << "\n";
+  }
+  return 0;
+}
+
+}  // namespace mrf3d::bench
