@@ -59,5 +59,6 @@ void register_garment(Registration r);
 void register_index(Registration r);
 void register_retrieve(Registration r);
 void register_eval_retrieval(Registration r);
+void register_garment_recognize(Registration r);
 
 }  // namespace mrf3d::cli

@@ -60,6 +60,7 @@ int main(int argc, char** argv) {
   register_index(reg);
   register_retrieve(reg);
   register_eval_retrieval(reg);
+  register_garment_recognize(reg);
 
   try {
     app.parse(argc, argv);
