@@ -10,6 +10,7 @@
 #include "mrf3d/io/read_image.h"
 #include "mrf3d/io/write_image.h"
 #include "mrf3d/restore/epll_denoise.h"
+#include "mrf3d/restore/epll_denoise_indexed.h"
 #include "mrf3d/restore/gaussian_mixture.h"
 #include "mrf3d/restore/grey_image.h"
 #include "mrf3d/restore/image_metrics.h"
@@ -45,9 +46,9 @@ double joint_psnr(const std::vector<Eigen::MatrixXf>& a, const std::vector<Eigen
 
 void register_denoise(Registration r) {
   struct Args {
-    std::string in, out, prior, method = "exact";
+    std::string in, out, prior, method = "exact", index;
     double sigma = 0, lambda_factor = 0;
-    bool add_noise = false;
+    bool add_noise = false, no_pairwise = false;
   };
   auto args = std::make_shared<Args>();
   CLI::App* sub = r.root.add_subcommand("denoise", "EPLL denoising (Zoran & Weiss GMM patch prior) of an 8-bit image");
@@ -55,8 +56,11 @@ void register_denoise(Registration r) {
   sub->add_option("out", args->out, "Output image (8-bit PNG)")->required();
   sub->add_option("--sigma", args->sigma, "Noise standard deviation on the 0-255 scale")->required();
   sub->add_option("--prior", args->prior, "GMM patch prior (.gmm, from mrf3d gmm train)")->required();
-  sub->add_option("--method", args->method, "Dominant-Gaussian search: exact (brute force over all components)")
-      ->check(CLI::IsMember({"exact"}));
+  sub->add_option("--method", args->method,
+                  "Dominant-Gaussian search: exact (brute force over all components) or indexed (trees + Potts MRF)")
+      ->check(CLI::IsMember({"exact", "indexed"}));
+  sub->add_option("--index", args->index, "EPLL index for --method indexed (default: beside the prior, .epll-index)");
+  sub->add_flag("--no-pairwise", args->no_pairwise, "Indexed: unary term only (leaf top-1), no cost-volume filter");
   sub->add_option("--lambda-factor", args->lambda_factor,
                   "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")
       ->check(CLI::NonNegativeNumber);
@@ -67,6 +71,12 @@ void register_denoise(Registration r) {
       if (!(args->sigma > 0) || !std::isfinite(args->sigma))
         throw InputError("--sigma", "", "noise level must be a positive number, got " + std::to_string(args->sigma));
       const GaussianMixture prior = read_gaussian_mixture(args->prior);
+      EpllComponentIndex index;
+      IndexedEpllOptions indexed;
+      indexed.search.pairwise = !args->no_pairwise;
+      if (args->method == "indexed")
+        index = EpllComponentIndex::load(
+            args->index.empty() ? default_epll_index_path(args->prior) : std::filesystem::path(args->index), prior);
       const ColorImage image = read_color_image(args->in);
       const int p = static_cast<int>(std::lround(std::sqrt(double(prior.dim()))));
       if (image.empty()) throw InputError(args->in, "", "image is empty");
@@ -93,7 +103,12 @@ void register_denoise(Registration r) {
         ProgressBar bar("denoise", channels * options.beta_factors.size() * options.iterations_per_beta);
         options.on_iteration = [&] { bar.advance(); };
         for (int c = 0; c < channels; ++c) {
-          out.push_back(naming_input(args->in, [&] { return epll_denoise(noisy[c], sigma, prior, options, &diag); }));
+          out.push_back(naming_input(args->in, [&] {
+            return args->method == "indexed"
+                       ? epll_denoise_indexed(noisy[c], sigma, prior, index, options, indexed, &diag)
+                       : epll_denoise(noisy[c], sigma, prior, options, &diag);
+          }));
+          total.selection_seconds += diag.selection_seconds;
           total.z_step_seconds += diag.z_step_seconds;
           total.x_step_seconds += diag.x_step_seconds;
           total.precompute_seconds += diag.precompute_seconds;
@@ -120,6 +135,7 @@ void register_denoise(Registration r) {
                           {"seconds", secs},
                           {"z_step_seconds", total.z_step_seconds},
                           {"x_step_seconds", total.x_step_seconds},
+                          {"selection_seconds", total.selection_seconds},
                           {"precompute_seconds", total.precompute_seconds}};
       if (args->add_noise) {
         json["psnr_noisy"] = joint_psnr(clean, noisy);

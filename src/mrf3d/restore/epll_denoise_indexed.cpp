@@ -1,0 +1,78 @@
+#include "mrf3d/restore/epll_denoise_indexed.h"
+
+#include <chrono>
+#include <cmath>
+#include <string>
+
+#include "mrf3d/restore/epll_steps.h"
+#include "mrf3d/restore/epll_z_step_by_component.h"
+#include "mrf3d/util/error.h"
+
+namespace mrf3d {
+
+namespace {
+double since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, const GaussianMixture& gmm,
+                                     const EpllComponentIndex& index, const EpllOptions& options,
+                                     const IndexedEpllOptions& indexed, EpllDiagnostics* diagnostics) {
+  const auto t_start = std::chrono::steady_clock::now();
+  if (!(sigma > 0) || !std::isfinite(sigma)) throw Error("EPLL: sigma must be positive, got " + std::to_string(sigma));
+  if (gmm.size() < 1) throw Error("EPLL: empty prior");
+  if (index.empty()) throw Error("indexed EPLL: the index is empty");
+  if (index.components() != gmm.size() || index.dim() != gmm.dim())
+    throw Error("indexed EPLL: the index was built for another prior (K = " + std::to_string(index.components()) +
+                ", d = " + std::to_string(index.dim()) + ")");
+  if (!noisy.allFinite()) throw Error("EPLL: the image holds NaN or infinity");
+  if (options.iterations_per_beta < 1) throw Error("EPLL: iterations_per_beta must be >= 1");
+  const int d = gmm.dim(), p = static_cast<int>(std::lround(std::sqrt(double(d))));
+  if (p * p != d) throw Error("EPLL: the prior's dimension is not a square");
+  const int h = static_cast<int>(noisy.rows()), w = static_cast<int>(noisy.cols());
+  if (h < p || w < p)
+    throw Error("EPLL: image " + std::to_string(w) + "x" + std::to_string(h) + " is smaller than a " +
+                std::to_string(p) + "x" + std::to_string(p) + " patch");
+  const double var = double(sigma) * sigma;
+  const double lambda = (options.lambda_factor > 0 ? options.lambda_factor : double(d)) / var;
+  EpllDiagnostics diag;
+  diag.patches = std::int64_t{h - p + 1} * (w - p + 1);
+  Eigen::MatrixXf x = noisy, patch_sum;
+  RowMatrixXf patches;
+  Eigen::VectorXf means;
+  std::vector<std::int32_t> chosen;
+  std::vector<std::uint8_t> used(static_cast<std::size_t>(gmm.size()));
+  for (double factor : options.beta_factors) {
+    const double beta = factor / var;
+    EpllStage stage;  // only β and p: the indexed path needs no per-component whitening
+    stage.beta = beta;
+    stage.patch_size = p;
+    for (int it = 0; it < options.iterations_per_beta; ++it) {
+      auto t0 = std::chrono::steady_clock::now();
+      extract_grid_patches(x, p, patches, means);
+      const auto t1 = std::chrono::steady_clock::now();
+      index.search(patches, means, h - p + 1, beta, indexed.search, chosen);
+      diag.selection_seconds += since(t1);
+      const auto t2 = std::chrono::steady_clock::now();
+      std::fill(used.begin(), used.end(), 0);
+      for (std::int32_t k : chosen) used[static_cast<std::size_t>(k)] = 1;
+      const WienerBank bank = prepare_wiener_bank(gmm, beta, used, indexed.wiener_tolerance);
+      diag.precompute_seconds += since(t2);
+      if (options.on_z_step) options.on_z_step(x, stage, chosen);
+      epll_z_step_by_component(h, w, patches, means, chosen, bank, patch_sum);
+      diag.z_step_seconds += since(t0);
+      t0 = std::chrono::steady_clock::now();
+      x = epll_x_step(noisy, patch_sum, lambda, beta, p);
+      diag.x_step_seconds += since(t0);
+      diag.betas.push_back(beta);
+      if (options.keep_components) diag.components.push_back(chosen);
+      if (options.on_iteration) options.on_iteration();
+    }
+  }
+  diag.seconds = since(t_start);
+  if (diagnostics) *diagnostics = std::move(diag);
+  return x;
+}
+
+}  // namespace mrf3d

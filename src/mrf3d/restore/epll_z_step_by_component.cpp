@@ -1,0 +1,166 @@
+#include "mrf3d/restore/epll_z_step_by_component.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+#include <cstring>
+#include <string>
+
+#include "mrf3d/util/error.h"
+
+namespace mrf3d {
+
+namespace {
+constexpr int kBlock = 256;  // patches per matrix product
+}
+
+void extract_grid_patches(const Eigen::MatrixXf& x, int p, RowMatrixXf& patches, Eigen::VectorXf& means) {
+  const int h = static_cast<int>(x.rows()), w = static_cast<int>(x.cols());
+  if (p < 1 || h < p || w < p)
+    throw Error("extract_grid_patches: image " + std::to_string(w) + "x" + std::to_string(h) + " is smaller than a " +
+                std::to_string(p) + "x" + std::to_string(p) + " patch");
+  const int ny = h - p + 1, nx = w - p + 1, d = p * p;
+  patches.resize(Eigen::Index{ny} * nx, d);
+  means.resize(patches.rows());
+  const float inv_d = 1.0f / static_cast<float>(d);
+  tbb::parallel_for(tbb::blocked_range<int>(0, nx, 4), [&](const tbb::blocked_range<int>& range) {
+    for (int x0 = range.begin(); x0 < range.end(); ++x0)
+      for (int y0 = 0; y0 < ny; ++y0) {
+        const Eigen::Index i = Eigen::Index{x0} * ny + y0;
+        float* row = patches.data() + i * d;
+        float sum = 0.0f;
+        for (int dx = 0; dx < p; ++dx) {
+          const float* src = x.col(x0 + dx).data() + y0;
+          for (int dy = 0; dy < p; ++dy) {
+            row[dx * p + dy] = src[dy];
+            sum += src[dy];
+          }
+        }
+        const float m = sum * inv_d;
+        for (int j = 0; j < d; ++j) row[j] -= m;
+        means(i) = m;
+      }
+  });
+}
+
+WienerBank prepare_wiener_bank(const GaussianMixture& gmm, double beta, const std::vector<std::uint8_t>& used,
+                               double tolerance) {
+  if (!(beta > 0) || !std::isfinite(beta)) throw Error("Wiener bank: beta must be positive and finite");
+  if (!(tolerance >= 0)) throw Error("Wiener bank: tolerance must be >= 0");
+  const int k_count = gmm.size(), d = gmm.dim();
+  if (!used.empty() && static_cast<int>(used.size()) != k_count)
+    throw Error("Wiener bank: " + std::to_string(used.size()) + " flags for " + std::to_string(k_count) +
+                " components");
+  WienerBank bank;
+  bank.beta = beta;
+  bank.full.resize(k_count);
+  bank.basis.resize(k_count);
+  bank.scaled.resize(k_count);
+  const double s = 1.0 / beta;
+  tbb::parallel_for(0, k_count, [&](int k) {
+    if (!used.empty() && !used[static_cast<std::size_t>(k)]) return;
+    const Eigen::VectorXd& lam = gmm.eigenvalues[k];  // ascending
+    const Eigen::ArrayXd g = lam.array() / (lam.array() + s);
+    int r = d;
+    if (tolerance > 0) {
+      r = 0;
+      while (r < d && g(d - 1 - r) >= tolerance) ++r;
+    }
+    const Eigen::MatrixXf u = gmm.eigenvectors[k].rightCols(r).cast<float>();
+    const Eigen::VectorXf gr = g.tail(r).matrix().cast<float>();
+    if (2 * r < d) {
+      bank.basis[k] = u;
+      bank.scaled[k] = gr.asDiagonal() * u.transpose();
+      if (r == 0) {  // keep a valid (zero) product
+        bank.basis[k] = Eigen::MatrixXf::Zero(d, 1);
+        bank.scaled[k] = Eigen::MatrixXf::Zero(1, d);
+      }
+    } else {
+      bank.full[k] = u * gr.asDiagonal() * u.transpose();
+    }
+  });
+  return bank;
+}
+
+void epll_z_step_by_component(int height, int width, RowMatrixXf& patches, const Eigen::VectorXf& means,
+                              const std::vector<std::int32_t>& components, const WienerBank& bank,
+                              Eigen::MatrixXf& patch_sum) {
+  const int k_count = static_cast<int>(bank.full.size());
+  const int d = static_cast<int>(patches.cols());
+  const int p = static_cast<int>(std::lround(std::sqrt(double(d))));
+  if (p * p != d || height < p || width < p) throw Error("EPLL z-step: patch size does not match the image");
+  const int ny = height - p + 1, nx = width - p + 1;
+  const Eigen::Index n = Eigen::Index{ny} * nx;
+  if (patches.rows() != n || means.size() != n || static_cast<Eigen::Index>(components.size()) != n)
+    throw Error("EPLL z-step: " + std::to_string(patches.rows()) + " patches, " + std::to_string(means.size()) +
+                " means and " + std::to_string(components.size()) + " components for " + std::to_string(n) +
+                " patch positions");
+  // Counting sort of the patches by component.
+  std::vector<std::int32_t> begin(static_cast<std::size_t>(k_count) + 1, 0), order(static_cast<std::size_t>(n));
+  for (std::int32_t k : components) {
+    if (k < 0 || k >= k_count)
+      throw Error("EPLL z-step: component " + std::to_string(k) + " out of range 0-" + std::to_string(k_count - 1));
+    ++begin[static_cast<std::size_t>(k) + 1];
+  }
+  for (int k = 0; k < k_count; ++k) {
+    const bool ready = bank.full[k].size() > 0 || bank.basis[k].size() > 0;
+    if (begin[static_cast<std::size_t>(k) + 1] > 0 && !ready)
+      throw Error("EPLL z-step: component " + std::to_string(k) + " has no prepared Wiener filter");
+    begin[static_cast<std::size_t>(k) + 1] += begin[static_cast<std::size_t>(k)];
+  }
+  {
+    std::vector<std::int32_t> fill(begin.begin(), begin.end() - 1);
+    for (Eigen::Index i = 0; i < n; ++i)
+      order[static_cast<std::size_t>(fill[static_cast<std::size_t>(components[static_cast<std::size_t>(i)])]++)] =
+          static_cast<std::int32_t>(i);
+  }
+  // Blocks of at most kBlock patches of one component.
+  struct Block {
+    std::int32_t k, start, count;
+  };
+  std::vector<Block> blocks;
+  for (int k = 0; k < k_count; ++k)
+    for (std::int32_t s = begin[static_cast<std::size_t>(k)]; s < begin[static_cast<std::size_t>(k) + 1]; s += kBlock)
+      blocks.push_back({k, s, std::min<std::int32_t>(kBlock, begin[static_cast<std::size_t>(k) + 1] - s)});
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 4),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      Eigen::MatrixXf in(d, kBlock), out(d, kBlock), mid;
+                      for (std::size_t bi = r.begin(); bi < r.end(); ++bi) {
+                        const Block& blk = blocks[bi];
+                        const std::int32_t* idx = order.data() + blk.start;
+                        for (int j = 0; j < blk.count; ++j)
+                          std::memcpy(in.col(j).data(), patches.data() + Eigen::Index{idx[j]} * d, sizeof(float) * d);
+                        const auto k = static_cast<std::size_t>(blk.k);
+                        if (bank.full[k].size() > 0) {
+                          out.leftCols(blk.count).noalias() = bank.full[k] * in.leftCols(blk.count);
+                        } else {
+                          mid.noalias() = bank.scaled[k] * in.leftCols(blk.count);
+                          out.leftCols(blk.count).noalias() = bank.basis[k] * mid;
+                        }
+                        for (int j = 0; j < blk.count; ++j)
+                          std::memcpy(patches.data() + Eigen::Index{idx[j]} * d, out.col(j).data(), sizeof(float) * d);
+                      }
+                    });
+  // Sum back: bands of p patch columns, bands two apart at once (disjoint pixel columns), fixed order inside.
+  patch_sum.setZero(height, width);
+  const int bands = (nx + p - 1) / p;
+  for (int parity = 0; parity < 2; ++parity) {
+    const int count = (bands - parity + 1) / 2;
+    tbb::parallel_for(0, count, [&](int bi) {
+      const int band = 2 * bi + parity;
+      for (int x0 = band * p; x0 < std::min(nx, band * p + p); ++x0)
+        for (int y0 = 0; y0 < ny; ++y0) {
+          const Eigen::Index i = Eigen::Index{x0} * ny + y0;
+          const float* z = patches.data() + i * d;
+          const float m = means(i);
+          for (int dx = 0; dx < p; ++dx) {
+            float* dst = patch_sum.col(x0 + dx).data() + y0;
+            for (int dy = 0; dy < p; ++dy) dst[dy] += z[dx * p + dy] + m;
+          }
+        }
+    });
+  }
+}
+
+}  // namespace mrf3d

@@ -1,0 +1,219 @@
+#include "mrf3d/restore/filter_sparse_cost_volume.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "mrf3d/restore/box_filter.h"
+#include "mrf3d/util/error.h"
+
+namespace mrf3d {
+
+namespace {
+
+// Summed-area table of a rows×cols block (row-major floats at `src` with stride `stride`), in double.
+void integral(const float* src, int rows, int cols, int stride, std::vector<double>& sat) {
+  sat.assign(static_cast<std::size_t>(rows + 1) * (cols + 1), 0.0);
+  for (int y = 0; y < rows; ++y) {
+    double run = 0.0;
+    const float* s = src + static_cast<std::ptrdiff_t>(y) * stride;
+    double* above = sat.data() + static_cast<std::size_t>(y) * (cols + 1);
+    double* cur = above + (cols + 1);
+    for (int x = 0; x < cols; ++x) {
+      run += s[x];
+      cur[x + 1] = above[x + 1] + run;
+    }
+  }
+}
+
+// Sum of the block over local rows [y0, y1) × cols [x0, x1).
+inline double box_sum(const std::vector<double>& sat, int cols, int y0, int y1, int x0, int x1) {
+  const std::size_t w = static_cast<std::size_t>(cols) + 1;
+  return sat[static_cast<std::size_t>(y1) * w + x1] - sat[static_cast<std::size_t>(y0) * w + x1] -
+         sat[static_cast<std::size_t>(y1) * w + x0] + sat[static_cast<std::size_t>(y0) * w + x0];
+}
+
+}  // namespace
+
+CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& guide, const SparseCostVolume& costs,
+                                           const CostVolumeFilterOptions& options, int tile) {
+  const int h = static_cast<int>(guide.rows()), w = static_cast<int>(guide.cols()), r = options.radius;
+  const std::size_t n = static_cast<std::size_t>(h) * w;
+  if (guide.size() == 0) throw Error("sparse cost-volume filter: the guide image is empty");
+  if (!guide.allFinite()) throw Error("sparse cost-volume filter: the guide image has non-finite values");
+  if (r < 0) throw Error("sparse cost-volume filter: radius " + std::to_string(r) + " is negative");
+  if (!(options.epsilon > 0.0f) || !std::isfinite(options.epsilon))
+    throw Error("sparse cost-volume filter: epsilon must be a positive finite number");
+  if (tile < 1) throw Error("sparse cost-volume filter: tile must be >= 1");
+  const int num_labels = costs.num_labels;
+  if (num_labels < 1) throw Error("sparse cost-volume filter: the cost volume has no labels");
+  if (costs.offsets.size() != n + 1)
+    throw Error("sparse cost-volume filter: " + std::to_string(costs.offsets.size()) + " offsets for " +
+                std::to_string(n) + " pixels (" + std::to_string(w) + "x" + std::to_string(h) + ")");
+  if (costs.offsets[0] != 0 || costs.labels.size() != costs.costs.size() ||
+      static_cast<std::size_t>(costs.offsets[n]) != costs.labels.size())
+    throw Error("sparse cost-volume filter: offsets do not match the entries");
+  for (std::size_t i = 0; i < n; ++i)
+    if (costs.offsets[i + 1] < costs.offsets[i])
+      throw Error("sparse cost-volume filter: decreasing offsets at pixel " + std::to_string(i));
+  for (std::size_t e = 0; e < costs.labels.size(); ++e) {
+    if (costs.labels[e] < 0 || costs.labels[e] >= num_labels)
+      throw Error("sparse cost-volume filter: entry " + std::to_string(e) + " has label " +
+                  std::to_string(costs.labels[e]) + " outside [0, " + std::to_string(num_labels) + ")");
+    if (!std::isfinite(costs.costs[e]))
+      throw Error("sparse cost-volume filter: entry " + std::to_string(e) + " has a non-finite cost");
+  }
+
+  // Guide statistics exactly as GuidedFilter computes them.
+  const RowMatrixXf mean_guide = box_filter(guide, r);
+  const RowMatrixXf mean_sq = box_filter(guide.array().square().matrix(), r);
+  RowMatrixXf inv_var(h, w);
+  for (std::size_t i = 0; i < n; ++i) {
+    const double m = mean_guide.data()[i];
+    const double var = std::max(0.0, static_cast<double>(mean_sq.data()[i]) - m * m);
+    inv_var.data()[i] = static_cast<float>(1.0 / (var + options.epsilon));
+  }
+
+  CostVolumeLabels out{RowMatrixXi::Constant(h, w, 0), RowMatrixXf::Constant(h, w, 0.0f)};
+  const int tiles_y = (h + tile - 1) / tile, tiles_x = (w + tile - 1) / tile;
+  tbb::parallel_for(tbb::blocked_range<int>(0, tiles_y * tiles_x, 1), [&](const tbb::blocked_range<int>& range) {
+    std::vector<std::int32_t> slot(static_cast<std::size_t>(num_labels), -1), present;
+    std::vector<std::int32_t> bucket_begin, fill;
+    std::vector<std::int32_t> entry_pixel;
+    std::vector<float> entry_cost, slice, guided_in, a, b, best_cost;
+    std::vector<std::int32_t> best_label;
+    std::vector<double> sat_p, sat_ip, sat_a, sat_b;
+    for (int t = range.begin(); t < range.end(); ++t) {
+      const int ty0 = (t / tiles_x) * tile, tx0 = (t % tiles_x) * tile;
+      const int ty1 = std::min(h, ty0 + tile), tx1 = std::min(w, tx0 + tile);
+      const int ry0 = std::max(0, ty0 - 2 * r), ry1 = std::min(h, ty1 + 2 * r);
+      const int rx0 = std::max(0, tx0 - 2 * r), rx1 = std::min(w, tx1 + 2 * r);
+      const int ay0 = std::max(0, ty0 - r), ay1 = std::min(h, ty1 + r);
+      const int ax0 = std::max(0, tx0 - r), ax1 = std::min(w, tx1 + r);
+      const int rh = ry1 - ry0, rw = rx1 - rx0, ah = ay1 - ay0, aw = ax1 - ax0;
+      // Labels listed in the dilated tile, bucketed by label (counting sort).
+      present.clear();
+      for (int y = ry0; y < ry1; ++y)
+        for (int x = rx0; x < rx1; ++x) {
+          const std::size_t i = static_cast<std::size_t>(y) * w + x;
+          for (std::int32_t e = costs.offsets[i]; e < costs.offsets[i + 1]; ++e) {
+            const auto l = static_cast<std::size_t>(costs.labels[static_cast<std::size_t>(e)]);
+            if (slot[l] < 0) {
+              slot[l] = 0;
+              present.push_back(static_cast<std::int32_t>(l));
+            }
+          }
+        }
+      std::sort(present.begin(), present.end());
+      bucket_begin.assign(present.size() + 1, 0);
+      for (std::size_t s = 0; s < present.size(); ++s) slot[static_cast<std::size_t>(present[s])] = static_cast<int>(s);
+      for (int y = ry0; y < ry1; ++y)
+        for (int x = rx0; x < rx1; ++x) {
+          const std::size_t i = static_cast<std::size_t>(y) * w + x;
+          for (std::int32_t e = costs.offsets[i]; e < costs.offsets[i + 1]; ++e)
+            ++bucket_begin[static_cast<std::size_t>(slot[static_cast<std::size_t>(costs.labels[e])]) + 1];
+        }
+      for (std::size_t s = 0; s < present.size(); ++s) bucket_begin[s + 1] += bucket_begin[s];
+      fill.assign(bucket_begin.begin(), bucket_begin.end() - 1);
+      entry_pixel.resize(static_cast<std::size_t>(bucket_begin.back()));
+      entry_cost.resize(entry_pixel.size());
+      for (int y = ry0; y < ry1; ++y)
+        for (int x = rx0; x < rx1; ++x) {
+          const std::size_t i = static_cast<std::size_t>(y) * w + x;
+          for (std::int32_t e = costs.offsets[i]; e < costs.offsets[i + 1]; ++e) {
+            const auto s = static_cast<std::size_t>(slot[static_cast<std::size_t>(costs.labels[e])]);
+            const auto k = static_cast<std::size_t>(fill[s]++);
+            entry_pixel[k] = (y - ry0) * rw + (x - rx0);
+            entry_cost[k] = costs.costs[static_cast<std::size_t>(e)];
+          }
+        }
+      for (std::int32_t l : present) slot[static_cast<std::size_t>(l)] = -1;
+
+      const int th = ty1 - ty0, tw = tx1 - tx0;
+      best_cost.assign(static_cast<std::size_t>(th) * tw, std::numeric_limits<float>::infinity());
+      best_label.assign(best_cost.size(), std::numeric_limits<std::int32_t>::max());
+      slice.assign(static_cast<std::size_t>(rh) * rw, 0.0f);
+      guided_in.assign(slice.size(), 0.0f);
+      a.resize(static_cast<std::size_t>(ah) * aw);
+      b.resize(a.size());
+      for (std::size_t s = 0; s < present.size(); ++s) {
+        for (std::int32_t k = bucket_begin[s]; k < bucket_begin[s + 1]; ++k) {
+          const auto px = static_cast<std::size_t>(entry_pixel[static_cast<std::size_t>(k)]);
+          const float c = entry_cost[static_cast<std::size_t>(k)];
+          slice[px] = c;
+          const int ly = static_cast<int>(px) / rw, lx = static_cast<int>(px) % rw;
+          guided_in[px] = guide(ry0 + ly, rx0 + lx) * c;
+        }
+        integral(slice.data(), rh, rw, rw, sat_p);
+        integral(guided_in.data(), rh, rw, rw, sat_ip);
+        // a, b on the tile dilated by r (windows clipped to the image, as box_filter).
+        for (int y = ay0; y < ay1; ++y) {
+          const int wy0 = std::max(0, y - r), wy1 = std::min(h - 1, y + r) + 1;
+          for (int x = ax0; x < ax1; ++x) {
+            const int wx0 = std::max(0, x - r), wx1 = std::min(w - 1, x + r) + 1;
+            const double inv_count = 1.0 / (double(wy1 - wy0) * double(wx1 - wx0));
+            const float mp =
+                static_cast<float>(box_sum(sat_p, rw, wy0 - ry0, wy1 - ry0, wx0 - rx0, wx1 - rx0) * inv_count);
+            const float mip =
+                static_cast<float>(box_sum(sat_ip, rw, wy0 - ry0, wy1 - ry0, wx0 - rx0, wx1 - rx0) * inv_count);
+            const float mi = mean_guide(y, x);
+            const float ai = (mip - mi * mp) * inv_var(y, x);
+            const std::size_t j = static_cast<std::size_t>(y - ay0) * aw + (x - ax0);
+            a[j] = ai;
+            b[j] = mp - ai * mi;
+          }
+        }
+        integral(a.data(), ah, aw, aw, sat_a);
+        integral(b.data(), ah, aw, aw, sat_b);
+        const std::int32_t label = present[s];
+        for (int y = ty0; y < ty1; ++y) {
+          const int wy0 = std::max(0, y - r), wy1 = std::min(h - 1, y + r) + 1;
+          for (int x = tx0; x < tx1; ++x) {
+            const int wx0 = std::max(0, x - r), wx1 = std::min(w - 1, x + r) + 1;
+            const double inv_count = 1.0 / (double(wy1 - wy0) * double(wx1 - wx0));
+            const float ma =
+                static_cast<float>(box_sum(sat_a, aw, wy0 - ay0, wy1 - ay0, wx0 - ax0, wx1 - ax0) * inv_count);
+            const float mb =
+                static_cast<float>(box_sum(sat_b, aw, wy0 - ay0, wy1 - ay0, wx0 - ax0, wx1 - ax0) * inv_count);
+            const float q = ma * guide(y, x) + mb;
+            const std::size_t j = static_cast<std::size_t>(y - ty0) * tw + (x - tx0);
+            if (q < best_cost[j]) {  // labels ascending: strict < keeps the lowest on ties
+              best_cost[j] = q;
+              best_label[j] = label;
+            }
+          }
+        }
+        for (std::int32_t k = bucket_begin[s]; k < bucket_begin[s + 1]; ++k) {
+          const auto px = static_cast<std::size_t>(entry_pixel[static_cast<std::size_t>(k)]);
+          slice[px] = 0.0f;
+          guided_in[px] = 0.0f;
+        }
+      }
+      // Lowest label not listed in the dilated tile: its filtered cost is 0 on the whole tile.
+      std::int32_t unlisted = 0;
+      for (std::int32_t l : present) {
+        if (l != unlisted) break;
+        ++unlisted;
+      }
+      for (int y = ty0; y < ty1; ++y)
+        for (int x = tx0; x < tx1; ++x) {
+          const std::size_t j = static_cast<std::size_t>(y - ty0) * tw + (x - tx0);
+          float c = best_cost[j];
+          std::int32_t l = best_label[j];
+          if (unlisted < num_labels && (c > 0.0f || (c == 0.0f && unlisted < l))) {
+            c = 0.0f;
+            l = unlisted;
+          }
+          out.cost(y, x) = c;
+          out.labels(y, x) = l;
+        }
+    }
+  });
+  return out;
+}
+
+}  // namespace mrf3d

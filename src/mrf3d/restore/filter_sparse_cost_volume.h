@@ -1,0 +1,41 @@
+#pragma once
+// Cost-volume filtering (potts_cost_volume_filter.h) for a sparse cost volume: each pixel lists a few labels with a
+// cost; every other label costs 0 there. This is the EPLL index's unary term −φ (seed eq. 5.13), where a leaf holds
+// only the handful of components seen in it, so a dense L-slice volume (K = 200) would be almost all zeros.
+//
+// Same result as filter_cost_volume on the densified volume, computed tile by tile: the guided filter is linear in
+// its input and reaches 2r pixels (two nested (2r+1)² box means), so in a tile only the labels listed somewhere in
+// the tile dilated by 2r can have a non-zero filtered cost; each such label is filtered on that dilated window only
+// (integral images, O(1) per pixel, the guide's statistics taken from the whole image as the dense filter does).
+// A label listed nowhere near a pixel has filtered cost 0 there: if no listed label's filtered cost is below 0, the
+// pixel takes the lowest unlisted label with cost 0, as the dense filter's lowest-label tie rule would (up to the
+// float rounding of the dense running sums, which leave ±1e-16-sized values instead of exact zeros).
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "mrf3d/restore/potts_cost_volume_filter.h"
+
+namespace mrf3d {
+
+// Per-pixel sparse costs in CSR form over the H×W pixels in row-major order (pixel (y, x) at y·W + x).
+struct SparseCostVolume {
+  int num_labels = 0;                 // L: labels are 0 … L−1
+  std::vector<std::int32_t> offsets;  // H·W + 1 offsets: pixel i owns entries [offsets[i], offsets[i+1])
+  std::vector<std::int32_t> labels;   // label of each entry (distinct within a pixel)
+  std::vector<float> costs;           // cost of each entry (lower is better), finite
+};
+
+// Inputs:
+//   guide    H×W grey guide, finite
+//   costs    sparse volume over the guide's pixels (see SparseCostVolume)
+//   options  guided-filter radius and ε (as filter_cost_volume)
+//   tile     side of the square tiles processed independently (≥ 1; 32 is a good size)
+// Output: per pixel the label of least filtered cost (ties → lowest label) and that cost. Tiles run in parallel
+// (TBB); the result does not depend on the thread count.
+// Throws mrf3d::Error on a malformed volume (offset count, decreasing offsets, label out of range, non-finite
+// cost), invalid options or tile < 1.
+CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& guide, const SparseCostVolume& costs,
+                                           const CostVolumeFilterOptions& options = {}, int tile = 32);
+
+}  // namespace mrf3d

@@ -1,0 +1,321 @@
+// The EPLL component index: Algorithm 4 proposer, sparse cost-volume filter, grouped z-step, index files,
+// indexed denoising of a real image.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <random>
+
+#include "mrf3d/core/linear_split_tree.h"
+#include "mrf3d/io/read_image.h"
+#include "mrf3d/restore/diagnose_epll_index.h"
+#include "mrf3d/restore/epll_component_index.h"
+#include "mrf3d/restore/epll_denoise.h"
+#include "mrf3d/restore/epll_denoise_indexed.h"
+#include "mrf3d/restore/epll_steps.h"
+#include "mrf3d/restore/epll_z_step_by_component.h"
+#include "mrf3d/restore/extract_patches.h"
+#include "mrf3d/restore/filter_sparse_cost_volume.h"
+#include "mrf3d/restore/gmm_split_proposer.h"
+#include "mrf3d/restore/grey_image.h"
+#include "mrf3d/restore/image_metrics.h"
+#include "mrf3d/util/error.h"
+#include "test_data.h"
+
+using namespace mrf3d;
+namespace fs = std::filesystem;
+
+namespace {
+
+bool sanitized() { return std::getenv("MRF3D_SANITIZED") != nullptr; }
+
+// K elongated zero-mean Gaussians in d dimensions with random, nearly orthogonal principal directions.
+GaussianMixture elongated_prior(int k_count, int d, std::uint64_t seed) {
+  Rng rng(seed);
+  std::normal_distribution<double> n01;
+  std::vector<Eigen::MatrixXd> covs;
+  for (int k = 0; k < k_count; ++k) {
+    Eigen::MatrixXd a(d, 2);
+    for (int i = 0; i < a.size(); ++i) a(i) = n01(rng);
+    a.col(0).normalize();
+    a.col(1) = (a.col(1) - a.col(1).dot(a.col(0)) * a.col(0)).normalized();
+    covs.push_back(a.col(0) * a.col(0).transpose() * 1.0 + a.col(1) * a.col(1).transpose() * 0.05 +
+                   1e-4 * Eigen::MatrixXd::Identity(d, d));
+  }
+  return make_gaussian_mixture(Eigen::VectorXd::Constant(k_count, 1.0), covs, "test");
+}
+
+// n samples of the mixture with their exact dominant component (eq. 5.9 at β) as label.
+void sample_mixture(const GaussianMixture& g, double beta, int n, std::uint64_t seed, RowMatrixXf& x,
+                    std::vector<std::int32_t>& labels) {
+  Rng rng(seed);
+  std::normal_distribution<double> n01;
+  std::discrete_distribution<int> pick(g.weights.data(), g.weights.data() + g.size());
+  const int d = g.dim();
+  x.resize(n, d);
+  for (int i = 0; i < n; ++i) {
+    const int k = pick(rng);
+    Eigen::VectorXd z(d);
+    for (int j = 0; j < d; ++j) z(j) = n01(rng) * std::sqrt(g.eigenvalues[k](j));
+    x.row(i) = (g.eigenvectors[k] * z).cast<float>().transpose();
+  }
+  const EpllStage stage = prepare_epll_stage(g, beta);
+  labels.assign(static_cast<std::size_t>(n), 0);
+  for (int i = 0; i < n; ++i) {
+    float best = -1e30f;
+    for (int k = 0; k < g.size(); ++k) {
+      const float s = stage.log_norm(k) - 0.5f * (stage.whiten[k] * x.row(i).transpose()).squaredNorm();
+      if (s > best) {
+        best = s;
+        labels[static_cast<std::size_t>(i)] = k;
+      }
+    }
+  }
+}
+
+Eigen::MatrixXf test_crop(int side) {
+  const Eigen::MatrixXf full = to_grey_image(read_color_image(test::shared_data() / "images/set12/02.png"));
+  return full.block(64, 64, side, side);
+}
+
+Eigen::MatrixXf with_noise(const Eigen::MatrixXf& clean, float sigma, std::uint64_t seed) {
+  Rng rng(seed);
+  std::normal_distribution<float> n(0, sigma);
+  Eigen::MatrixXf out = clean;
+  for (Eigen::Index i = 0; i < out.size(); ++i) out(i) += n(rng);
+  return out;
+}
+
+}  // namespace
+
+TEST(GmmSplitProposer, TreeIdentifiesWellSeparatedComponents) {
+  const int d = 16, k_count = 6;
+  const GaussianMixture g = elongated_prior(k_count, d, 3);
+  const double beta = 100.0;
+  RowMatrixXf x, xt;
+  std::vector<std::int32_t> y, yt;
+  sample_mixture(g, beta, sanitized() ? 6000 : 30000, 1, x, y);
+  sample_mixture(g, beta, 4000, 2, xt, yt);
+  const GmmSplitProposer proposer(g, beta);
+  LinearSplitTreeOptions opt;
+  opt.max_depth = 12;
+  opt.gamma = 0.5f;
+  opt.min_samples_leaf = 3;
+  LinearSplitTree tree;
+  Rng rng(5);
+  tree.train(x, y, k_count, proposer, opt, rng);
+  std::vector<std::int32_t> got(yt.size());
+  tree.predict_top1(xt, got);
+  int hits = 0;
+  for (std::size_t i = 0; i < got.size(); ++i) hits += got[i] == yt[i];
+  EXPECT_GT(double(hits) / double(got.size()), 0.95);
+}
+
+TEST(GmmSplitProposer, RejectsBadArguments) {
+  const GaussianMixture g = elongated_prior(2, 4, 1);
+  EXPECT_THROW(GmmSplitProposer(g, 0.0), Error);
+  GmmSplitProposerOptions o;
+  o.pairs = 0;
+  EXPECT_THROW(GmmSplitProposer(g, 1.0, o), Error);
+}
+
+TEST(SparseCostVolume, EqualsTheDenseFilter) {
+  Rng rng(9);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (const auto& [h, w, labels, radius] :
+       {std::tuple{23, 31, 12, 2}, std::tuple{40, 17, 30, 1}, std::tuple{9, 9, 5, 3}}) {
+    RowMatrixXf guide(h, w);
+    for (int i = 0; i < guide.size(); ++i) guide(i) = u(rng);
+    SparseCostVolume sparse;
+    sparse.num_labels = labels;
+    sparse.offsets.push_back(0);
+    RowMatrixXf dense = RowMatrixXf::Zero(labels, h * w);
+    std::uniform_int_distribution<int> pick(0, labels - 1);
+    for (int i = 0; i < h * w; ++i) {
+      // Spatially coherent labels: a base label per 5×5 block plus a random one.
+      const int base = ((i / w) / 5 * 7 + (i % w) / 5) % labels;
+      for (int l : {base, pick(rng)}) {
+        if (dense(l, i) != 0.0f) continue;
+        const float c = -u(rng) - 0.01f;
+        dense(l, i) = c;
+        sparse.labels.push_back(l);
+        sparse.costs.push_back(c);
+      }
+      sparse.offsets.push_back(static_cast<std::int32_t>(sparse.labels.size()));
+    }
+    const CostVolumeFilterOptions opt{radius, 1e-2f};
+    const CostVolumeLabels a = filter_cost_volume(guide, dense, opt);
+    for (int tile : {4, 7, 32}) {
+      const CostVolumeLabels b = filter_sparse_cost_volume(guide, sparse, opt, tile);
+      EXPECT_EQ(a.labels, b.labels) << h << "x" << w << " tile " << tile;
+      EXPECT_LT((a.cost - b.cost).cwiseAbs().maxCoeff(), 1e-5f);
+    }
+  }
+  SparseCostVolume bad;
+  bad.num_labels = 2;
+  bad.offsets = {0, 1};
+  bad.labels = {5};
+  bad.costs = {-1};
+  EXPECT_THROW(filter_sparse_cost_volume(RowMatrixXf::Zero(1, 1), bad), Error);
+}
+
+TEST(EpllZStepByComponent, EqualsTheBlockedZStepWithGivenComponents) {
+  const GaussianMixture g = elongated_prior(5, 16, 4);
+  Rng rng(2);
+  std::uniform_real_distribution<float> u(0, 1);
+  Eigen::MatrixXf x(21, 18);
+  for (Eigen::Index i = 0; i < x.size(); ++i) x(i) = u(rng);
+  const double beta = 50;
+  const EpllStage stage = prepare_epll_stage(g, beta);
+  std::vector<std::int32_t> given(18 * 15);
+  std::uniform_int_distribution<int> pick(0, 4);
+  for (auto& k : given) k = pick(rng);
+  Eigen::MatrixXf ref, got;
+  epll_z_step(x, stage, ref, &given);
+  RowMatrixXf patches;
+  Eigen::VectorXf means;
+  extract_grid_patches(x, 4, patches, means);
+  epll_z_step_by_component(21, 18, patches, means, given, prepare_wiener_bank(g, beta, {}, 0.0), got);
+  EXPECT_LT((ref - got).cwiseAbs().maxCoeff(), 1e-5f);
+  // Low-rank Wiener filters drop only directions of gain < tolerance.
+  extract_grid_patches(x, 4, patches, means);
+  epll_z_step_by_component(21, 18, patches, means, given, prepare_wiener_bank(g, beta, {}, 1e-2), got);
+  EXPECT_LT((ref - got).cwiseAbs().maxCoeff(), 0.05f);
+  std::vector<std::int32_t> bad = given;
+  bad[0] = 7;
+  extract_grid_patches(x, 4, patches, means);
+  EXPECT_THROW(epll_z_step_by_component(21, 18, patches, means, bad, prepare_wiener_bank(g, beta, {}, 0.0), got),
+               Error);
+}
+
+// One small prior, index and crop shared by the remaining tests.
+class EpllIndexFixture : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    const fs::path train_dir = test::shared_data() / "images/train400";
+    std::vector<Eigen::MatrixXf> full, train;
+    const int n_images = sanitized() ? 4 : 20;
+    for (int i = 1; i <= n_images; ++i) {
+      char name[32];
+      std::snprintf(name, sizeof name, "test_%03d.png", i);
+      full.push_back(to_grey_image(read_color_image(train_dir / name)));
+      if (i <= (sanitized() ? 3 : 8)) train.push_back(full.back().block(40, 40, 64, 64));
+    }
+    PatchExtraction pe;
+    pe.count = sanitized() ? 5000 : 20000;
+    Rng rng(1);
+    GaussianMixtureTraining gt;
+    gt.components = sanitized() ? 5 : 10;
+    gt.iterations = sanitized() ? 4 : 15;
+    gt.seed = 2;
+    prior_ = new GaussianMixture(train_gaussian_mixture(extract_patches(full, pe, rng), gt));
+    EpllIndexCollection col;
+    col.sigmas = {25.0 / 255};
+    col.patches_per_tree = sanitized() ? 4000 : 20000;
+    sets_ = new std::vector<EpllIndexTrainingSet>(collect_epll_index_training_sets(train, *prior_, col));
+    EpllIndexTraining tr;
+    tr.tree.max_depth = 10;
+    index_ = new EpllComponentIndex();
+    index_->train(*prior_, *sets_, tr);
+    train_ = new std::vector<Eigen::MatrixXf>(std::move(train));
+  }
+  static void TearDownTestSuite() {
+    delete prior_;
+    delete sets_;
+    delete index_;
+    delete train_;
+  }
+  static GaussianMixture* prior_;
+  static std::vector<EpllIndexTrainingSet>* sets_;
+  static EpllComponentIndex* index_;
+  static std::vector<Eigen::MatrixXf>* train_;
+};
+GaussianMixture* EpllIndexFixture::prior_ = nullptr;
+std::vector<EpllIndexTrainingSet>* EpllIndexFixture::sets_ = nullptr;
+EpllComponentIndex* EpllIndexFixture::index_ = nullptr;
+std::vector<Eigen::MatrixXf>* EpllIndexFixture::train_ = nullptr;
+
+TEST_F(EpllIndexFixture, OneTreePerBetaWithExactLabels) {
+  ASSERT_EQ(sets_->size(), 5u);  // the five β of one σ
+  EXPECT_EQ(index_->size(), 5);
+  for (const auto& s : *sets_) {
+    EXPECT_GT(s.labels.size(), 1000u);
+    EXPECT_EQ(s.patches.rows(), static_cast<Eigen::Index>(s.labels.size()));
+    // Patches are DC-free.
+    EXPECT_LT(s.patches.rowwise().sum().cwiseAbs().maxCoeff(), 1e-4f);
+  }
+  const double b2 = index_->betas()[2];
+  EXPECT_EQ(index_->nearest_tree(b2 * 1.1), 2);
+  EXPECT_EQ(index_->nearest_tree(1e-9), 0);
+  EXPECT_EQ(index_->nearest_tree(1e12), 4);
+}
+
+TEST_F(EpllIndexFixture, SaveLoadRoundTripAndBadFiles) {
+  const fs::path dir = test::fresh_temp_dir("epll_index");
+  const fs::path path = dir / "a.epll-index";
+  index_->save(path);
+  const EpllComponentIndex back = EpllComponentIndex::load(path, *prior_);
+  ASSERT_EQ(back.size(), index_->size());
+  RowMatrixXf patches;
+  Eigen::VectorXf means;
+  extract_grid_patches(test_crop(32), 8, patches, means);
+  for (bool pw : {false, true}) {
+    std::vector<std::int32_t> a, b;
+    EpllIndexSearch s;
+    s.pairwise = pw;
+    index_->search(patches, means, 25, 300.0, s, a);
+    back.search(patches, means, 25, 300.0, s, b);
+    EXPECT_EQ(a, b);
+  }
+  EXPECT_EQ(default_epll_index_path("x/prior.gmm"), fs::path("x/prior.epll-index"));
+  // Another prior: same K and d, other weights.
+  GaussianMixture other = *prior_;
+  other.weights(0) += 1e-3;
+  EXPECT_THROW(EpllComponentIndex::load(path, other), InputError);
+  // Truncated and corrupted files.
+  std::ifstream in(path, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  {
+    std::ofstream(dir / "t", std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+    EXPECT_THROW(EpllComponentIndex::load(dir / "t", *prior_), InputError);
+  }
+  {
+    std::string c = bytes;
+    c[c.size() - 10] ^= 0x40;
+    std::ofstream(dir / "c", std::ios::binary) << c;
+    EXPECT_THROW(EpllComponentIndex::load(dir / "c", *prior_), InputError);
+  }
+  EXPECT_THROW(EpllComponentIndex::load(dir / "missing", *prior_), InputError);
+  EXPECT_THROW(EpllComponentIndex().save(dir / "e"), Error);
+}
+
+TEST_F(EpllIndexFixture, IndexedDenoisingRaisesPsnr) {
+  const Eigen::MatrixXf clean = test_crop(sanitized() ? 48 : 128);
+  const float sigma = 25.0f / 255;
+  const Eigen::MatrixXf noisy = with_noise(clean, sigma, 3);
+  const double before = compute_psnr(clean, noisy);
+  for (bool pw : {true, false}) {
+    IndexedEpllOptions o;
+    o.search.pairwise = pw;
+    const Eigen::MatrixXf out = epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, o);
+    EXPECT_GT(compute_psnr(clean, out) - before, 8.0) << "pairwise " << pw;
+  }
+  const Eigen::MatrixXf exact = epll_denoise(noisy, sigma, *prior_);
+  EXPECT_GT(compute_psnr(clean, exact) - before, 8.0);
+}
+
+TEST_F(EpllIndexFixture, DiagnosisBeatsChanceAndGrowsWithDepth) {
+  EpllIndexDiagnosis o;
+  o.depths = {2, 8};
+  o.training_sizes = {500};
+  o.patches_per_tree = sanitized() ? 3000 : 10000;
+  o.training.tree.max_depth = 8;
+  const std::vector<Eigen::MatrixXf> test{test_crop(32)};
+  const std::vector<Eigen::MatrixXf> train(train_->begin(), train_->begin() + 3);
+  const EpllIndexDiagnosisTable t = diagnose_epll_index(*prior_, train, test, o);
+  ASSERT_EQ(t.rows.size(), 3u);
+  EXPECT_EQ(t.test_patches, 25 * 25 * 5);
+  EXPECT_GT(t.rows[1].accuracy_unary, t.rows[0].accuracy_unary);
+  EXPECT_GT(t.rows[1].accuracy_unary, 0.4);  // ≤ 10 components: chance ≤ 0.2 by the largest class
+  EXPECT_EQ(t.rows[2].training_patches, 500u);
+}
