@@ -184,6 +184,7 @@ void register_gmm(Registration r) {
     std::string prior, images, out, sigmas = "15,25,50";
     std::size_t patches_per_tree = 200000;
     int depth = 12, images_limit = 0, crop = 0, pairs = 48;
+    bool optimize_threshold = false;
   };
   auto ia = std::make_shared<IndexArgs>();
   CLI::App* index = gmm->add_subcommand(
@@ -200,6 +201,8 @@ void register_gmm(Registration r) {
       ->check(CLI::NonNegativeNumber);
   index->add_option("--pairs", ia->pairs, "Component pairs (Algorithm 4 candidates) per node")
       ->check(CLI::Range(1, 10000));
+  index->add_flag("--optimize-threshold", ia->optimize_threshold,
+                  "Best offset per Algorithm-4 direction by an exact sweep (instead of sampled offsets)");
   index->add_option("--out", ia->out, "Output index (default: the prior's path with extension .epll-index)");
   add_common_options(*index, r.common);
   index->callback([ia, &run = r.run, &common = r.common] {
@@ -221,6 +224,7 @@ void register_gmm(Registration r) {
       EpllIndexTraining tr;
       tr.tree.max_depth = ia->depth;
       tr.proposer.pairs = ia->pairs;
+      tr.tree.optimize_threshold = ia->optimize_threshold;
       tr.seed = common.seed;
       EpllComponentIndex idx;
       {
@@ -251,6 +255,7 @@ void register_gmm(Registration r) {
     double sigma = 25;
     std::size_t patches_per_tree = 50000;
     int images_limit = 10, test_limit = 3, crop = 96;
+    bool optimize_threshold = false;
   };
   auto da = std::make_shared<DiagArgs>();
   CLI::App* diagnose = gmm->add_subcommand(
@@ -266,6 +271,7 @@ void register_gmm(Registration r) {
   diagnose->add_option("--test-limit", da->test_limit, "Test images used")->check(CLI::NonNegativeNumber);
   diagnose->add_option("--crop", da->crop, "Centre crop side of every image (0 = whole)")
       ->check(CLI::NonNegativeNumber);
+  diagnose->add_flag("--optimize-threshold", da->optimize_threshold, "Exact offset sweep per direction");
   add_common_options(*diagnose, r.common);
   diagnose->callback([da, &run = r.run, &common = r.common] {
     run = [da, &common] {
@@ -287,9 +293,11 @@ void register_gmm(Registration r) {
       EpllIndexDiagnosis opt;
       opt.sigma = da->sigma / 255.0;
       opt.patches_per_tree = da->patches_per_tree;
+      opt.depths.clear();
       for (std::size_t v : ints(da->depths, "--depths")) opt.depths.push_back(static_cast<int>(v));
       opt.training_sizes = ints(da->sizes, "--sizes");
       opt.seed = common.seed;
+      opt.training.tree.optimize_threshold = da->optimize_threshold;
       const auto train = load_grey_images(da->train_images, da->images_limit, da->crop);
       const auto test = load_grey_images(da->test_images, da->test_limit, da->crop);
       const EpllIndexDiagnosisTable table =
