@@ -55,5 +55,7 @@ void register_scan(Registration r);
 void register_compare(Registration r);
 void register_gmm(Registration r);
 void register_denoise(Registration r);
+void register_deblur(Registration r);
+void register_eval_restore(Registration r);
 
 }  // namespace mrf3d::cli

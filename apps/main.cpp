@@ -56,6 +56,8 @@ int main(int argc, char** argv) {
   register_compare(reg);
   register_gmm(reg);
   register_denoise(reg);
+  register_deblur(reg);
+  register_eval_restore(reg);
 
   try {
     app.parse(argc, argv);

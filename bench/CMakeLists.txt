@@ -15,3 +15,11 @@ if(Open3D_FOUND)
   # Open3D's headers are not warning-clean.
   target_compile_options(mrf3d_bench PRIVATE -Wno-error -w)
 endif()
+# OpenCV's photo module (Debian's libopencv-dev): cv::fastNlMeansDenoising, the peer of the restore benchmark.
+find_package(OpenCV QUIET COMPONENTS core photo)
+if(OpenCV_FOUND)
+  target_compile_definitions(mrf3d_bench PRIVATE MRF3D_HAVE_OPENCV=1)
+  target_include_directories(mrf3d_bench SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+  target_link_libraries(mrf3d_bench PRIVATE ${OpenCV_LIBS})
+endif()
+target_compile_definitions(mrf3d_bench PRIVATE MRF3D_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "bench_fusion.h"
+#include "bench_restore.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"mrf3d-bench: measured figures for mrf3d (and its peers where available)"};
@@ -19,9 +20,29 @@ int main(int argc, char** argv) {
   fusion_cmd->add_option("--threads", fusion.threads, "worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
   fusion_cmd->add_flag("--json", fusion.json, "print one JSON object");
 
+  mrf3d::bench::RestoreBenchOptions restore;
+  CLI::App* restore_cmd =
+      app.add_subcommand("restore", "EPLL denoising (every named method) vs OpenCV fastNlMeansDenoising");
+  restore_cmd->add_option("--prior", restore.prior, "GMM patch prior (.gmm); default $MRF3D_PRIOR");
+  restore_cmd->add_option("--data", restore.data, "shared data root (default $MRF3D_DATA)");
+  restore_cmd->add_option("--sigma", restore.sigmas, "noise levels on the 0-255 scale")->delimiter(',');
+  restore_cmd->add_option("--methods", restore.methods, "EPLL methods (default exact)")->delimiter(',');
+  restore_cmd->add_option("--set12", restore.set12_images, "first N Set12 images")->check(CLI::Range(0, 12));
+  restore_cmd->add_option("--bsd68", restore.bsd68_images, "first N BSD68 images")->check(CLI::Range(0, 68));
+  restore_cmd->add_option("--crop", restore.crop, "centre-crop images to at most SxS (0 = whole)")
+      ->check(CLI::Range(0, 100000));
+  restore_cmd->add_option("--one-core-size", restore.one_core_size, "side of the one-core timing image (0 = skip)")
+      ->check(CLI::Range(0, 512));
+  restore_cmd->add_option("--nlm-h-factor", restore.nlm_h_factor, "fastNlMeansDenoising h = factor * sigma")
+      ->check(CLI::PositiveNumber);
+  restore_cmd->add_option("--threads", restore.threads, "worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
+  restore_cmd->add_option("--seed", restore.seed, "noise seed");
+  restore_cmd->add_flag("--json", restore.json, "print one JSON object");
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (fusion_cmd->parsed()) return mrf3d::bench::run_fusion_bench(fusion);
+    if (restore_cmd->parsed()) return mrf3d::bench::run_restore_bench(restore);
   } catch (const std::exception& e) {
     std::cerr << "mrf3d-bench: " << e.what() << "\n";
     return 1;

@@ -1,0 +1,330 @@
+// mrf3d eval restore: EPLL denoising or non-blind deblurring of a folder of ground-truth images, every named method
+// (restore/epll_methods.h) on the same degraded inputs; per-case and mean PSNR / SSIM and time per method.
+//
+// Images are converted to grey (BT.601 luma, [0, 1]), optionally centre-cropped (--crop). Denoising adds
+// N(0, σ²) per pixel for each σ of --sigma (default 15, 25, 50 on the 0–255 scale). Deblurring blurs with every
+// kernel of --kernels (default $MRF3D_DATA/images/kernels_levin09, files *.txt in name order; blur_image with the
+// symmetric boundary, the same size out) and adds 1 % noise (σ = 2.55 unless --sigma is given). The noise of case c
+// (image, σ, kernel, in that nesting) is drawn from derive_rng(--seed, c), so every method sees the same input and
+// a case does not depend on --limit. PSNR / SSIM (peak 1) are of the result clamped to [0, 1] against the clean image;
+// seconds is the wall time of the restoration call. With "exact" among the methods, each other method's mean gets
+// its speed-up over exact and its PSNR loss against exact.
+// --out DIR writes DIR/restore.csv (one row per case and method, the degraded input as method "input") and
+// DIR/restore_psnr.png (PSNR per image per method and σ; deblurring: mean over kernels).
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+#include <sstream>
+
+#include "cli_common.h"
+#include "mrf3d/io/read_image.h"
+#include "mrf3d/restore/blur_kernel.h"
+#include "mrf3d/restore/epll_deblur.h"
+#include "mrf3d/restore/epll_denoise.h"
+#include "mrf3d/restore/epll_methods.h"
+#include "mrf3d/restore/gaussian_mixture.h"
+#include "mrf3d/restore/grey_image.h"
+#include "mrf3d/restore/image_metrics.h"
+#include "mrf3d/util/atomic_write.h"
+#include "mrf3d/util/error.h"
+#include "mrf3d/util/progress_bar.h"
+#include "mrf3d/util/random.h"
+#include "mrf3d/util/write_line_plot.h"
+
+namespace mrf3d::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// Files of `dir` whose extension (lower case) is one of `extensions`, sorted by name.
+std::vector<fs::path> list_files(const fs::path& dir, const std::vector<std::string>& extensions,
+                                 const std::string& what) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw InputError(dir.string(), "", "not a folder of " + what);
+  std::vector<fs::path> files;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (!entry.is_regular_file()) continue;
+    std::string ext = entry.path().extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    if (std::find(extensions.begin(), extensions.end(), ext) != extensions.end()) files.push_back(entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  if (files.empty()) throw InputError(dir.string(), "", "holds no " + what);
+  return files;
+}
+
+Eigen::MatrixXf clamp01(const Eigen::MatrixXf& m) { return m.cwiseMax(0.0f).cwiseMin(1.0f); }
+
+// One figure of one method on one case.
+struct Figure {
+  double psnr = 0, ssim = 0, seconds = 0;
+};
+
+// One degraded input and every method's figures on it.
+struct Case {
+  std::size_t image = 0;          // index into the image list
+  double sigma = 0;               // noise σ on the 0–255 scale
+  int kernel = -1;                // index into the kernel list, −1 for denoising
+  Figure input;                   // the degraded input itself (seconds 0)
+  std::vector<Figure> by_method;  // in --methods order
+};
+
+}  // namespace
+
+void register_eval_restore(Registration r) {
+  struct Args {
+    std::string task = "denoise", images, prior, kernels, out;
+    std::vector<double> sigmas;
+    std::vector<std::string> methods{"exact"};
+    int limit = 0, kernel_limit = 0, crop = 0, cg_iterations = 0;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App& eval = command_group(r.root, "eval", "Measured evaluations on public data");
+  CLI::App* sub = eval.add_subcommand("restore", "EPLL denoising / deblurring: PSNR, SSIM and time per method");
+  sub->add_option("--task", args->task, "denoise or deblur")->check(CLI::IsMember({"denoise", "deblur"}));
+  sub->add_option("--images", args->images, "Folder of ground-truth images (PNG, JPEG, PGM, PPM)")->required();
+  sub->add_option("--sigma", args->sigmas,
+                  "Noise levels on the 0-255 scale, comma-separated (default 15,25,50 for denoise, 2.55 for deblur)")
+      ->delimiter(',');
+  sub->add_option("--methods", args->methods, "EPLL methods, comma-separated (default exact)")->delimiter(',');
+  sub->add_option("--prior", args->prior, "GMM patch prior (.gmm, from mrf3d gmm train)")->required();
+  sub->add_option("--limit", args->limit, "Use only the first N images (0 = all)")->check(CLI::NonNegativeNumber);
+  sub->add_option("--kernels", args->kernels,
+                  "Deblurring: folder of kernel .txt files (default $MRF3D_DATA/images/kernels_levin09)");
+  sub->add_option("--kernel-limit", args->kernel_limit, "Deblurring: use only the first N kernels (0 = all)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--crop", args->crop, "Centre-crop every image to at most SxS (0 = whole images)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--cg-iterations", args->cg_iterations, "Deblurring: CG iterations after each FFT x-step")
+      ->check(CLI::Range(0, 10000));
+  sub->add_option("--out", args->out, "Folder for restore.csv and restore_psnr.png");
+  add_common_options(*sub, r.common);
+  sub->callback([args, &run = r.run, &common = r.common] {
+    run = [args, &common] {
+      const bool deblur = args->task == "deblur";
+      std::vector<double> sigmas = args->sigmas;
+      if (sigmas.empty()) sigmas = deblur ? std::vector<double>{2.55} : std::vector<double>{15, 25, 50};
+      for (double s : sigmas)
+        if (!(s > 0) || !std::isfinite(s))
+          throw InputError("--sigma", "", "noise level must be a positive number, got " + std::to_string(s));
+      if (args->methods.empty()) throw UsageError("--methods: no method given");
+      for (const std::string& m : args->methods) find_epll_method(m);
+      if (args->crop != 0 && args->crop < 11) throw UsageError("--crop must be 0 or at least 11");
+
+      const GaussianMixture prior = read_gaussian_mixture(args->prior);
+      const int p = static_cast<int>(std::lround(std::sqrt(double(prior.dim()))));
+      std::vector<EpllComponentSelector> selectors;
+      for (const std::string& m : args->methods)
+        selectors.push_back(make_epll_selector(
+            m, {.prior = &prior, .prior_path = args->prior, .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise}));
+
+      // Ground truth.
+      std::vector<fs::path> files =
+          list_files(args->images, {".png", ".jpg", ".jpeg", ".pgm", ".ppm"}, "images (.png, .jpg, .pgm, .ppm)");
+      if (args->limit > 0 && std::size_t(args->limit) < files.size()) files.resize(std::size_t(args->limit));
+      std::vector<Eigen::MatrixXf> clean;
+      for (const fs::path& f : files) {
+        Eigen::MatrixXf g = to_grey_image(read_color_image(f));
+        if (args->crop > 0) {
+          const Eigen::Index h = std::min<Eigen::Index>(g.rows(), args->crop),
+                             w = std::min<Eigen::Index>(g.cols(), args->crop);
+          g = Eigen::MatrixXf(g.block((g.rows() - h) / 2, (g.cols() - w) / 2, h, w));
+        }
+        if (g.rows() < std::max(11, p) || g.cols() < std::max(11, p))
+          throw InputError(f.string(), "",
+                           "image " + std::to_string(g.cols()) + "x" + std::to_string(g.rows()) +
+                               " is smaller than 11x11 (SSIM window) or the prior's patch");
+        clean.push_back(std::move(g));
+      }
+
+      // Kernels (deblurring).
+      std::vector<BlurKernel> kernels;
+      std::vector<std::string> kernel_names;
+      if (deblur) {
+        fs::path dir = args->kernels;
+        if (dir.empty()) {
+          const char* data = std::getenv("MRF3D_DATA");
+          if (data == nullptr) throw UsageError("--kernels DIR is needed (or set MRF3D_DATA)");
+          dir = fs::path(data) / "images" / "kernels_levin09";
+        }
+        std::vector<fs::path> kfiles = list_files(dir, {".txt"}, "kernels (.txt)");
+        if (args->kernel_limit > 0 && std::size_t(args->kernel_limit) < kfiles.size())
+          kfiles.resize(std::size_t(args->kernel_limit));
+        for (const fs::path& f : kfiles) {
+          kernels.push_back(read_blur_kernel(f));
+          kernel_names.push_back(f.filename().string());
+          for (std::size_t i = 0; i < clean.size(); ++i)
+            if (kernels.back().weights.rows() > clean[i].rows() || kernels.back().weights.cols() > clean[i].cols())
+              throw InputError(f.string(), "", "the kernel is larger than image " + files[i].string());
+        }
+      }
+
+      // Cases: image × σ × kernel.
+      std::vector<Case> cases;
+      const int n_kernels = deblur ? int(kernels.size()) : 1;
+      for (std::size_t i = 0; i < clean.size(); ++i)
+        for (double s : sigmas)
+          for (int k = 0; k < n_kernels; ++k) cases.push_back({i, s, deblur ? k : -1, {}, {}});
+      const std::size_t n_methods = args->methods.size();
+      {
+        ProgressBar bar("eval restore", cases.size() * n_methods);
+        for (std::size_t c = 0; c < cases.size(); ++c) {
+          Case& cs = cases[c];
+          const Eigen::MatrixXf& truth = clean[cs.image];
+          const float sigma = float(cs.sigma / 255.0);
+          // Case index in the full nesting (independent of --limit).
+          const std::uint64_t index =
+              (std::uint64_t(cs.image) * sigmas.size() +
+               std::uint64_t(std::find(sigmas.begin(), sigmas.end(), cs.sigma) - sigmas.begin())) *
+                  std::uint64_t(n_kernels) +
+              std::uint64_t(std::max(cs.kernel, 0));
+          Rng rng = derive_rng(common.seed, index);
+          std::normal_distribution<float> noise(0.0f, sigma);
+          Eigen::MatrixXf degraded = deblur ? blur_image(truth, kernels[std::size_t(cs.kernel)]) : truth;
+          for (Eigen::Index j = 0; j < degraded.size(); ++j) degraded(j) += noise(rng);
+          cs.input = {compute_psnr(truth, clamp01(degraded)), compute_ssim(truth, clamp01(degraded)), 0.0};
+          for (std::size_t m = 0; m < n_methods; ++m) {
+            const auto t0 = std::chrono::steady_clock::now();
+            Eigen::MatrixXf result = naming_input(files[cs.image].string(), [&] {
+              if (deblur) {
+                EpllOptions o = epll_deblur_options();
+                o.select_components = selectors[m];
+                return epll_deblur(degraded, kernels[std::size_t(cs.kernel)], sigma, prior, o,
+                                   {.cg_iterations = args->cg_iterations});
+              }
+              EpllOptions o;
+              o.select_components = selectors[m];
+              return epll_denoise(degraded, sigma, prior, o);
+            });
+            const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            result = clamp01(result);
+            cs.by_method.push_back({compute_psnr(truth, result), compute_ssim(truth, result), secs});
+            bar.advance();
+          }
+        }
+      }
+
+      // JSON: cases and means per (σ, method).
+      nlohmann::json jcases = nlohmann::json::array();
+      for (const Case& cs : cases) {
+        nlohmann::json res;
+        for (std::size_t m = 0; m < n_methods; ++m)
+          res[args->methods[m]] = {
+              {"psnr", cs.by_method[m].psnr}, {"ssim", cs.by_method[m].ssim}, {"seconds", cs.by_method[m].seconds}};
+        jcases.push_back({{"image", files[cs.image].filename().string()},
+                          {"sigma", cs.sigma},
+                          {"kernel", cs.kernel >= 0 ? nlohmann::json(kernel_names[std::size_t(cs.kernel)])
+                                                    : nlohmann::json(nullptr)},
+                          {"psnr_input", cs.input.psnr},
+                          {"ssim_input", cs.input.ssim},
+                          {"methods", res}});
+      }
+      const auto exact_it = std::find(args->methods.begin(), args->methods.end(), "exact");
+      nlohmann::json means = nlohmann::json::array();
+      for (double s : sigmas) {
+        std::vector<Figure> sum(n_methods);
+        Figure input;
+        int n = 0;
+        for (const Case& cs : cases) {
+          if (cs.sigma != s) continue;
+          ++n;
+          input.psnr += cs.input.psnr;
+          input.ssim += cs.input.ssim;
+          for (std::size_t m = 0; m < n_methods; ++m) {
+            sum[m].psnr += cs.by_method[m].psnr;
+            sum[m].ssim += cs.by_method[m].ssim;
+            sum[m].seconds += cs.by_method[m].seconds;
+          }
+        }
+        nlohmann::json per_method;
+        for (std::size_t m = 0; m < n_methods; ++m) {
+          nlohmann::json j{{"psnr", sum[m].psnr / n}, {"ssim", sum[m].ssim / n}, {"seconds", sum[m].seconds / n}};
+          if (exact_it != args->methods.end() && args->methods[m] != "exact") {
+            const std::size_t e = std::size_t(exact_it - args->methods.begin());
+            j["speedup_vs_exact"] = sum[e].seconds / std::max(sum[m].seconds, 1e-12);
+            j["psnr_loss_vs_exact_db"] = (sum[e].psnr - sum[m].psnr) / n;
+          }
+          per_method[args->methods[m]] = j;
+        }
+        means.push_back({{"sigma", s},
+                         {"cases", n},
+                         {"psnr_input", input.psnr / n},
+                         {"ssim_input", input.ssim / n},
+                         {"methods", per_method}});
+      }
+      nlohmann::json json{{"task", args->task},     {"images_dir", args->images},
+                          {"images", files.size()}, {"crop", args->crop},
+                          {"prior", args->prior},   {"components", prior.size()},
+                          {"sigmas", sigmas},       {"methods", args->methods},
+                          {"seed", common.seed},    {"mean", means},
+                          {"cases", jcases}};
+      if (deblur) {
+        json["kernels"] = kernel_names;
+        json["cg_iterations"] = args->cg_iterations;
+      }
+
+      if (!args->out.empty()) {
+        const fs::path out = args->out;
+        std::error_code ec;
+        fs::create_directories(out, ec);
+        if (!fs::is_directory(out)) throw InputError(out.string(), "", "cannot create the output folder");
+        std::ostringstream csv;
+        csv.precision(6);
+        csv << "image,sigma,kernel,method,psnr,ssim,seconds\n";
+        for (const Case& cs : cases) {
+          std::ostringstream pre;
+          pre << files[cs.image].filename().string() << "," << cs.sigma << ","
+              << (cs.kernel >= 0 ? kernel_names[std::size_t(cs.kernel)] : std::string()) << ",";
+          const std::string prefix = pre.str();
+          csv << prefix << "input," << cs.input.psnr << "," << cs.input.ssim << ",0\n";
+          for (std::size_t m = 0; m < n_methods; ++m)
+            csv << prefix << args->methods[m] << "," << cs.by_method[m].psnr << "," << cs.by_method[m].ssim << ","
+                << cs.by_method[m].seconds << "\n";
+        }
+        write_file_atomically(out / "restore.csv", [&](const fs::path& tmp) {
+          std::ofstream f(tmp, std::ios::binary);
+          f << csv.str();
+          if (!f) throw Error("cannot write " + tmp.string());
+        });
+        // PSNR per image (mean over kernels) per method and σ; the degraded input as a reference series.
+        std::vector<PlotSeries> series;
+        for (double s : sigmas)
+          for (std::size_t m = 0; m <= n_methods; ++m) {
+            PlotSeries ps;
+            std::ostringstream label;
+            label << (m == n_methods ? std::string(deblur ? "blurred" : "noisy") : args->methods[m]) << " sigma=" << s;
+            ps.label = label.str();
+            for (std::size_t i = 0; i < clean.size(); ++i) {
+              double acc = 0;
+              int n = 0;
+              for (const Case& cs : cases)
+                if (cs.image == i && cs.sigma == s) {
+                  acc += m == n_methods ? cs.input.psnr : cs.by_method[m].psnr;
+                  ++n;
+                }
+              ps.x.push_back(double(i + 1));
+              ps.y.push_back(acc / n);
+            }
+            series.push_back(std::move(ps));
+          }
+        PlotOptions po;
+        po.title = std::string(deblur ? "EPLL deblurring" : "EPLL denoising") + ", " + args->images;
+        po.x_label = deblur ? "image (PSNR: mean over kernels)" : "image";
+        po.y_label = "PSNR (dB)";
+        po.markers = true;
+        write_line_plot(out / "restore_psnr.png", series, po);
+        json["csv"] = (out / "restore.csv").string();
+        json["plot"] = (out / "restore_psnr.png").string();
+      }
+      print_result(common, json);
+      return 0;
+    };
+  });
+}
+
+}  // namespace mrf3d::cli

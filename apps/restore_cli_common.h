@@ -1,0 +1,58 @@
+#pragma once
+// Helpers of the restoration subcommands (deblur, eval restore): 8-bit images as per-channel grey planes in [0, 1],
+// and quality figures over channels.
+#include <Eigen/Core>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "mrf3d/geometry/image.h"
+#include "mrf3d/restore/grey_image.h"
+#include "mrf3d/restore/image_metrics.h"
+
+namespace mrf3d::cli {
+
+// True when every pixel has R = G = B (a grey image stored as colour), or the image has one channel.
+inline bool is_grey_image(const ColorImage& im) {
+  if (im.channels() == 1) return true;
+  for (std::size_t i = 0; i + 2 < im.size(); i += 3)
+    if (im.data()[i] != im.data()[i + 1] || im.data()[i] != im.data()[i + 2]) return false;
+  return true;
+}
+
+// One grey plane for a grey image, else one per channel (R, G, B), each in [0, 1].
+inline std::vector<Eigen::MatrixXf> image_planes(const ColorImage& im) {
+  std::vector<Eigen::MatrixXf> planes;
+  const int channels = is_grey_image(im) ? 1 : im.channels();
+  for (int c = 0; c < channels; ++c) planes.push_back(to_grey_image(im, c));
+  return planes;
+}
+
+// The planes quantised to 8 bits as an RGB image (one plane: R = G = B).
+inline ColorImage planes_to_image(const std::vector<Eigen::MatrixXf>& planes) {
+  const int h = static_cast<int>(planes.front().rows()), w = static_cast<int>(planes.front().cols());
+  ColorImage out(w, h, 3);
+  for (int c = 0; c < 3; ++c) {
+    const ColorImage q = from_grey_image(planes[planes.size() == 1 ? 0 : c], 1);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) out.at(x, y, c) = q.at(x, y);
+  }
+  return out;
+}
+
+// PSNR (peak 1) over all planes together: one MSE.
+inline double planes_psnr(const std::vector<Eigen::MatrixXf>& a, const std::vector<Eigen::MatrixXf>& b) {
+  double mse = 0;
+  for (std::size_t c = 0; c < a.size(); ++c) mse += (a[c] - b[c]).cast<double>().squaredNorm() / double(a[c].size());
+  mse /= double(a.size());
+  return mse > 0 ? 10 * std::log10(1 / mse) : std::numeric_limits<double>::infinity();
+}
+
+// Mean SSIM over planes (planes at least 11×11).
+inline double planes_ssim(const std::vector<Eigen::MatrixXf>& a, const std::vector<Eigen::MatrixXf>& b) {
+  double s = 0;
+  for (std::size_t c = 0; c < a.size(); ++c) s += compute_ssim(a[c], b[c]);
+  return s / double(a.size());
+}
+
+}  // namespace mrf3d::cli

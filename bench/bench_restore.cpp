@@ -1,0 +1,245 @@
+#include "bench_restore.h"
+
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <functional>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "mrf3d/io/read_image.h"
+#include "mrf3d/restore/epll_denoise.h"
+#include "mrf3d/restore/epll_methods.h"
+#include "mrf3d/restore/gaussian_mixture.h"
+#include "mrf3d/restore/grey_image.h"
+#include "mrf3d/restore/image_metrics.h"
+#include "mrf3d/util/error.h"
+#include "mrf3d/util/random.h"
+
+#ifdef MRF3D_HAVE_OPENCV
+#include <opencv2/core.hpp>
+#include <opencv2/photo.hpp>
+#endif
+
+namespace mrf3d::bench {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+Eigen::MatrixXf clamp01(const Eigen::MatrixXf& m) { return m.cwiseMax(0.0f).cwiseMin(1.0f); }
+
+Eigen::MatrixXf centre_crop(const Eigen::MatrixXf& g, int crop) {
+  if (crop <= 0) return g;
+  const Eigen::Index h = std::min<Eigen::Index>(g.rows(), crop), w = std::min<Eigen::Index>(g.cols(), crop);
+  return g.block((g.rows() - h) / 2, (g.cols() - w) / 2, h, w);
+}
+
+// One benchmarked denoiser: an EPLL method (a selector from the method table) or the OpenCV peer.
+struct Denoiser {
+  std::string name;                                                               // reported name
+  std::function<Eigen::MatrixXf(const Eigen::MatrixXf& noisy, float sigma)> run;  // σ on the [0, 1] scale
+};
+
+#ifdef MRF3D_HAVE_OPENCV
+Eigen::MatrixXf opencv_nlm(const Eigen::MatrixXf& noisy, float sigma, double h_factor) {
+  const int h = static_cast<int>(noisy.rows()), w = static_cast<int>(noisy.cols());
+  cv::Mat in(h, w, CV_8UC1), out;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      in.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(std::lround(std::clamp(noisy(y, x), 0.0f, 1.0f) * 255.0f));
+  cv::fastNlMeansDenoising(in, out, static_cast<float>(h_factor * sigma * 255.0), 7, 21);
+  Eigen::MatrixXf r(h, w);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) r(y, x) = out.at<std::uint8_t>(y, x) / 255.0f;
+  return r;
+}
+#endif
+
+struct Dataset {
+  std::string name;                    // "set12", "bsd68"
+  std::vector<std::string> files;      // image file names
+  std::vector<Eigen::MatrixXf> clean;  // grey, [0, 1]
+};
+
+Dataset load(const fs::path& dir, const std::string& name, int limit, int crop) {
+  Dataset d;
+  d.name = name;
+  std::vector<fs::path> files;
+  if (!fs::is_directory(dir)) throw Error("restore bench: " + dir.string() + " is not a folder");
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().extension() == ".png") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  if (limit >= 0 && std::size_t(limit) < files.size()) files.resize(std::size_t(limit));
+  for (const fs::path& f : files) {
+    d.files.push_back(f.filename().string());
+    d.clean.push_back(centre_crop(to_grey_image(read_color_image(f)), crop));
+  }
+  return d;
+}
+
+Eigen::MatrixXf noisy_copy(const Eigen::MatrixXf& clean, float sigma, std::uint64_t seed, std::uint64_t index) {
+  Rng rng = derive_rng(seed, index);
+  std::normal_distribution<float> n(0.0f, sigma);
+  Eigen::MatrixXf out = clean;
+  for (Eigen::Index i = 0; i < out.size(); ++i) out(i) += n(rng);
+  return out;
+}
+
+}  // namespace
+
+int run_restore_bench(const RestoreBenchOptions& o) {
+  std::unique_ptr<tbb::global_control> limit;
+  if (o.threads > 0)
+    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, o.threads);
+#ifdef MRF3D_HAVE_OPENCV
+  if (o.threads > 0) cv::setNumThreads(o.threads);
+#endif
+  std::string prior_path = o.prior;
+  if (prior_path.empty() && std::getenv("MRF3D_PRIOR") != nullptr) prior_path = std::getenv("MRF3D_PRIOR");
+  if (prior_path.empty()) throw Error("restore bench: give --prior P.gmm (or set MRF3D_PRIOR)");
+  fs::path data = o.data;
+  if (data.empty())
+    data = std::getenv("MRF3D_DATA") != nullptr ? fs::path(std::getenv("MRF3D_DATA"))
+                                                : fs::path(MRF3D_BENCH_SOURCE_DIR) / ".." / "shared" / "data";
+  const GaussianMixture prior = read_gaussian_mixture(prior_path);
+
+  std::vector<Denoiser> denoisers;
+  for (const std::string& m : o.methods) {
+    EpllOptions eo;
+    eo.select_components =
+        make_epll_selector(m, {.prior = &prior, .prior_path = prior_path, .task = EpllTask::kDenoise});
+    denoisers.push_back(
+        {"epll_" + m, [&prior, eo](const Eigen::MatrixXf& y, float s) { return epll_denoise(y, s, prior, eo); }});
+  }
+  const bool have_opencv =
+#ifdef MRF3D_HAVE_OPENCV
+      true;
+  denoisers.push_back(
+      {"opencv_nlm", [h = o.nlm_h_factor](const Eigen::MatrixXf& y, float s) { return opencv_nlm(y, s, h); }});
+#else
+      false;
+#endif
+  const std::string exact = "epll_exact";
+
+  std::vector<Dataset> sets;
+  sets.push_back(load(data / "images" / "set12", "set12", o.set12_images, o.crop));
+  sets.push_back(load(data / "images" / "bsd68", "bsd68", o.bsd68_images, o.crop));
+
+  nlohmann::json jsets = nlohmann::json::array();
+  for (const Dataset& d : sets) {
+    if (d.clean.empty()) continue;
+    nlohmann::json per_sigma = nlohmann::json::array();
+    for (std::size_t si = 0; si < o.sigmas.size(); ++si) {
+      const float sigma = float(o.sigmas[si] / 255.0);
+      std::vector<double> psnr(denoisers.size(), 0), ssim(denoisers.size(), 0), secs(denoisers.size(), 0);
+      double psnr_noisy = 0;
+      for (std::size_t i = 0; i < d.clean.size(); ++i) {
+        const Eigen::MatrixXf noisy = noisy_copy(d.clean[i], sigma, o.seed, i * o.sigmas.size() + si);
+        psnr_noisy += compute_psnr(d.clean[i], clamp01(noisy));
+        for (std::size_t m = 0; m < denoisers.size(); ++m) {
+          const auto t0 = Clock::now();
+          const Eigen::MatrixXf out = clamp01(denoisers[m].run(noisy, sigma));
+          secs[m] += seconds_since(t0);
+          psnr[m] += compute_psnr(d.clean[i], out);
+          ssim[m] += compute_ssim(d.clean[i], out);
+        }
+      }
+      const double n = double(d.clean.size());
+      nlohmann::json methods, ratios;
+      std::size_t e = denoisers.size();
+      for (std::size_t m = 0; m < denoisers.size(); ++m)
+        if (denoisers[m].name == exact) e = m;
+      for (std::size_t m = 0; m < denoisers.size(); ++m) {
+        methods[denoisers[m].name] = {{"psnr", psnr[m] / n}, {"ssim", ssim[m] / n}, {"seconds", secs[m] / n}};
+        if (e < denoisers.size() && m != e)
+          ratios[denoisers[m].name] = {{"speedup_vs_exact", secs[e] / std::max(secs[m], 1e-12)},
+                                       {"psnr_minus_exact_db", (psnr[m] - psnr[e]) / n}};
+      }
+      if (!have_opencv) methods["opencv_nlm"] = nullptr;
+      per_sigma.push_back(
+          {{"sigma", o.sigmas[si]}, {"psnr_noisy", psnr_noisy / n}, {"methods", methods}, {"ratios", ratios}});
+    }
+    jsets.push_back({{"name", d.name}, {"images", d.files}, {"per_sigma", per_sigma}});
+  }
+
+  // One 512×512 grey image (centre of Set12 08.png) at σ = 25 on one core.
+  nlohmann::json one_core = nullptr;
+  if (o.one_core_size > 0) {
+    const Eigen::MatrixXf clean =
+        centre_crop(to_grey_image(read_color_image(data / "images" / "set12" / "08.png")), o.one_core_size);
+    const float sigma = 25.0f / 255.0f;
+    const Eigen::MatrixXf noisy = noisy_copy(clean, sigma, o.seed, 999983);
+    tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+#ifdef MRF3D_HAVE_OPENCV
+    const int cv_threads = cv::getNumThreads();
+    cv::setNumThreads(1);
+#endif
+    nlohmann::json methods;
+    for (const Denoiser& dn : denoisers) {
+      const auto t0 = Clock::now();
+      const Eigen::MatrixXf out = clamp01(dn.run(noisy, sigma));
+      methods[dn.name] = {{"seconds", seconds_since(t0)}, {"psnr", compute_psnr(clean, out)}};
+    }
+#ifdef MRF3D_HAVE_OPENCV
+    cv::setNumThreads(cv_threads);
+#endif
+    one_core = {
+        {"image", "set12/08.png"}, {"width", clean.cols()}, {"height", clean.rows()}, {"sigma", 25}, {"threads", 1},
+        {"methods", methods}};
+  }
+
+  nlohmann::json result{{"prior", prior_path},
+                        {"components", prior.size()},
+                        {"sigmas", o.sigmas},
+                        {"crop", o.crop},
+                        {"threads", o.threads > 0 ? o.threads : tbb::info::default_concurrency()},
+                        {"seed", o.seed},
+                        {"opencv", have_opencv},
+                        {"nlm", {{"h_factor", o.nlm_h_factor}, {"template_window", 7}, {"search_window", 21}}},
+                        {"datasets", jsets},
+                        {"one_core", one_core}};
+  if (o.json) {
+    std::cout << result.dump(2) << "\n";
+    return 0;
+  }
+  std::printf("restore bench: prior %s (K = %d), threads %d\n", prior_path.c_str(), prior.size(),
+              int(result["threads"].get<int>()));
+  for (const auto& d : jsets)
+    for (const auto& s : d["per_sigma"]) {
+      std::printf("%-6s sigma %5.1f  noisy %6.2f dB\n", d["name"].get<std::string>().c_str(), s["sigma"].get<double>(),
+                  s["psnr_noisy"].get<double>());
+      for (const auto& [name, f] : s["methods"].items()) {
+        if (f.is_null()) {
+          std::printf("    %-14s unavailable\n", name.c_str());
+          continue;
+        }
+        std::printf("    %-14s PSNR %6.2f dB  SSIM %.4f  %8.3f s/image", name.c_str(), f["psnr"].get<double>(),
+                    f["ssim"].get<double>(), f["seconds"].get<double>());
+        if (s["ratios"].contains(name))
+          std::printf("  speed-up vs exact %7.2fx  PSNR %+6.2f dB", s["ratios"][name]["speedup_vs_exact"].get<double>(),
+                      s["ratios"][name]["psnr_minus_exact_db"].get<double>());
+        std::printf("\n");
+      }
+    }
+  if (!one_core.is_null())
+    for (const auto& [name, f] : one_core["methods"].items())
+      std::printf("one core %lldx%lld sigma 25: %-14s %8.3f s  PSNR %6.2f dB\n",
+                  static_cast<long long>(one_core["width"].get<int>()),
+                  static_cast<long long>(one_core["height"].get<int>()), name.c_str(), f["seconds"].get<double>(),
+                  f["psnr"].get<double>());
+  return 0;
+}
+
+}  // namespace mrf3d::bench
