@@ -24,7 +24,7 @@ void register_deblur(Registration r) {
   struct Args {
     std::string in, out, kernel, prior, method = "exact";
     double noise = 0, lambda_factor = 0;
-    int cg_iterations = 0;
+    int cg_iterations = 20;
     bool add_blur = false;
   };
   auto args = std::make_shared<Args>();
@@ -42,8 +42,9 @@ void register_deblur(Registration r) {
   sub->add_option("--lambda-factor", args->lambda_factor,
                   "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")
       ->check(CLI::NonNegativeNumber);
-  sub->add_option("--cg-iterations", args->cg_iterations,
-                  "Conjugate-gradient iterations after each FFT x-step on the exact border model (0 = FFT only)")
+  sub->add_option(
+         "--cg-iterations", args->cg_iterations,
+         "Conjugate-gradient iterations after each FFT x-step on the exact border model (default 20; 0 = FFT only)")
       ->check(CLI::Range(0, 10000));
   sub->add_flag("--add-blur", args->add_blur,
                 "Blur the input with the kernel and add N(0, noise²) (--seed) first; report PSNR/SSIM");

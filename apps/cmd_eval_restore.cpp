@@ -81,7 +81,7 @@ void register_eval_restore(Registration r) {
     std::string task = "denoise", images, prior, kernels, out;
     std::vector<double> sigmas;
     std::vector<std::string> methods{"exact"};
-    int limit = 0, kernel_limit = 0, crop = 0, cg_iterations = 0;
+    int limit = 0, kernel_limit = 0, crop = 0, cg_iterations = 20;
   };
   auto args = std::make_shared<Args>();
   CLI::App& eval = command_group(r.root, "eval", "Measured evaluations on public data");
@@ -100,7 +100,8 @@ void register_eval_restore(Registration r) {
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--crop", args->crop, "Centre-crop every image to at most SxS (0 = whole images)")
       ->check(CLI::NonNegativeNumber);
-  sub->add_option("--cg-iterations", args->cg_iterations, "Deblurring: CG iterations after each FFT x-step")
+  sub->add_option("--cg-iterations", args->cg_iterations,
+                  "Deblurring: CG iterations after each FFT x-step (default 20)")
       ->check(CLI::Range(0, 10000));
   sub->add_option("--out", args->out, "Folder for restore.csv and restore_psnr.png");
   add_common_options(*sub, r.common);

@@ -108,7 +108,7 @@ TEST(EpllDeblur, BeatsTheBlurredInputAndWienerOnARealImage) {
   std::printf("deblur %dx%d %s K=%d: blurred %.2f, best Wiener %.2f, EPLL %.2f dB (%.2f s)\n", n, n, k.source.c_str(),
               small_prior().size(), blurred, wiener, epll, diag.seconds);
   EXPECT_GT(epll, blurred + 3.0);
-  EXPECT_GT(epll, wiener + 0.5);
+  EXPECT_GT(epll, wiener + 1.0);
   EXPECT_GT(compute_ssim(clean, out), compute_ssim(clean, y) + 0.1);
   EXPECT_EQ(iterations, 7);
   ASSERT_EQ(diag.betas.size(), 7u);
@@ -123,37 +123,45 @@ TEST(EpllDeblur, BeatsTheBlurredInputAndWienerOnARealImage) {
     Eigen::MatrixXf unused;
     epll_z_step(x, stage, unused, nullptr, &c);
   };
-  EXPECT_EQ(epll_deblur(y, k, sigma, small_prior(), hooked), out);
+  // (FFT-only x-steps from here on: the hooks do not depend on the x-step, and it keeps the test short.)
+  const EpllDeconvolutionOptions fft_only{.cg_iterations = 0};
+  const Eigen::MatrixXf out_fft = epll_deblur(y, k, sigma, small_prior(), epll_deblur_options(), fft_only);
+  EXPECT_EQ(epll_deblur(y, k, sigma, small_prior(), hooked, fft_only), out_fft);
   EXPECT_EQ(calls, 7);
+  EXPECT_GT(compute_psnr(clean, out), compute_psnr(clean, out_fft));  // the default CG refinement helps
   // A constant selector (component 0 everywhere) is used, and changes the result.
   hooked.select_components = [](const Eigen::MatrixXf& x, const EpllStage&, std::vector<std::int32_t>& c) {
     c.assign(std::size_t(x.rows() - 7) * (x.cols() - 7), 0);
   };
-  EXPECT_NE(epll_deblur(y, k, sigma, small_prior(), hooked), out);
+  EXPECT_NE(epll_deblur(y, k, sigma, small_prior(), hooked, fft_only), out_fft);
 
   // Thread count does not change the result.
   tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
   EXPECT_EQ(epll_deblur(y, k, sigma, small_prior()), out);
 }
 
-TEST(EpllDeblur, CgRefinementMovesOnlyTheBorder) {
-  // The FFT x-step uses the interior patch count everywhere; a few CG iterations on the exact model correct the
-  // border band. Both give nearly the same result in the interior.
+TEST(EpllDeblur, CgRefinementBeatsTheFftAloneAtTheBorder) {
+  // The FFT x-step uses the interior patch count everywhere and a periodic model of the blur; CG iterations on the
+  // exact (symmetric-boundary) model repair the border band.
   if (!have_data()) GTEST_SKIP() << "shared images not found";
   const int n = sanitized() ? 40 : 64;
   const Eigen::MatrixXf clean = to_grey_image(read_color_image(images() / "set12/05.png")).block(60, 60, n, n);
-  const BlurKernel k = levin(5);
+  const BlurKernel k = levin(sanitized() ? 5 : 1);
   const Eigen::MatrixXf y = add_noise(blur_image(clean, k), 0.01f, 3);
-  EpllOptions options = epll_deblur_options();
-  const Eigen::MatrixXf fft = epll_deblur(y, k, 0.01f, small_prior(), options);
-  const Eigen::MatrixXf cg = epll_deblur(y, k, 0.01f, small_prior(), options, {.cg_iterations = 20});
-  const int b = 8;
-  const Eigen::MatrixXf d = (fft - cg).cwiseAbs();
-  const double interior = d.block(b, b, n - 2 * b, n - 2 * b).maxCoeff();
-  std::printf("FFT vs FFT+20 CG: max |diff| interior %.4f, whole %.4f; PSNR %.2f vs %.2f\n", interior, d.maxCoeff(),
-              compute_psnr(clean, fft), compute_psnr(clean, cg));
-  EXPECT_GT(d.maxCoeff(), 0.0f);
-  EXPECT_LT(std::abs(compute_psnr(clean, fft) - compute_psnr(clean, cg)), 1.0);
+  const EpllOptions options = epll_deblur_options();
+  const Eigen::MatrixXf fft = epll_deblur(y, k, 0.01f, small_prior(), options, {.cg_iterations = 0});
+  const Eigen::MatrixXf cg = epll_deblur(y, k, 0.01f, small_prior(), options);  // default: 20 CG iterations
+  const int b = int(k.weights.rows());
+  const auto border_psnr = [&](const Eigen::MatrixXf& x) {
+    Eigen::MatrixXf d = x - clean;
+    d.block(b, b, n - 2 * b, n - 2 * b).setZero();
+    const double count = double(n) * n - double(n - 2 * b) * (n - 2 * b);
+    return 10 * std::log10(count / d.cast<double>().squaredNorm());
+  };
+  std::printf("border band %d px: FFT %.2f dB, FFT + 20 CG %.2f dB; whole %.2f vs %.2f dB\n", b, border_psnr(fft),
+              border_psnr(cg), compute_psnr(clean, fft), compute_psnr(clean, cg));
+  EXPECT_GT(border_psnr(cg), border_psnr(fft) + (sanitized() ? 0.0 : 1.0));
+  EXPECT_GT(compute_psnr(clean, cg), compute_psnr(clean, fft));
 }
 
 TEST(EpllDeblur, RejectsBadArguments) {

@@ -5,7 +5,7 @@
 //           EpllOptions::select_components hook, exactly as epll_denoise), Wiener filter, DC put back;
 //   x-step: (λ KᵀK + β W) x = λ Kᵀ y + β Σ_i P_iᵀ z_i  solved by FFT (fft_deconvolve_step, seed eq. 5.19) on a
 //           symmetrically padded, periodic-continuous extension against ringing (seed §5.3.4, after Liu & Jia 2008),
-//           optionally followed by a few conjugate-gradient iterations on the exact non-circular model.
+//           followed by a few conjugate-gradient iterations on the exact non-circular model (default 20).
 //
 // Schedule (epll_deblur_options), from Zoran & Weiss's deblurring demo (EPLLhalfQuadraticSplitDeblur called as
 // EPLLhalfQuadraticSplitDeblur(y, 64/noiseSD^2, K, 8, 50*[1 2 4 8 16 32 64], 1, ...) with noiseSD = 0.01):
@@ -34,10 +34,13 @@ EpllOptions epll_deblur_options();
 // How the deconvolution x-step is solved.
 struct EpllDeconvolutionOptions {
   FftDeconvolutionOptions fft;  // boundary extension and padding of the FFT solve (default: symmetric, kernel size)
-  int cg_iterations = 0;        // conjugate-gradient iterations after each FFT solve on the exact model (true
-                                // per-pixel patch counts, symmetric-boundary blur), warm-started from the FFT
-                                // solution; 0 = FFT alone (see docs/ARCHITECTURE.md restore notes for the measured
-                                // border difference and cost)
+  // Conjugate-gradient iterations after each FFT solve on the exact model (true per-pixel patch counts,
+  // symmetric-boundary blur as blur_image), warm-started from the FFT solution; 0 = FFT alone. The FFT solve is
+  // exact only for circular blur and uniform weights: on 128² Set12 crops with 1 % noise and K = 10, FFT alone is
+  // 1.5–5 dB worse over the whole image than FFT + 20 CG iterations (border band 3–6 dB, and for the 27×27 kernel
+  // also 1–4 dB in the interior); 100 iterations are no better than 20 (the early stop regularises the small-β
+  // stages). 20 iterations cost about 0.1 s per x-step on a 128² image with a 19×19 kernel (direct convolution).
+  int cg_iterations = 20;
 };
 
 // Deblurs a grey image blurred by a known kernel with white Gaussian noise of standard deviation sigma added.
