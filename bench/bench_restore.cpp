@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <functional>
 #include <iostream>
@@ -37,6 +38,8 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+// Processor time of the whole process (every thread) since c0: robust to other load on the machine.
+double cpu_seconds_since(std::clock_t c0) { return double(std::clock() - c0) / CLOCKS_PER_SEC; }
 
 Eigen::MatrixXf clamp01(const Eigen::MatrixXf& m) { return m.cwiseMax(0.0f).cwiseMin(1.0f); }
 
@@ -143,15 +146,18 @@ int run_restore_bench(const RestoreBenchOptions& o) {
     nlohmann::json per_sigma = nlohmann::json::array();
     for (std::size_t si = 0; si < o.sigmas.size(); ++si) {
       const float sigma = float(o.sigmas[si] / 255.0);
-      std::vector<double> psnr(denoisers.size(), 0), ssim(denoisers.size(), 0), secs(denoisers.size(), 0);
+      std::vector<double> psnr(denoisers.size(), 0), ssim(denoisers.size(), 0), secs(denoisers.size(), 0),
+          cpu(denoisers.size(), 0);
       double psnr_noisy = 0;
       for (std::size_t i = 0; i < d.clean.size(); ++i) {
         const Eigen::MatrixXf noisy = noisy_copy(d.clean[i], sigma, o.seed, i * o.sigmas.size() + si);
         psnr_noisy += compute_psnr(d.clean[i], clamp01(noisy));
         for (std::size_t m = 0; m < denoisers.size(); ++m) {
           const auto t0 = Clock::now();
+          const std::clock_t c0 = std::clock();
           const Eigen::MatrixXf out = clamp01(denoisers[m].run(noisy, sigma));
           secs[m] += seconds_since(t0);
+          cpu[m] += cpu_seconds_since(c0);
           psnr[m] += compute_psnr(d.clean[i], out);
           ssim[m] += compute_ssim(d.clean[i], out);
         }
@@ -162,9 +168,11 @@ int run_restore_bench(const RestoreBenchOptions& o) {
       for (std::size_t m = 0; m < denoisers.size(); ++m)
         if (denoisers[m].name == exact) e = m;
       for (std::size_t m = 0; m < denoisers.size(); ++m) {
-        methods[denoisers[m].name] = {{"psnr", psnr[m] / n}, {"ssim", ssim[m] / n}, {"seconds", secs[m] / n}};
+        methods[denoisers[m].name] = {
+            {"psnr", psnr[m] / n}, {"ssim", ssim[m] / n}, {"seconds", secs[m] / n}, {"cpu_seconds", cpu[m] / n}};
         if (e < denoisers.size() && m != e)
           ratios[denoisers[m].name] = {{"speedup_vs_exact", secs[e] / std::max(secs[m], 1e-12)},
+                                       {"cpu_speedup_vs_exact", cpu[e] / std::max(cpu[m], 1e-12)},
                                        {"psnr_minus_exact_db", (psnr[m] - psnr[e]) / n}};
       }
       if (!have_opencv) methods["opencv_nlm"] = nullptr;
@@ -189,8 +197,10 @@ int run_restore_bench(const RestoreBenchOptions& o) {
     nlohmann::json methods;
     for (const Denoiser& dn : denoisers) {
       const auto t0 = Clock::now();
+      const std::clock_t c0 = std::clock();
       const Eigen::MatrixXf out = clamp01(dn.run(noisy, sigma));
-      methods[dn.name] = {{"seconds", seconds_since(t0)}, {"psnr", compute_psnr(clean, out)}};
+      methods[dn.name] = {
+          {"seconds", seconds_since(t0)}, {"cpu_seconds", cpu_seconds_since(c0)}, {"psnr", compute_psnr(clean, out)}};
     }
 #ifdef MRF3D_HAVE_OPENCV
     cv::setNumThreads(cv_threads);
@@ -225,8 +235,9 @@ int run_restore_bench(const RestoreBenchOptions& o) {
           std::printf("    %-14s unavailable\n", name.c_str());
           continue;
         }
-        std::printf("    %-14s PSNR %6.2f dB  SSIM %.4f  %8.3f s/image", name.c_str(), f["psnr"].get<double>(),
-                    f["ssim"].get<double>(), f["seconds"].get<double>());
+        std::printf("    %-14s PSNR %6.2f dB  SSIM %.4f  %8.3f s/image (CPU %8.3f s)", name.c_str(),
+                    f["psnr"].get<double>(), f["ssim"].get<double>(), f["seconds"].get<double>(),
+                    f["cpu_seconds"].get<double>());
         if (s["ratios"].contains(name))
           std::printf("  speed-up vs exact %7.2fx  PSNR %+6.2f dB", s["ratios"][name]["speedup_vs_exact"].get<double>(),
                       s["ratios"][name]["psnr_minus_exact_db"].get<double>());

@@ -36,7 +36,8 @@ struct RestoreBenchOptions {
 
 // Runs the benchmark and prints its figures to stdout. Returns the process exit code.
 // JSON: {"datasets":[{"name","images":[...],"per_sigma":[{"sigma","psnr_noisy","methods":{name:{"psnr","ssim",
-// "seconds"}},"ratios":{name:{"seconds_ratio_vs_exact","psnr_minus_exact_db"}}}]}],"one_core":{...},...}; OpenCV
+// "seconds" (wall, per image),"cpu_seconds" (process CPU, all threads)}},"ratios":{name:{"speedup_vs_exact",
+// "cpu_speedup_vs_exact","psnr_minus_exact_db"}}}]}],"one_core":{...},...}; OpenCV
 // fields are null without it.
 int run_restore_bench(const RestoreBenchOptions& options);
 
