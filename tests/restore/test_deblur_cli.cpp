@@ -1,6 +1,7 @@
 // mrf3d deblur and mrf3d eval restore end to end: results, determinism, exit codes, no output on error.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -152,8 +153,13 @@ TEST(EvalRestoreCli, DenoiseAndDeblurWithCsvAndPlot) {
   mrf3d::write_color_image(dir / "images" / "a.png", crop(40, 40, false));
   mrf3d::write_color_image(dir / "images" / "b.png", crop(48, 40, true));
   std::ofstream(dir / "images" / "notes.txt") << "ignored";
+  // The PNG plot is drawn with cairo, whose fontconfig keeps caches that LeakSanitizer reports at exit: suppress
+  // exactly that library for the child process (nothing else).
+  std::ofstream(dir / "lsan.supp") << "leak:libfontconfig\n";
+  setenv("LSAN_OPTIONS", ("suppressions=" + (dir / "lsan.supp").string()).c_str(), 1);
   auto r = run_cli({"eval", "restore", "--task", "denoise", "--images", (dir / "images").string(), "--sigma", "25,50",
                     "--prior", cli_prior(), "--out", (dir / "out").string(), "--json"});
+  unsetenv("LSAN_OPTIONS");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto res = nlohmann::json::parse(r.out);
   ASSERT_EQ(res["cases"].size(), 4u);  // 2 images × 2 σ

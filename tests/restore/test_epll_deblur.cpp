@@ -93,9 +93,9 @@ TEST(EpllDeblur, PatchCountImage) {
 
 TEST(EpllDeblur, BeatsTheBlurredInputAndWienerOnARealImage) {
   if (!have_data()) GTEST_SKIP() << "shared images not found";
-  const int n = sanitized() ? 48 : 96;
+  const int n = sanitized() ? 64 : 96;
   const Eigen::MatrixXf clean = to_grey_image(read_color_image(images() / "set12/02.png")).block(80, 80, n, n);
-  const BlurKernel k = levin(sanitized() ? 5 : 1);  // 13×13 / 19×19
+  const BlurKernel k = levin(1);  // 19×19
   const float sigma = 0.01f;
   const Eigen::MatrixXf y = add_noise(blur_image(clean, k), sigma, 7);
   EpllDiagnostics diag;
