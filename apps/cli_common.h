@@ -60,5 +60,7 @@ void register_index(Registration r);
 void register_retrieve(Registration r);
 void register_eval_retrieval(Registration r);
 void register_garment_recognize(Registration r);
+void register_deblur(Registration r);
+void register_eval_restore(Registration r);
 
 }  // namespace mrf3d::cli

@@ -61,6 +61,8 @@ int main(int argc, char** argv) {
   register_retrieve(reg);
   register_eval_retrieval(reg);
   register_garment_recognize(reg);
+  register_deblur(reg);
+  register_eval_restore(reg);
 
   try {
     app.parse(argc, argv);
