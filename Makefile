@@ -25,6 +25,7 @@ test-asan: deps
 	  -DCMAKE_C_FLAGS_RELEASE="-O1 -g1" -DMRF3D_SANITIZE=ON -DMRF3D_BUILD_BENCH=OFF
 	cmake --build $(SAN_BUILD) -j $(JOBS)
 	cd $(SAN_BUILD) && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 MRF3D_SANITIZED=1 \
+	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp \
 	  ctest --output-on-failure -j $(JOBS) --timeout 1800
 
 bench:

@@ -156,10 +156,15 @@ TEST(EvalRestoreCli, DenoiseAndDeblurWithCsvAndPlot) {
   // The PNG plot is drawn with cairo, whose fontconfig keeps caches that LeakSanitizer reports at exit: suppress
   // exactly that library for the child process (nothing else).
   std::ofstream(dir / "lsan.supp") << "leak:libfontconfig\n";
+  const char* old_lsan = std::getenv("LSAN_OPTIONS");
+  const std::string saved_lsan = old_lsan ? old_lsan : "";
   setenv("LSAN_OPTIONS", ("suppressions=" + (dir / "lsan.supp").string()).c_str(), 1);
   auto r = run_cli({"eval", "restore", "--task", "denoise", "--images", (dir / "images").string(), "--sigma", "25,50",
                     "--prior", cli_prior(), "--out", (dir / "out").string(), "--json"});
-  unsetenv("LSAN_OPTIONS");
+  if (old_lsan)
+    setenv("LSAN_OPTIONS", saved_lsan.c_str(), 1);
+  else
+    unsetenv("LSAN_OPTIONS");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto res = nlohmann::json::parse(r.out);
   ASSERT_EQ(res["cases"].size(), 4u);  // 2 images × 2 σ
