@@ -6,6 +6,8 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <map>
+#include <memory>
 #include <numeric>
 #include <sstream>
 
@@ -13,6 +15,8 @@
 #include "mrf3d/core/retrieval_metrics.h"
 #include "mrf3d/retrieval/list_category_folders.h"
 #include "mrf3d/retrieval/rtf_index.h"
+#include "mrf3d/retrieval/shape_google_index.h"
+#include "mrf3d/retrieval/shape_index.h"
 #include "mrf3d/util/atomic_write.h"
 #include "mrf3d/util/progress_bar.h"
 #include "mrf3d/util/write_line_plot.h"
@@ -40,12 +44,12 @@ std::vector<double> hits_to_scores(const std::vector<RetrievalHit>& hits, int nu
   return s;
 }
 
-// The methods table. rtf and rtf-unary come from the index itself. Baselines (issue 4 item 5: shape-google,
-// multiview-depth) plug in here: build their ShapeIndex (retrieval/shape_index.h) over the same database, save it
-// as <IDX>.<method>, and add a branch that loads it with read_shape_index and returns its score(query) re-ordered
-// to the RTF index's models (match by model_name).
-EvalMethod make_method(const std::string& name, const RtfIndex& index, const std::string& /*index_path*/,
-                       double rtf_lambda) {
+// The methods table. rtf and rtf-unary come from the index itself; the baselines (issue 4 item 5) are read from
+// <IDX>.<method>, written beside the index by `mrf3d index build --baselines`, and their scores re-ordered to the
+// RTF index's models (matched by category and file name). shape-google scores the query's SISI features (the same
+// ones RTF gets), multiview-depth renders the query mesh / cloud itself (its query time includes that).
+EvalMethod make_method(const std::string& name, const RtfIndex& index, const std::string& index_path,
+                       double rtf_lambda, std::uint64_t seed) {
   const int N = index.num_models();
   if (name == "rtf" || name == "rtf-unary") {
     const double lambda = name == "rtf" ? rtf_lambda : 1.0;
@@ -55,7 +59,44 @@ EvalMethod make_method(const std::string& name, const RtfIndex& index, const std
               });
             }};
   }
-  throw UsageError("eval retrieval: unknown method '" + name + "' (known: rtf, rtf-unary)");
+  if (name == "shape-google" || name == "multiview-depth") {
+    const std::string path = index_path + "." + name;
+    if (!std::filesystem::exists(path))
+      throw InputError(path, "", "no " + name + " index beside " + index_path +
+                                     " (build it with `mrf3d index build --baselines`)");
+    std::shared_ptr<const ShapeIndex> baseline = read_shape_index(path);
+    // Baseline model i → RTF model order[i].
+    std::map<std::pair<std::string, std::string>, int> rtf_id;
+    for (int n = 0; n < N; ++n) rtf_id[{index.model_category(n), index.model_name(n)}] = n;
+    if (baseline->size() != N)
+      throw InputError(path, "", std::to_string(baseline->size()) + " models, the RTF index has " + std::to_string(N));
+    auto order = std::make_shared<std::vector<int>>(static_cast<std::size_t>(N));
+    for (int i = 0; i < N; ++i) {
+      const auto it = rtf_id.find({baseline->category(i), baseline->name(i)});
+      if (it == rtf_id.end())
+        throw InputError(path, "model " + std::to_string(i),
+                         "'" + baseline->category(i) + "/" + baseline->name(i) + "' is not in " + index_path);
+      (*order)[static_cast<std::size_t>(i)] = it->second;
+    }
+    return {name, [baseline, order, N, seed](const QueryShape& q, const std::string& source) {
+              return naming_input(source, [&] {
+                std::vector<float> s;
+                if (const auto* sg = dynamic_cast<const ShapeGoogleIndex*>(baseline.get())) {
+                  s = sg->score_features(q.features);
+                } else {
+                  Rng rng(seed);
+                  s = q.data.mesh ? baseline->score(*q.data.mesh, rng, source)
+                                  : baseline->score(q.data.cloud, rng, source);
+                }
+                std::vector<double> out(static_cast<std::size_t>(N));
+                for (int i = 0; i < N; ++i)
+                  out[static_cast<std::size_t>((*order)[static_cast<std::size_t>(i)])] = s[static_cast<std::size_t>(i)];
+                return out;
+              });
+            }};
+  }
+  throw UsageError("eval retrieval: unknown method '" + name +
+                   "' (known: rtf, rtf-unary, shape-google, multiview-depth)");
 }
 
 std::vector<std::string> split_list(const std::string& s) {
@@ -79,7 +120,7 @@ void register_eval_retrieval(Registration r) {
   sub->add_option("--index", args->index, "RTF index file (mrf3d index build)")->required();
   sub->add_option("--queries", args->queries, "Query folder: one sub-folder per category of meshes / clouds")
       ->required();
-  sub->add_option("--methods", args->methods, "Comma-separated methods (rtf, rtf-unary)");
+  sub->add_option("--methods", args->methods, "Comma-separated methods (rtf, rtf-unary, shape-google, multiview-depth; the baselines need `index build --baselines`)");
   sub->add_option("--lambda", args->lambda, "λ of the rtf method (default: the index's)")
       ->check(CLI::Range(0.001, 1.0));
   sub->add_option("--out", args->out, "Output folder: results.json, per_query.csv, pr_curves.csv, pr_curves.png")
@@ -92,7 +133,7 @@ void register_eval_retrieval(Registration r) {
       const SisiOptions sisi = sisi_options_from_metadata(index.metadata(), args->index);
       std::vector<EvalMethod> methods;
       for (const auto& m : split_list(args->methods))
-        methods.push_back(make_method(m, index, args->index, args->lambda));
+        methods.push_back(make_method(m, index, args->index, args->lambda, common.seed));
       if (methods.empty()) throw UsageError("eval retrieval: --methods is empty");
       const auto files = list_category_folders(args->queries, kQueryExtensions, 1);
       for (const auto& f : files) {

@@ -5,7 +5,9 @@
 #include "cli_common.h"
 #include "mrf3d/io/read_triangle_mesh.h"
 #include "mrf3d/retrieval/list_category_folders.h"
+#include "mrf3d/retrieval/multiview_depth_index.h"
 #include "mrf3d/retrieval/rtf_index.h"
+#include "mrf3d/retrieval/shape_google_index.h"
 #include "mrf3d/util/progress_bar.h"
 #include "retrieval_common.h"
 
@@ -16,6 +18,7 @@ void register_index(Registration r) {
     std::string db, out;
     RtfIndexOptions options;
     SisiOptions sisi;
+    bool baselines = false;
   };
   auto args = std::make_shared<Args>();
   CLI::App& group = command_group(r.root, "index", "Build and inspect shape-retrieval indexes");
@@ -47,7 +50,22 @@ void register_index(Registration r) {
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--max-keypoints", args->sisi.max_keypoints, "SISI keypoints kept per shape (0 = all)")
       ->check(CLI::NonNegativeNumber);
+  sub->add_option("--dense-points", args->sisi.dense_points,
+                  "Also describe about this many evenly spread surface points per model (training patches for the "
+                  "voxel forests; 0 = keypoints only)")
+      ->check(CLI::Range(0, 100000));
+  sub->add_option("--dense-scales", args->sisi.dense_scales,
+                  "Each dense point at the scales of its this many nearest keypoints")
+      ->check(CLI::Range(1, 16));
+  sub->add_option("--unary-dense", o.unary_dense_per_model, "Dense patches per model also given to the unary forest")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_flag("!--no-voxel-dense", o.voxel_dense, "Voxel forests learn from the keypoints only");
+  sub->add_flag("!--no-chance-normalize", o.chance_normalize,
+                "Edge weights in units of the model's bounding-box diagonal, not of its chance match distance");
   sub->add_flag("!--no-balance", args->options.balance_models, "Do not weight the unary by 1 / (model's features)");
+  sub->add_flag("--baselines", args->baselines,
+                "Also build the baselines over the same models: OUT.shape-google (on the same SISI features) and "
+                "OUT.multiview-depth, for `mrf3d eval retrieval --methods`");
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {
     run = [args, &common] {
@@ -57,6 +75,11 @@ void register_index(Registration r) {
       const SisiOptions& sisi = args->sisi;
       index.set_metadata(sisi_metadata(sisi));
       std::int64_t features = 0;
+      ShapeGoogleOptions sg_options;
+      sg_options.sisi = sisi;
+      ShapeGoogleIndex shape_google(sg_options);
+      MultiviewDepthIndex multiview;
+      double baseline_seconds = 0;
       {
         ProgressBar bar("features", files.size());
         for (std::size_t i = 0; i < files.size(); ++i) {
@@ -64,8 +87,19 @@ void register_index(Registration r) {
           const TriangleMesh mesh = read_triangle_mesh(files[i].path);
           Rng rng = derive_rng(common.seed, i);
           const SisiFeatures f = naming_input(source, [&] { return compute_sisi_features(mesh, sisi, rng, source); });
-          index.add_model(files[i].path.filename().string(), files[i].category, f.descriptors, f.positions);
+          index.add_model(files[i].path.filename().string(), files[i].category, f.descriptors, f.positions,
+                          f.dense_descriptors, f.dense_positions);
           features += f.descriptors.rows();
+          if (args->baselines) {
+            const auto tb = std::chrono::steady_clock::now();
+            const std::string key = files[i].path.filename().string();
+            naming_input(source, [&] {
+              shape_google.add_features(files[i].category, key, f);
+              Rng mrng = derive_rng(common.seed, 1000000 + i);
+              multiview.add(files[i].category, key, mesh, mrng);
+            });
+            baseline_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - tb).count();
+          }
           bar.advance();
         }
       }
@@ -79,7 +113,23 @@ void register_index(Registration r) {
         });
       }
       index.save(args->out);
-      const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      const double secs =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() - baseline_seconds;
+      nlohmann::json baselines = nlohmann::json::object();
+      if (args->baselines) {
+        for (ShapeIndex* b : std::initializer_list<ShapeIndex*>{&shape_google, &multiview}) {
+          const auto tb = std::chrono::steady_clock::now();
+          Rng brng = derive_rng(common.seed, 2000000);
+          b->train(brng);
+          const std::string path = args->out + "." + b->method();
+          b->save(path);
+          baselines[b->method()] = {
+              {"out", path},
+              {"build_seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - tb).count() +
+                                    (b == &multiview ? baseline_seconds : 0.0)},
+              {"index_bytes", std::filesystem::file_size(path)}};
+        }
+      }
       int categories = 0;
       for (std::size_t i = 0; i < files.size(); ++i) categories += i == 0 || files[i].category != files[i - 1].category;
       print_result(common, {{"out", args->out},
@@ -88,7 +138,8 @@ void register_index(Registration r) {
                             {"features", features},
                             {"feature_seconds", feature_seconds},
                             {"build_seconds", secs},
-                            {"index_bytes", std::filesystem::file_size(args->out)}});
+                            {"index_bytes", std::filesystem::file_size(args->out)},
+                            {"baselines", baselines}});
       return 0;
     };
   });

@@ -39,6 +39,8 @@ void check_options(const SisiOptions& o) {
   if (!(o.support_radius > 0) || !std::isfinite(o.support_radius)) bad("support_radius must be > 0");
   if (!(o.normal_radius > 0) || !std::isfinite(o.normal_radius)) bad("normal_radius must be > 0");
   if (o.radial_bins < 1 || o.elevation_bins < 1) bad("spin-image bins must be ≥ 1");
+  if (o.dense_points < 0) bad("dense_points < 0");
+  if (o.dense_scales < 1) bad("dense_scales < 1");
 }
 
 // Number of occupied voxels of side v, and optionally the voxel means.
@@ -169,6 +171,69 @@ struct Candidate {
   int level;       // displacement level s
   float response;  // |D_s|
 };
+
+// The spin image of point p at scale sc over the dense samples (normal: PCA over normal_radius·sc, sign towards
+// the side with less surface; fallback when too few neighbours). Writes rb·eb values (unit L2 norm) and the normal.
+void describe_point(const Points3f& dense, const KdTree3f& dense_tree, const Eigen::Vector3f& p, float sc,
+                    const Eigen::Vector3f& fallback_normal, const SisiOptions& o, float* hist,
+                    Eigen::Vector3f& normal_out) {
+  const int rb = o.radial_bins, eb = o.elevation_bins;
+  const float radius = static_cast<float>(o.support_radius) * sc;
+  const auto nb = dense_tree.radius_search(p, radius);
+  // PCA normal over the inner neighbourhood (sorted by distance: a prefix).
+  const float nr2 = static_cast<float>(o.normal_radius * o.normal_radius) * sc * sc;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d sq = Eigen::Matrix3d::Zero();
+  int count = 0;
+  for (const auto& [j, d2] : nb) {
+    if (d2 > nr2) break;
+    const Eigen::Vector3d q = (dense.row(j).transpose() - p).cast<double>();
+    sum += q;
+    sq.noalias() += q * q.transpose();
+    ++count;
+  }
+  Eigen::Vector3f normal = fallback_normal;
+  if (count >= 3) {
+    const Eigen::Vector3d mean = sum / count;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver;
+    solver.computeDirect(sq / count - mean * mean.transpose(), Eigen::ComputeEigenvectors);
+    const Eigen::Vector3d e = solver.eigenvectors().col(0);
+    if (e.allFinite() && e.norm() > 0) normal = e.normalized().cast<float>();
+  }
+  // Sign: towards the side with less of the support's surface.
+  double elevation_sum = 0;
+  for (const auto& [j, d2] : nb) elevation_sum += normal.dot(dense.row(j).transpose() - p);
+  if (elevation_sum > 0) normal = -normal;
+  // Bilinearly binned spin image.
+  std::fill(hist, hist + rb * eb, 0.0f);
+  const float inv_r = 1.0f / radius;
+  for (const auto& [j, d2] : nb) {
+    const Eigen::Vector3f d = dense.row(j).transpose() - p;
+    const float beta = normal.dot(d) * inv_r;
+    const float alpha = std::sqrt(std::max(0.0f, d2 * inv_r * inv_r - beta * beta));
+    const float ac = std::min(alpha, 1.0f) * static_cast<float>(rb) - 0.5f;
+    const float bc = (std::clamp(beta, -1.0f, 1.0f) + 1.0f) * 0.5f * static_cast<float>(eb) - 0.5f;
+    const int a0 = static_cast<int>(std::floor(ac)), b0 = static_cast<int>(std::floor(bc));
+    const float fa = ac - static_cast<float>(a0), fb = bc - static_cast<float>(b0);
+    for (int da = 0; da < 2; ++da) {
+      const int ai = a0 + da;
+      if (ai < 0 || ai >= rb) continue;
+      const float wa = da ? fa : 1.0f - fa;
+      for (int db = 0; db < 2; ++db) {
+        const int bi = b0 + db;
+        if (bi < 0 || bi >= eb) continue;
+        hist[ai * eb + bi] += wa * (db ? fb : 1.0f - fb);
+      }
+    }
+  }
+  float norm2 = 0;
+  for (int b = 0; b < rb * eb; ++b) norm2 += hist[b] * hist[b];
+  if (norm2 > 0) {
+    const float inv = 1.0f / std::sqrt(norm2);
+    for (int b = 0; b < rb * eb; ++b) hist[b] *= inv;
+  }
+  normal_out = normal;
+}
 
 SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dense, const SisiOptions& o,
                                    const std::string& source) {
@@ -301,56 +366,9 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
       const Candidate& c = kept[static_cast<std::size_t>(a)];
       const float sc = sigma[static_cast<std::size_t>(c.level)];
       const Eigen::Vector3f p = samples.row(c.sample).transpose();
-      const float radius = static_cast<float>(o.support_radius) * sc;
-      const auto nb = dense_tree.radius_search(p, radius);
-      // PCA normal over the inner neighbourhood (sorted by distance: a prefix).
-      const float nr2 = static_cast<float>(o.normal_radius * o.normal_radius) * sc * sc;
-      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-      Eigen::Matrix3d sq = Eigen::Matrix3d::Zero();
-      int count = 0;
-      for (const auto& [j, d2] : nb) {
-        if (d2 > nr2) break;
-        const Eigen::Vector3d q = (dense.row(j).transpose() - p).cast<double>();
-        sum += q;
-        sq.noalias() += q * q.transpose();
-        ++count;
-      }
-      Eigen::Vector3f normal = sample_normals.row(c.sample).transpose();
-      if (count >= 3) {
-        const Eigen::Vector3d mean = sum / count;
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver;
-        solver.computeDirect(sq / count - mean * mean.transpose(), Eigen::ComputeEigenvectors);
-        const Eigen::Vector3d e = solver.eigenvectors().col(0);
-        if (e.allFinite() && e.norm() > 0) normal = e.normalized().cast<float>();
-      }
-      // Sign: towards the side with less of the support's surface.
-      double elevation_sum = 0;
-      for (const auto& [j, d2] : nb) elevation_sum += normal.dot(dense.row(j).transpose() - p);
-      if (elevation_sum > 0) normal = -normal;
-      // Bilinearly binned spin image.
-      float* hist = f.descriptors.row(a).data();
-      const float inv_r = 1.0f / radius;
-      for (const auto& [j, d2] : nb) {
-        const Eigen::Vector3f d = dense.row(j).transpose() - p;
-        const float beta = normal.dot(d) * inv_r;
-        const float alpha = std::sqrt(std::max(0.0f, d2 * inv_r * inv_r - beta * beta));
-        const float ac = std::min(alpha, 1.0f) * static_cast<float>(rb) - 0.5f;
-        const float bc = (std::clamp(beta, -1.0f, 1.0f) + 1.0f) * 0.5f * static_cast<float>(eb) - 0.5f;
-        const int a0 = static_cast<int>(std::floor(ac)), b0 = static_cast<int>(std::floor(bc));
-        const float fa = ac - static_cast<float>(a0), fb = bc - static_cast<float>(b0);
-        for (int da = 0; da < 2; ++da) {
-          const int ai = a0 + da;
-          if (ai < 0 || ai >= rb) continue;
-          const float wa = da ? fa : 1.0f - fa;
-          for (int db = 0; db < 2; ++db) {
-            const int bi = b0 + db;
-            if (bi < 0 || bi >= eb) continue;
-            hist[ai * eb + bi] += wa * (db ? fb : 1.0f - fb);
-          }
-        }
-      }
-      const float norm = f.descriptors.row(a).norm();
-      if (norm > 0) f.descriptors.row(a) /= norm;
+      Eigen::Vector3f normal;
+      describe_point(dense, dense_tree, p, sc, sample_normals.row(c.sample).transpose(), o, f.descriptors.row(a).data(),
+                     normal);
       f.positions.row(a) = p.transpose();
       f.normals.row(a) = normal.transpose();
       f.scales[static_cast<std::size_t>(a)] = sc;
@@ -358,6 +376,48 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
       f.levels[static_cast<std::size_t>(a)] = c.level;
     }
   });
+  // Dense descriptors: evenly spread samples, each at the scales of its nearest keypoints (distinct levels).
+  if (o.dense_points > 0) {
+    Points3f spread = thin_to_uniform(samples, o.dense_points);
+    const KdTree3f keypoint_tree(f.positions);
+    const int kk = std::min(o.dense_scales, m);
+    std::vector<std::pair<Eigen::Index, int>> jobs;  // (spread point, keypoint whose scale it takes)
+    std::vector<int> spread_sample(static_cast<std::size_t>(spread.rows()), 0);  // nearest sample of each
+    {
+      std::vector<int> idx(static_cast<std::size_t>(kk));
+      std::vector<float> d2(static_cast<std::size_t>(kk));
+      for (Eigen::Index i = 0; i < spread.rows(); ++i) {
+        // Snap to the nearest sample so the point lies on the (unsmoothed) surface.
+        int s0 = 0;
+        float e0 = 0;
+        if (tree.knn(spread.row(i).transpose(), 1, &s0, &e0) == 1) spread.row(i) = samples.row(s0);
+        spread_sample[static_cast<std::size_t>(i)] = s0;
+        const int found = keypoint_tree.knn(spread.row(i).transpose(), kk, idx.data(), d2.data());
+        for (int q = 0; q < found; ++q) {
+          bool seen = false;
+          for (int r = 0; r < q; ++r)
+            seen = seen || f.levels[static_cast<std::size_t>(idx[static_cast<std::size_t>(r)])] ==
+                               f.levels[static_cast<std::size_t>(idx[static_cast<std::size_t>(q)])];
+          if (!seen) jobs.emplace_back(i, idx[static_cast<std::size_t>(q)]);
+        }
+      }
+    }
+    const auto J = static_cast<Eigen::Index>(jobs.size());
+    f.dense_positions.resize(J, 3);
+    f.dense_scales.resize(static_cast<std::size_t>(J));
+    f.dense_descriptors.setZero(J, rb * eb);
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, J, 8), [&](const tbb::blocked_range<Eigen::Index>& r) {
+      for (Eigen::Index j = r.begin(); j != r.end(); ++j) {
+        const auto [i, kp] = jobs[static_cast<std::size_t>(j)];
+        const float sc = f.scales[static_cast<std::size_t>(kp)];
+        Eigen::Vector3f normal;
+        describe_point(dense, dense_tree, spread.row(i).transpose(), sc, sample_normals.row(spread_sample[static_cast<std::size_t>(i)]).transpose(), o,
+                       f.dense_descriptors.row(j).data(), normal);
+        f.dense_positions.row(j) = spread.row(i);
+        f.dense_scales[static_cast<std::size_t>(j)] = sc;
+      }
+    });
+  }
   return f;
 }
 

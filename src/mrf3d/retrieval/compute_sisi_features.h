@@ -24,6 +24,9 @@
 //     then L2 normalised. n is the PCA normal of the samples within normal_radius·σ_s, its sign disambiguated
 //     locally (it points to the side with less of the support's surface: outward on convex parts), so no global
 //     orientation is needed — scans and CAD models get the same convention.
+//  5. Optional dense descriptors (dense_points > 0): the same spin image at about dense_points evenly spread
+//     samples, each at the scales of its dense_scales nearest keypoints (distinct levels) — many more training
+//     patches per model for the retrieval forests than the keypoints alone.
 // Invariance: steps 1–4 are defined relative to h and σ_s, so a rigid motion and a uniform scaling of the input
 // change the features only by the sampling noise; the positions and scales transform with the input.
 #include <cstdint>
@@ -56,6 +59,8 @@ struct SisiOptions {
   double normal_radius = 1.5;       // keypoint normal neighbourhood radius, in units of its σ
   int radial_bins = 16;             // spin-image bins along α
   int elevation_bins = 8;           // spin-image bins along β
+  int dense_points = 0;  // also describe about this many evenly spread samples (SisiFeatures::dense_*; 0 = none)
+  int dense_scales = 2;  // each dense point at the scales of its this many nearest keypoints (distinct levels)
 };
 
 struct SisiFeatures {
@@ -67,6 +72,10 @@ struct SisiFeatures {
   RowMatrixXf descriptors;       // n × (radial_bins·elevation_bins) spin images, each of unit L2 norm
   float spacing = 0;             // h: mean nearest-neighbour spacing of the thinned samples (input units)
   int samples = 0;               // thinned surface samples the features were computed from
+  // Dense descriptors (only with options.dense_points > 0; training data for the retrieval forests, seed §2.5.2):
+  Points3f dense_positions;        // d evenly spread surface samples (repeated once per scale)
+  std::vector<float> dense_scales;  // d scales σ (those of the nearest keypoints)
+  RowMatrixXf dense_descriptors;    // d × 128 spin images, unit L2 norm, as for the keypoints
 };
 
 // Inputs:

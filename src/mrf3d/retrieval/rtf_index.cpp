@@ -18,7 +18,7 @@ namespace mrf3d {
 
 namespace {
 constexpr char kIndexFormat[] = "mrf3d.rtf_index";
-constexpr std::uint32_t kIndexVersion = 1;
+constexpr std::uint32_t kIndexVersion = 2;
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -72,14 +72,17 @@ void check_options(const RtfIndexOptions& o) {
   if (!(o.sample_fraction > 0.0f && o.sample_fraction <= 1.0f)) bad("sample_fraction must be in (0, 1]");
   if (!(o.lambda > 0.0 && o.lambda <= 1.0)) bad("lambda must be in (0, 1]");
   if (o.neighbours < 1) bad("neighbours must be >= 1");
-  if (o.rerank_candidates < 0 || o.max_features_per_model < 0 || o.max_eval_samples < 0) bad("negative count");
+  if (o.rerank_candidates < 0 || o.max_features_per_model < 0 || o.max_eval_samples < 0 ||
+      o.unary_dense_per_model < 0)
+    bad("negative count");
 }
 
 void write_options(BinaryWriter& w, const RtfIndexOptions& o) {
   for (int v : {o.unary_trees, o.unary_depth, o.voxel_grid, o.voxel_trees, o.voxel_depth, o.split.num_directions,
                 o.split.thresholds_per_direction, o.split.nonzeros, o.split.mean_difference_directions,
                 static_cast<int>(o.optimize_threshold), o.max_eval_samples, o.max_features_per_model, o.neighbours,
-                o.rerank_candidates, static_cast<int>(o.balance_models)})
+                o.rerank_candidates, static_cast<int>(o.balance_models), o.unary_dense_per_model,
+                static_cast<int>(o.voxel_dense), static_cast<int>(o.chance_normalize)})
     w.write_pod<std::int32_t>(v);
   w.write_pod<float>(o.sample_fraction);
   w.write_pod<double>(o.lambda);
@@ -94,6 +97,9 @@ RtfIndexOptions read_options(BinaryReader& r) {
   for (int* v : {&o.max_eval_samples, &o.max_features_per_model, &o.neighbours, &o.rerank_candidates})
     *v = r.read_pod<std::int32_t>();
   o.balance_models = r.read_pod<std::int32_t>() != 0;
+  o.unary_dense_per_model = r.read_pod<std::int32_t>();
+  o.voxel_dense = r.read_pod<std::int32_t>() != 0;
+  o.chance_normalize = r.read_pod<std::int32_t>() != 0;
   o.sample_fraction = r.read_pod<float>();
   o.lambda = r.read_pod<double>();
   try {
@@ -106,7 +112,8 @@ RtfIndexOptions read_options(BinaryReader& r) {
 }  // namespace
 
 void RtfIndex::add_model(const std::string& name, const std::string& category,
-                         const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions) {
+                         const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions,
+                         const RowMatrixXf& dense_descriptors, const Points3f& dense_positions) {
   if (built()) throw Error("RtfIndex: add_model after build (reset first)");
   if (descriptors.rows() < 1) throw InputError(name, "", "no features (no keypoints found)");
   if (positions.rows() != descriptors.rows())
@@ -118,10 +125,17 @@ void RtfIndex::add_model(const std::string& name, const std::string& category,
                      "descriptor dimension " + std::to_string(descriptors.cols()) + ", the index has " +
                          std::to_string(pending_descriptors_.front().cols()));
   if (!descriptors.allFinite() || !positions.allFinite()) throw InputError(name, "", "non-finite feature values");
+  if (dense_positions.rows() != dense_descriptors.rows() ||
+      (dense_descriptors.rows() > 0 && dense_descriptors.cols() != descriptors.cols()))
+    throw InputError(name, "", "dense features: mismatched rows or dimension");
+  if (!dense_descriptors.allFinite() || !dense_positions.allFinite())
+    throw InputError(name, "", "non-finite dense feature values");
   names_.push_back(name);
   categories_.push_back(category);
   pending_descriptors_.emplace_back(descriptors);
   pending_positions_.push_back(positions);
+  pending_dense_descriptors_.push_back(dense_descriptors);
+  pending_dense_positions_.push_back(dense_positions);
 }
 
 void RtfIndex::build(const RtfIndexOptions& options, Rng& rng, const std::function<void(int, int)>& progress) {
@@ -149,9 +163,30 @@ void RtfIndex::build(const RtfIndexOptions& options, Rng& rng, const std::functi
       std::sort(k.begin(), k.end());
     }
     const Points3f& p = pending_positions_[static_cast<std::size_t>(n)];
-    const Eigen::Vector3f lo = p.colwise().minCoeff().transpose(), hi = p.colwise().maxCoeff().transpose();
+    const Points3f& pd = pending_dense_positions_[static_cast<std::size_t>(n)];
+    Eigen::Vector3f lo = p.colwise().minCoeff().transpose(), hi = p.colwise().maxCoeff().transpose();
+    if (pd.rows() > 0) {
+      lo = lo.cwiseMin(pd.colwise().minCoeff().transpose());
+      hi = hi.cwiseMax(pd.colwise().maxCoeff().transpose());
+    }
     box_min_[static_cast<std::size_t>(n)] = lo;
     box_size_[static_cast<std::size_t>(n)] = hi - lo;
+    total += static_cast<std::int64_t>(k.size());
+  }
+  // Dense features for the unary: a seeded subsample per model.
+  std::vector<std::vector<std::int32_t>> keep_dense(static_cast<std::size_t>(N));
+  for (int n = 0; n < N; ++n) {
+    const auto m = static_cast<std::int32_t>(pending_dense_descriptors_[static_cast<std::size_t>(n)].rows());
+    auto& k = keep_dense[static_cast<std::size_t>(n)];
+    if (options.unary_dense_per_model == 0 || m == 0) continue;
+    k.resize(static_cast<std::size_t>(m));
+    std::iota(k.begin(), k.end(), 0);
+    if (m > options.unary_dense_per_model) {
+      Rng r = derive_rng(seed, 2000000 + static_cast<std::uint64_t>(n));
+      std::shuffle(k.begin(), k.end(), r);
+      k.resize(static_cast<std::size_t>(options.unary_dense_per_model));
+      std::sort(k.begin(), k.end());
+    }
     total += static_cast<std::int64_t>(k.size());
   }
   // Unary forest on all kept features, labelled by model.
@@ -162,6 +197,11 @@ void RtfIndex::build(const RtfIndexOptions& options, Rng& rng, const std::functi
     for (int n = 0; n < N; ++n)
       for (std::int32_t i : keep[static_cast<std::size_t>(n)]) {
         X.row(row) = pending_descriptors_[static_cast<std::size_t>(n)].row(i);
+        labels[static_cast<std::size_t>(row++)] = n;
+      }
+    for (int n = 0; n < N; ++n)
+      for (std::int32_t i : keep_dense[static_cast<std::size_t>(n)]) {
+        X.row(row) = pending_dense_descriptors_[static_cast<std::size_t>(n)].row(i);
         labels[static_cast<std::size_t>(row++)] = n;
       }
   }
@@ -175,30 +215,77 @@ void RtfIndex::build(const RtfIndexOptions& options, Rng& rng, const std::functi
   if (options.balance_models)
     for (int n = 0; n < N; ++n)
       model_weights_[static_cast<std::size_t>(n)] = static_cast<float>(
-          static_cast<double>(total) / N / static_cast<double>(keep[static_cast<std::size_t>(n)].size()));
+          static_cast<double>(total) / N /
+          static_cast<double>(keep[static_cast<std::size_t>(n)].size() + keep_dense[static_cast<std::size_t>(n)].size()));
   X.resize(0, 0);
   if (progress) progress(1, steps);
   // Voxel forests, one per model.
   const int d = options.voxel_grid, voxels = d * d * d;
   voxel_.assign(static_cast<std::size_t>(N), {});
+  std::vector<double> chance(static_cast<std::size_t>(N), 0.0);
   for (int n = 0; n < N; ++n) {
     const auto& k = keep[static_cast<std::size_t>(n)];
-    RowMatrixXf Xn(static_cast<Eigen::Index>(k.size()), dim_);
-    std::vector<std::int32_t> vn(k.size());
+    const RowMatrixXf& Dd = pending_dense_descriptors_[static_cast<std::size_t>(n)];
+    const Points3f& Pd = pending_dense_positions_[static_cast<std::size_t>(n)];
+    const Eigen::Index extra = options.voxel_dense ? Dd.rows() : 0;
+    RowMatrixXf Xn(static_cast<Eigen::Index>(k.size()) + extra, dim_);
+    std::vector<std::int32_t> vn(static_cast<std::size_t>(Xn.rows()));
     for (std::size_t r = 0; r < k.size(); ++r) {
       Xn.row(static_cast<Eigen::Index>(r)) = pending_descriptors_[static_cast<std::size_t>(n)].row(k[r]);
       vn[r] = voxel_of(pending_positions_[static_cast<std::size_t>(n)].row(k[r]).transpose(),
                        box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d);
+    }
+    for (Eigen::Index r = 0; r < extra; ++r) {
+      const Eigen::Index row = static_cast<Eigen::Index>(k.size()) + r;
+      Xn.row(row) = Dd.row(r);
+      vn[static_cast<std::size_t>(row)] = voxel_of(Pd.row(r).transpose(), box_min_[static_cast<std::size_t>(n)],
+                                                   box_size_[static_cast<std::size_t>(n)], d);
+    }
+    {  // Mean distance of two random matches: Σ_ab h_a h_b ‖c_a − c_b‖ over the voxel histogram h.
+      std::vector<double> h(static_cast<std::size_t>(voxels), 0.0);
+      for (std::int32_t v : vn) h[static_cast<std::size_t>(v)] += 1.0 / static_cast<double>(vn.size());
+      double e = 0;
+      for (int a = 0; a < voxels; ++a) {
+        if (h[static_cast<std::size_t>(a)] == 0) continue;
+        const Eigen::Vector3f ca = voxel_centre(a, box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d);
+        for (int b = 0; b < voxels; ++b)
+          if (h[static_cast<std::size_t>(b)] > 0)
+            e += h[static_cast<std::size_t>(a)] * h[static_cast<std::size_t>(b)] *
+                 (ca - voxel_centre(b, box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d)).norm();
+      }
+      chance[static_cast<std::size_t>(n)] = e;
     }
     Rng vr = derive_rng(seed, 1 + static_cast<std::uint64_t>(n));
     voxel_[static_cast<std::size_t>(n)] =
         train_trees(Xn, vn, voxels, options.voxel_trees, options.voxel_depth, 1.0f, options, vr);
     if (progress) progress(n + 2, steps);
   }
+  // Edge scales: 1 / diagonal, or (chance-normalised) mean_m(chance_m / diag_m) / chance_n.
+  edge_scales_.assign(static_cast<std::size_t>(N), 0.0f);
+  double mean_rel = 0;
+  int counted = 0;
+  for (int n = 0; n < N; ++n) {
+    const double diag = box_size_[static_cast<std::size_t>(n)].norm();
+    if (diag > 0 && chance[static_cast<std::size_t>(n)] > 0) {
+      mean_rel += chance[static_cast<std::size_t>(n)] / diag;
+      ++counted;
+    }
+  }
+  mean_rel = counted ? mean_rel / counted : 0;
+  for (int n = 0; n < N; ++n) {
+    const double diag = box_size_[static_cast<std::size_t>(n)].norm();
+    const double c = chance[static_cast<std::size_t>(n)];
+    edge_scales_[static_cast<std::size_t>(n)] = static_cast<float>(
+        options.chance_normalize && c > 0 && mean_rel > 0 ? mean_rel / c : (diag > 0 ? 1.0 / diag : 0.0));
+  }
   pending_descriptors_.clear();
   pending_descriptors_.shrink_to_fit();
   pending_positions_.clear();
   pending_positions_.shrink_to_fit();
+  pending_dense_descriptors_.clear();
+  pending_dense_descriptors_.shrink_to_fit();
+  pending_dense_positions_.clear();
+  pending_dense_positions_.shrink_to_fit();
 }
 
 void RtfIndex::unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, RowMatrixXf& mu) const {
@@ -286,8 +373,7 @@ std::vector<RetrievalHit> RtfIndex::search(const Eigen::Ref<const RowMatrixXf>& 
       for (int c = r.begin(); c < r.end(); ++c) {
         const int n = hits[static_cast<std::size_t>(c)].model;
         match_points(n, descriptors, matched);
-        const float diag = box_size_[static_cast<std::size_t>(n)].norm();
-        const float inv = diag > 0 ? 1.0f / diag : 0.0f;
+        const float inv = edge_scales_[static_cast<std::size_t>(n)];
         for (std::size_t e = 0; e < edges.size(); ++e)
           w[e] = (matched.row(edges[e][0]) - matched.row(edges[e][1])).norm() * inv;
         for (Eigen::Index i = 0; i < descriptors.rows(); ++i) mun[static_cast<std::size_t>(i)] = mu(i, n);
@@ -338,6 +424,7 @@ void RtfIndex::save(const std::filesystem::path& path) const {
     for (int a = 0; a < 3; ++a) out.write_pod<float>(box_size_[static_cast<std::size_t>(n)][a]);
   }
   out.write_vector<float>(model_weights_);
+  out.write_vector<float>(edge_scales_);
   out.write_string(metadata_);
   out.write_pod<std::uint64_t>(raw.size());
   out.write_vector<std::uint8_t>(packed);
@@ -368,6 +455,9 @@ RtfIndex RtfIndex::load(const std::filesystem::path& path) {
   idx.model_weights_ = in.read_vector<float>(N, "model weights");
   for (float w : idx.model_weights_)
     if (!(w > 0.0f) || !std::isfinite(w)) in.fail("model weights", "not positive and finite");
+  idx.edge_scales_ = in.read_vector<float>(N, "edge scales");
+  for (float w : idx.edge_scales_)
+    if (!(w >= 0.0f) || !std::isfinite(w)) in.fail("edge scales", "not non-negative and finite");
   idx.metadata_ = in.read_string();
   const auto raw_size = in.read_pod<std::uint64_t>();
   const std::vector<std::uint8_t> packed = in.read_vector<std::uint8_t>();

@@ -47,10 +47,16 @@ struct RtfIndexOptions {
   int max_eval_samples = 2048;     // node samples scoring the candidates (0 = all)
   float sample_fraction = 0.5f;    // rows per unary tree, a subsample without replacement
   int max_features_per_model = 0;  // keep at most this many features per model, seeded subsample (0 = all)
+  int unary_dense_per_model = 0;   // dense features (add_model's extra set) per model added to the unary's data
+  bool voxel_dense = true;         // the voxel forests also learn from the dense features (seed §2.5.2: all of
+                                   // the model's patches), not only from its keypoints
   // Query-time defaults (search() may override λ):
   double lambda = 0.9;         // λ of H = λI + (1 − λ)V
   int neighbours = 8;          // k of the query's k-nearest-keypoint graph
   int rerank_candidates = 32;  // models re-ranked by the pairwise term (0 = all)
+  bool chance_normalize = true;  // divide model n's edge weights by the mean distance of two random matches in it
+                                 // (its voxel histogram; times the database mean, so the scale stays), so models
+                                 // whose patches fill few voxels are not favoured by chance
   bool balance_models = true;  // weight model n's unary column by F̄ / F_n (F_n: its training features), so models
                                // with many keypoints do not collect probability mass from every query (hubs)
 };
@@ -78,8 +84,11 @@ class RtfIndex {
   // Inputs: name (e.g. its file), category (relevance class), descriptors (n × dim, finite, n >= 1; every model the
   //   same dim), positions (n × 3 keypoint positions, the model's own frame).
   // Throws InputError(name, ...) on no features, mismatched rows or dimension, non-finite values; Error when built.
+  // dense_descriptors / dense_positions (optional, d × dim and d × 3, d may be 0): more patches of the model (e.g.
+  //   SisiFeatures::dense_*), training data for the voxel forests (options.voxel_dense) and, subsampled, the unary.
   void add_model(const std::string& name, const std::string& category, const Eigen::Ref<const RowMatrixXf>& descriptors,
-                 const Points3f& positions);
+                 const Points3f& positions, const RowMatrixXf& dense_descriptors = {},
+                 const Points3f& dense_positions = {});
 
   // Trains the unary forest and the voxel forests from the added features, then drops them.
   // Throws mrf3d::Error with fewer than 2 models or bad options. progress(done, total) is called per stage step.
@@ -127,10 +136,13 @@ class RtfIndex {
   std::vector<std::vector<LinearSplitTree>> voxel_;  // per model: its voxel forest's trees (classes = voxel ids)
   std::int64_t num_training_features_ = 0;           // features the unary forest was trained on
   std::vector<float> model_weights_;                 // per model: unary column weight (1, or F̄ / F_n balanced)
+  std::vector<float> edge_scales_;                   // per model: factor turning matched-point distances into wⁿ_ij
   std::string metadata_;                             // application text
   // Added features, dropped by build():
   std::vector<RowMatrixXf> pending_descriptors_;  // per model
   std::vector<Points3f> pending_positions_;       // per model
+  std::vector<RowMatrixXf> pending_dense_descriptors_;  // per model: the extra (dense) features
+  std::vector<Points3f> pending_dense_positions_;       // per model: their positions
 };
 
 }  // namespace mrf3d
