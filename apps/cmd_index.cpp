@@ -132,14 +132,15 @@ void register_index(Registration r) {
       }
       int categories = 0;
       for (std::size_t i = 0; i < files.size(); ++i) categories += i == 0 || files[i].category != files[i - 1].category;
-      print_result(common, {{"out", args->out},
+      nlohmann::json result{{"out", args->out},
                             {"models", index.num_models()},
                             {"categories", categories},
                             {"features", features},
                             {"feature_seconds", feature_seconds},
                             {"build_seconds", secs},
-                            {"index_bytes", std::filesystem::file_size(args->out)},
-                            {"baselines", baselines}});
+                            {"index_bytes", std::filesystem::file_size(args->out)}};
+      if (args->baselines) result["baselines"] = baselines;
+      print_result(common, result);
       return 0;
     };
   });
