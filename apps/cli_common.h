@@ -60,5 +60,6 @@ void register_index(Registration r);
 void register_retrieve(Registration r);
 void register_eval_retrieval(Registration r);
 void register_garment_recognize(Registration r);
+void register_eval_garment(Registration r);
 
 }  // namespace mrf3d::cli

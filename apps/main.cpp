@@ -61,6 +61,7 @@ int main(int argc, char** argv) {
   register_retrieve(reg);
   register_eval_retrieval(reg);
   register_garment_recognize(reg);
+  register_eval_garment(reg);
 
   try {
     app.parse(argc, argv);

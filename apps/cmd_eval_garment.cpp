@@ -1,0 +1,456 @@
+// mrf3d eval garment: the end-to-end garment pose evaluation of seed §4.5 for one garment mesh. Grasp points,
+// the simulated database (or --db), the code index, calibration and test captures with a real domain gap (materials
+// not in the database, the held point moved to a random neighbouring vertex, Kinect noise), the learned weighted
+// Hamming distance, and the geodesic error on the rest mesh with and without domain adaptation.
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <numeric>
+#include <set>
+
+#include "cli_common.h"
+#include "cli_parse.h"
+#include "mrf3d/garment/build_garment_database.h"
+#include "mrf3d/garment/compute_garment_feature.h"
+#include "mrf3d/garment/compute_geodesic_distances.h"
+#include "mrf3d/garment/compute_grasp_points.h"
+#include "mrf3d/garment/garment_database.h"
+#include "mrf3d/garment/hamming_index.h"
+#include "mrf3d/garment/hanging_capture.h"
+#include "mrf3d/garment/learn_hamming_weights.h"
+#include "mrf3d/garment/read_garment_mesh.h"
+#include "mrf3d/garment/reconstruct_hanging_garment.h"
+#include "mrf3d/garment/simulate_hanging_garment.h"
+#include "mrf3d/geometry/kd_tree.h"
+#include "mrf3d/util/atomic_write.h"
+#include "mrf3d/util/error.h"
+#include "mrf3d/util/progress_bar.h"
+#include "mrf3d/util/random.h"
+#include "mrf3d/util/write_line_plot.h"
+
+namespace mrf3d::cli {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+struct Args {
+  std::string mesh, category, out, db, garment, materials = "default", volume_dims;
+  double scale = 1.0, spacing = 0.05, settle_speed = 0.01, voxels_per_metre = 384, offset_probability = 1.0;
+  int limit_grasps = 0, test_poses = 0, calibration_poses = 5, frames = 300, max_sim_vertices = 3000;
+  int max_steps = 20000;
+  bool known_rotation = false;
+};
+
+// One capture of the evaluation (calibration or test), with the domain gap applied.
+struct GapCapture {
+  int grasp_index = -1;       // nominal grasp point (database pose)
+  int held_rest_vertex = -1;  // rest-mesh vertex actually held (offset to a neighbour)
+  int held_sim_vertex = -1;   // the same on the simulation mesh
+  GarmentMaterial material;   // the gap material (not in the database)
+  bool calibration = false;   // calibration (weights) or test
+  TriangleMesh hanging;       // settled state, garment frame
+  GarmentCode code;           // its code from the reconstruction
+  double reconstruct_s = 0;   // fusion time
+  double feature_ms = 0;      // feature extraction time
+};
+
+// A material between two neighbouring database materials (t in [0.25, 0.75] of the way), or, with one database
+// material, that one perturbed by ±(10–25)%: never a database setting.
+GarmentMaterial gap_material(const std::vector<GarmentMaterial>& db, Rng& rng, int index) {
+  std::uniform_real_distribution<float> u(0.25f, 0.75f);
+  GarmentMaterial m;
+  if (db.size() >= 2) {
+    const std::size_t a = std::uniform_int_distribution<std::size_t>(0, db.size() - 2)(rng);
+    const GarmentMaterial& p = db[a];
+    const GarmentMaterial& q = db[a + 1];
+    const float t = u(rng);
+    auto mix = [t](float x, float y) { return (1 - t) * x + t * y; };
+    m = {"",
+         mix(p.stretch_stiffness, q.stretch_stiffness),
+         mix(p.bending_stiffness, q.bending_stiffness),
+         mix(p.friction, q.friction),
+         mix(p.mass_per_area, q.mass_per_area),
+         mix(p.damping, q.damping)};
+  } else {
+    const GarmentMaterial& p = db.front();
+    std::uniform_real_distribution<float> s(0.1f, 0.25f);
+    auto sign = [&] { return std::bernoulli_distribution(0.5)(rng) ? 1.f : -1.f; };
+    m = p;
+    m.stretch_stiffness = std::clamp(p.stretch_stiffness * (1 - s(rng)), 0.05f, 1.f);
+    m.bending_stiffness = std::clamp(p.bending_stiffness * (1 + sign() * s(rng)), 0.f, 1.f);
+    m.mass_per_area = p.mass_per_area * (1 + sign() * s(rng));
+  }
+  m.name = "gap" + std::to_string(index);
+  return m;
+}
+
+// Vertex neighbours of a triangle mesh (edge adjacency), sorted and unique.
+std::vector<std::vector<int>> vertex_neighbours(const TriangleMesh& mesh) {
+  std::vector<std::vector<int>> nb(static_cast<std::size_t>(mesh.num_vertices()));
+  const Triangles3i& t = mesh.triangles();
+  for (Eigen::Index f = 0; f < t.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = t(f, k), b = t(f, (k + 1) % 3);
+      nb[static_cast<std::size_t>(a)].push_back(b);
+      nb[static_cast<std::size_t>(b)].push_back(a);
+    }
+  for (auto& v : nb) {
+    std::sort(v.begin(), v.end());
+    v.erase(std::unique(v.begin(), v.end()), v.end());
+  }
+  return nb;
+}
+
+double mean_of(const std::vector<double>& v) {
+  return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+}
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+void write_text(const fs::path& path, const std::string& text) {
+  write_file_atomically(path, [&](const fs::path& tmp) {
+    std::ofstream f(tmp);
+    f << text;
+    f.close();
+    if (!f) throw Error(path.string() + ": write failed");
+  });
+}
+
+int run_eval(const Args& a, const CommonOptions& common) {
+  // Inputs first: a bad mesh or option fails before anything is written.
+  HangingCaptureOptions rig;
+  rig.frames = a.frames;
+  rig.voxels_per_metre = a.voxels_per_metre;
+  rig.known_rotation = a.known_rotation;
+  if (!a.volume_dims.empty()) {
+    const std::vector<double> d = parse_numbers(a.volume_dims, 3, "--volume-dims");
+    rig.volume_dims = Eigen::Vector3i(static_cast<int>(d[0]), static_cast<int>(d[1]), static_cast<int>(d[2]));
+  } else {
+    // The seed's volume (1 m × 2 m × 2 m) at the chosen resolution.
+    const int x = std::max(8, static_cast<int>(std::lround(1.0 * a.voxels_per_metre)));
+    rig.volume_dims = Eigen::Vector3i(x, 2 * x, 2 * x);
+  }
+  plan_hanging_capture(rig);  // validates the rig
+  const std::vector<GarmentMaterial> materials = parse_garment_materials(a.materials);
+  const fs::path out(a.out);
+
+  const auto t_total = Clock::now();
+  GarmentDatabase db;
+  int uv_points = 0;
+  if (!a.db.empty()) {
+    db = naming_input(a.db, [&] { return GarmentDatabase::load(a.db); });
+    if (db.size() == 0) throw InputError(a.db, "", "the database has no entry");
+  } else {
+    GarmentMeshOptions mo;
+    mo.scale = a.scale;
+    const GarmentMesh garment = read_garment_mesh(a.mesh, mo);
+    GraspPointOptions go;
+    go.spacing = a.spacing;
+    go.seed = common.seed;
+    GraspPointResult grasp = naming_input(a.mesh, [&] { return compute_grasp_points(garment, go); });
+    uv_points = static_cast<int>(grasp.points.size());
+    // --limit-grasps: an even stride through the list (keeps the spread over the garment).
+    if (a.limit_grasps > 0 && static_cast<int>(grasp.points.size()) > a.limit_grasps) {
+      std::vector<GraspPoint> kept;
+      const double step = static_cast<double>(grasp.points.size()) / a.limit_grasps;
+      for (int i = 0; i < a.limit_grasps; ++i)
+        kept.push_back(grasp.points[static_cast<std::size_t>(std::floor(i * step))]);
+      grasp.points = std::move(kept);
+    }
+    GarmentDatabaseOptions o;
+    o.garment = a.garment.empty() ? fs::path(a.mesh).stem().string() : a.garment;
+    o.category = a.category;
+    o.materials = materials;
+    o.max_sim_vertices = a.max_sim_vertices;
+    o.simulation.max_steps = a.max_steps;
+    o.simulation.settle_speed = a.settle_speed;
+    o.simulation.seed = common.seed;
+    GarmentDatabaseReport rep;
+    {
+      ProgressBar bar("simulate database", grasp.points.size() * materials.size());
+      rep = build_garment_database(garment.mesh, grasp.points, o, out / "db", [&] { bar.advance(); });
+    }
+    if (rep.failed > 0) {
+      std::string msg = (out / "db").string() + ": " + std::to_string(rep.failed) + " entries did not settle:";
+      for (const std::string& f : rep.failures) msg += "\n  " + f;
+      throw Error(msg);
+    }
+    db = GarmentDatabase::load(out / "db");
+  }
+  const double db_seconds = seconds_since(t_total);
+
+  // Database materials (the gap materials are drawn between them) and poses present.
+  std::vector<GarmentMaterial> db_materials;
+  std::set<std::string> names;
+  std::set<int> poses_present;
+  for (const GarmentDatabaseEntry& e : db.entries()) {
+    if (names.insert(e.material.name).second) db_materials.push_back(e.material);
+    poses_present.insert(e.grasp_index);
+  }
+  const std::vector<int> poses(poses_present.begin(), poses_present.end());
+  if (poses.size() < 3)
+    throw InputError(a.db.empty() ? (out / "db").string() : a.db, "",
+                     "needs at least 3 grasp points (calibration + test), has " + std::to_string(poses.size()));
+
+  // The code index (direct inside test on the database meshes).
+  const GarmentFeatureOptions fo;
+  HammingIndex index(fo.layout);
+  std::vector<std::int64_t> db_labels;
+  {
+    std::vector<GarmentCode> codes(db.size());
+    ProgressBar bar("index", db.size());
+    tbb::parallel_for(std::size_t{0}, db.size(), [&](std::size_t e) {
+      codes[e] = compute_mesh_feature(db.entries()[e].hanging_mesh, fo).code;
+      bar.advance();
+    });
+    for (std::size_t e = 0; e < db.size(); ++e) {
+      const std::int64_t id = static_cast<std::int64_t>(e);
+      index.add(codes[e], std::span(&id, 1));
+      db_labels.push_back(db.entries()[e].grasp_index);
+    }
+  }
+
+  // Calibration and test poses: a seeded permutation of the database poses, disjoint.
+  Rng rng = derive_rng(common.seed, 0);
+  std::vector<int> order = poses;
+  std::shuffle(order.begin(), order.end(), rng);
+  const int n_cal = std::min<int>(a.calibration_poses, static_cast<int>(order.size()) - 1);
+  int n_test = static_cast<int>(order.size()) - n_cal;
+  if (a.test_poses > 0) n_test = std::min(n_test, a.test_poses);
+
+  // Simulation mesh and grasp vertices on it.
+  const bool coarse = db.sim_rest_mesh().num_vertices() > 0;
+  const TriangleMesh& sim_mesh = coarse ? db.sim_rest_mesh() : db.rest_mesh();
+  const std::vector<std::vector<int>> nb = vertex_neighbours(sim_mesh);
+  const KdTree3f sim_tree(sim_mesh.vertices());
+
+  std::vector<GapCapture> caps;
+  for (int i = 0; i < n_cal + n_test; ++i) {
+    GapCapture c;
+    c.calibration = i < n_cal;
+    c.grasp_index = order[static_cast<std::size_t>(i)];
+    Rng r = derive_rng(common.seed, 1 + static_cast<std::uint64_t>(i));
+    c.material = gap_material(db_materials, r, i);
+    const GraspPoint& g = db.grasp_points()[static_cast<std::size_t>(c.grasp_index)];
+    int v = sim_tree.nearest(g.position).first;
+    const auto& n = nb[static_cast<std::size_t>(v)];
+    if (!n.empty() && std::bernoulli_distribution(a.offset_probability)(r))
+      v = n[std::uniform_int_distribution<std::size_t>(0, n.size() - 1)(r)];
+    c.held_sim_vertex = v;
+    c.held_rest_vertex = coarse ? db.sim_to_rest()[static_cast<std::size_t>(v)] : v;
+    caps.push_back(std::move(c));
+  }
+
+  // Simulate the gap captures' hanging states (parallel, one Bullet world each).
+  {
+    ProgressBar bar("simulate captures", caps.size());
+    std::vector<std::string> failures(caps.size());
+    tbb::parallel_for(std::size_t{0}, caps.size(), std::size_t{1}, [&](std::size_t i) {
+      HangingSimulationOptions so;
+      so.max_steps = a.max_steps;
+      so.settle_speed = a.settle_speed;
+      so.seed = derive_rng(common.seed, 100000 + i)();
+      try {
+        caps[i].hanging = simulate_hanging_garment(sim_mesh, caps[i].held_sim_vertex, caps[i].material, so).mesh;
+      } catch (const Error& e) {
+        failures[i] = e.what();
+      }
+      bar.advance();
+    });
+    for (std::size_t i = 0; i < caps.size(); ++i)
+      if (!failures[i].empty())
+        throw Error("gap capture " + std::to_string(i) + " (grasp " + std::to_string(caps[i].grasp_index) +
+                    ", material " + caps[i].material.name + "): " + failures[i]);
+  }
+
+  // Capture (ray casting + Kinect noise) and reconstruct each, then the code. Sequential: the fusion itself is
+  // parallel, and the times are those of one garment at a time.
+  {
+    ProgressBar bar("reconstruct captures", caps.size());
+    for (std::size_t i = 0; i < caps.size(); ++i) {
+      HangingCaptureOptions r = rig;
+      r.seed = derive_rng(common.seed, 200000 + i)();
+      const HangingReconstruction rec = reconstruct_hanging_garment(caps[i].hanging, r);
+      caps[i].reconstruct_s = rec.fuse_seconds;
+      const auto t0 = Clock::now();
+      caps[i].code = compute_volume_feature(*rec.volume, rec.world_to_garment, fo).code;
+      caps[i].feature_ms = 1000 * seconds_since(t0);
+      bar.advance();
+    }
+  }
+
+  // Domain adaptation from the calibration captures.
+  std::vector<std::uint64_t> cal_codes;
+  std::vector<std::int64_t> cal_labels;
+  for (const GapCapture& c : caps)
+    if (c.calibration) {
+      cal_codes.insert(cal_codes.end(), c.code.begin(), c.code.end());
+      cal_labels.push_back(c.grasp_index);
+    }
+  const LearnedWeights w = learn_hamming_weights(index, db_labels, cal_codes, cal_labels);
+  index.set_weights(w.weights);
+
+  // Recognise every test capture with both metrics; geodesic errors on the rest mesh.
+  const GeodesicDistances geodesics(db.rest_mesh());
+  struct Row {
+    std::size_t capture;
+    int predicted_plain, predicted_weighted;  // predicted rest vertex
+    double error_plain, error_weighted;       // geodesic error [m]
+    double search_plain_ms, search_weighted_ms;
+  };
+  std::vector<Row> rows;
+  for (std::size_t i = 0; i < caps.size(); ++i) {
+    if (caps[i].calibration) continue;
+    const std::vector<double> dist = geodesics.from(caps[i].held_rest_vertex);
+    Row row{i, -1, -1, 0, 0, 0, 0};
+    for (int m = 0; m < 2; ++m) {
+      float d = 0;
+      std::int64_t label = -1;
+      const auto t0 = Clock::now();
+      index.search(caps[i].code, 1, std::span(&d, 1), std::span(&label, 1),
+                   m ? HammingMetric::weighted : HammingMetric::plain);
+      const double ms = 1000 * seconds_since(t0);
+      const int vertex = db.entries()[static_cast<std::size_t>(label)].grasp_vertex;
+      double err = dist[static_cast<std::size_t>(vertex)];
+      if (!std::isfinite(err))  // another connected part: fall back to the straight line
+        err = (db.rest_mesh().vertices().row(vertex) - db.rest_mesh().vertices().row(caps[i].held_rest_vertex)).norm();
+      (m ? row.predicted_weighted : row.predicted_plain) = vertex;
+      (m ? row.error_weighted : row.error_plain) = err;
+      (m ? row.search_weighted_ms : row.search_plain_ms) = ms;
+    }
+    rows.push_back(row);
+  }
+
+  std::vector<double> ep, ew, rec_s, feat_ms, search_ms;
+  std::string csv =
+      "capture,grasp_index,held_vertex,material,predicted_plain,predicted_weighted,error_plain_m,error_weighted_m,"
+      "reconstruct_s,feature_ms,search_plain_ms,search_weighted_ms\n";
+  for (const Row& r : rows) {
+    const GapCapture& c = caps[r.capture];
+    ep.push_back(r.error_plain);
+    ew.push_back(r.error_weighted);
+    rec_s.push_back(c.reconstruct_s);
+    feat_ms.push_back(c.feature_ms);
+    search_ms.push_back(r.search_weighted_ms);
+    csv += std::to_string(r.capture) + "," + std::to_string(c.grasp_index) + "," + std::to_string(c.held_rest_vertex) +
+           "," + c.material.name + "," + std::to_string(r.predicted_plain) + "," +
+           std::to_string(r.predicted_weighted) + "," + std::to_string(r.error_plain) + "," +
+           std::to_string(r.error_weighted) + "," + std::to_string(c.reconstruct_s) + "," +
+           std::to_string(c.feature_ms) + "," + std::to_string(r.search_plain_ms) + "," +
+           std::to_string(r.search_weighted_ms) + "\n";
+  }
+  for (const GapCapture& c : caps)
+    if (c.calibration) rec_s.push_back(c.reconstruct_s);
+
+  // Geodesic-error CDF (cm): fraction of test captures with an error at most x.
+  auto cdf = [](std::vector<double> e, const std::string& label) {
+    std::sort(e.begin(), e.end());
+    PlotSeries s{label, {0}, {0}};
+    for (std::size_t k = 0; k < e.size(); ++k) {
+      s.x.push_back(100 * e[k]);
+      s.y.push_back(static_cast<double>(k) / static_cast<double>(e.size()));
+      s.x.push_back(100 * e[k]);
+      s.y.push_back(static_cast<double>(k + 1) / static_cast<double>(e.size()));
+    }
+    return s;
+  };
+  PlotOptions po;
+  po.title = db.garment() + ": geodesic error of the grasp point (" + std::to_string(rows.size()) + " test captures)";
+  po.x_label = "geodesic error [cm]";
+  po.y_label = "fraction of captures";
+  po.y_min = 0;
+  po.y_max = 1;
+
+  const double mean_search = mean_of(search_ms), mean_feat = mean_of(feat_ms);
+  nlohmann::json res{{"garment", db.garment()},
+                     {"category", db.category()},
+                     {"database", a.db.empty() ? (out / "db").string() : a.db},
+                     {"uv_grasp_points", uv_points},
+                     {"grasp_points", db.grasp_points().size()},
+                     {"database_entries", db.size()},
+                     {"database_materials", db_materials.size()},
+                     {"database_seconds", db_seconds},
+                     {"calibration_captures", n_cal},
+                     {"test_captures", rows.size()},
+                     {"frames", rig.frames},
+                     {"voxels_per_metre", rig.voxels_per_metre},
+                     {"mean_error_plain_m", mean_of(ep)},
+                     {"median_error_plain_m", median_of(ep)},
+                     {"mean_error_weighted_m", mean_of(ew)},
+                     {"median_error_weighted_m", median_of(ew)},
+                     {"calibration_top1_plain", w.top1_plain},
+                     {"calibration_top1_weighted", w.top1_weighted},
+                     {"svm_pairs", w.pairs},
+                     {"clipped_weights", w.clipped},
+                     {"mean_feature_ms", mean_feat},
+                     {"mean_search_ms", mean_search},
+                     {"mean_recognition_ms", mean_feat + mean_search},
+                     {"mean_reconstruction_s", mean_of(rec_s)},
+                     {"total_seconds", seconds_since(t_total)},
+                     {"seed", common.seed},
+                     {"csv", (out / "captures.csv").string()},
+                     {"cdf_plot", (out / "error_cdf.png").string()}};
+  fs::create_directories(out);
+  write_line_plot(out / "error_cdf.png", {cdf(ep, "plain Hamming"), cdf(ew, "weighted (domain adaptation)")}, po);
+  write_text(out / "captures.csv", csv);
+  write_text(out / "result.json", res.dump(1) + "\n");
+  print_result(common, res);
+  return 0;
+}
+
+}  // namespace
+
+void register_eval_garment(Registration r) {
+  CLI::App& group = command_group(r.root, "eval", "Evaluations (measured figures, plots)");
+  auto a = std::make_shared<Args>();
+  CLI::App* sub = group.add_subcommand(
+      "garment", "Garment pose recognition end to end: database, gap captures, weights, geodesic errors (seed §4.5)");
+  sub->add_option("--mesh", a->mesh, "Garment mesh (OBJ with its UVs, PLY, OFF, STL)");
+  sub->add_option("--scale", a->scale, "Scale of the file's units to metres")->check(CLI::PositiveNumber);
+  sub->add_option("--category", a->category, "Garment category (sweater, jeans, shorts, ...)");
+  sub->add_option("--garment", a->garment, "Garment name (default: the mesh file's stem)");
+  sub->add_option("--out", a->out, "Output folder (db/, captures.csv, error_cdf.png, result.json)")->required();
+  sub->add_option("--db", a->db, "Reuse this garment database instead of simulating one");
+  sub->add_option("--spacing", a->spacing, "Grasp-point spacing [m]")->check(CLI::PositiveNumber);
+  sub->add_option("--limit-grasps", a->limit_grasps, "Keep at most N grasp points (even stride; 0 = all)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--materials", a->materials, "Database materials (see garment simulate)");
+  sub->add_option("--calibration-poses", a->calibration_poses, "Calibration poses (seed: 5)")
+      ->check(CLI::Range(1, 100000));
+  sub->add_option("--test-poses", a->test_poses, "At most N test poses (0 = all the others)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--offset-probability", a->offset_probability,
+                  "Probability that a capture's held point moves to a neighbouring vertex")
+      ->check(CLI::Range(0.0, 1.0));
+  sub->add_option("--frames", a->frames, "Frames per turn (seed: ~300)")->check(CLI::Range(1, 100000));
+  sub->add_option("--voxels-per-metre", a->voxels_per_metre, "TSDF resolution (seed: 384)")->check(CLI::PositiveNumber);
+  sub->add_option("--volume-dims", a->volume_dims, "TSDF voxels X,Y(up),Z (default: 1 x 2 x 2 m)");
+  sub->add_option("--max-sim-vertices", a->max_sim_vertices, "Coarsen larger meshes for simulation")
+      ->check(CLI::Range(4, 1000000));
+  sub->add_option("--max-steps", a->max_steps, "Simulation step cap")->check(CLI::Range(1, 10000000));
+  sub->add_option("--settle-speed", a->settle_speed, "Stationary below this largest vertex speed [m/s]")
+      ->check(CLI::PositiveNumber);
+  sub->add_flag("--known-rotation", a->known_rotation, "Fuse with the turntable's rotation (no ICP compensation)");
+  add_common_options(*sub, r.common);
+  sub->callback([a, &run = r.run, &common = r.common] {
+    run = [a, &common] {
+      if (a->db.empty() && (a->mesh.empty() || a->category.empty()))
+        throw UsageError("eval garment: give --mesh M --category C, or --db DB");
+      return run_eval(*a, common);
+    };
+  });
+}
+
+}  // namespace mrf3d::cli
