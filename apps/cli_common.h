@@ -62,5 +62,6 @@ void register_eval_retrieval(Registration r);
 void register_garment_recognize(Registration r);
 void register_deblur(Registration r);
 void register_eval_restore(Registration r);
+void register_eval_garment(Registration r);
 
 }  // namespace mrf3d::cli

@@ -63,6 +63,7 @@ int main(int argc, char** argv) {
   register_garment_recognize(reg);
   register_deblur(reg);
   register_eval_restore(reg);
+  register_eval_garment(reg);
 
   try {
     app.parse(argc, argv);
