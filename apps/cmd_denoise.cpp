@@ -10,7 +10,7 @@
 #include "mrf3d/io/read_image.h"
 #include "mrf3d/io/write_image.h"
 #include "mrf3d/restore/epll_denoise.h"
-#include "mrf3d/restore/epll_denoise_indexed.h"
+#include "mrf3d/restore/epll_methods.h"
 #include "mrf3d/restore/gaussian_mixture.h"
 #include "mrf3d/restore/grey_image.h"
 #include "mrf3d/restore/image_metrics.h"
@@ -56,11 +56,10 @@ void register_denoise(Registration r) {
   sub->add_option("out", args->out, "Output image (8-bit PNG)")->required();
   sub->add_option("--sigma", args->sigma, "Noise standard deviation on the 0-255 scale")->required();
   sub->add_option("--prior", args->prior, "GMM patch prior (.gmm, from mrf3d gmm train)")->required();
-  sub->add_option("--method", args->method,
-                  "Dominant-Gaussian search: exact (brute force over all components) or indexed (trees + Potts MRF)")
-      ->check(CLI::IsMember({"exact", "indexed"}));
-  sub->add_option("--index", args->index, "EPLL index for --method indexed (default: beside the prior, .epll-index)");
-  sub->add_flag("--no-pairwise", args->no_pairwise, "Indexed: unary term only (leaf top-1), no cost-volume filter");
+  sub->add_option("--method", args->method, "Dominant-Gaussian search (" + describe_epll_methods() + ")");
+  sub->add_option("--index", args->index,
+                  "EPLL index for the indexed methods (default: beside the prior, .epll-index)");
+  sub->add_flag("--no-pairwise", args->no_pairwise, "Indexed: unary term only (same as --method indexed-unary)");
   sub->add_option("--lambda-factor", args->lambda_factor,
                   "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")
       ->check(CLI::NonNegativeNumber);
@@ -70,13 +69,11 @@ void register_denoise(Registration r) {
     run = [args, &common] {
       if (!(args->sigma > 0) || !std::isfinite(args->sigma))
         throw InputError("--sigma", "", "noise level must be a positive number, got " + std::to_string(args->sigma));
+      const std::string method = args->method == "indexed" && args->no_pairwise ? "indexed-unary" : args->method;
+      find_epll_method(method);  // unknown name: usage error before any work
       const GaussianMixture prior = read_gaussian_mixture(args->prior);
-      EpllComponentIndex index;
-      IndexedEpllOptions indexed;
-      indexed.search.pairwise = !args->no_pairwise;
-      if (args->method == "indexed")
-        index = EpllComponentIndex::load(
-            args->index.empty() ? default_epll_index_path(args->prior) : std::filesystem::path(args->index), prior);
+      const EpllDenoiser denoiser = make_epll_denoiser(
+          method, {.prior = &prior, .prior_path = args->prior, .task = EpllTask::kDenoise, .index_path = args->index});
       const ColorImage image = read_color_image(args->in);
       const int p = static_cast<int>(std::lround(std::sqrt(double(prior.dim()))));
       if (image.empty()) throw InputError(args->in, "", "image is empty");
@@ -103,11 +100,7 @@ void register_denoise(Registration r) {
         ProgressBar bar("denoise", channels * options.beta_factors.size() * options.iterations_per_beta);
         options.on_iteration = [&] { bar.advance(); };
         for (int c = 0; c < channels; ++c) {
-          out.push_back(naming_input(args->in, [&] {
-            return args->method == "indexed"
-                       ? epll_denoise_indexed(noisy[c], sigma, prior, index, options, indexed, &diag)
-                       : epll_denoise(noisy[c], sigma, prior, options, &diag);
-          }));
+          out.push_back(naming_input(args->in, [&] { return denoiser(noisy[c], sigma, options, &diag); }));
           total.selection_seconds += diag.selection_seconds;
           total.z_step_seconds += diag.z_step_seconds;
           total.x_step_seconds += diag.x_step_seconds;
@@ -125,7 +118,7 @@ void register_denoise(Registration r) {
       }
       write_color_image(args->out, result);
       nlohmann::json json{{"out", args->out},
-                          {"method", args->method},
+                          {"method", method},
                           {"width", image.width()},
                           {"height", image.height()},
                           {"channels_denoised", channels},

@@ -23,6 +23,7 @@
 #include "cli_common.h"
 #include "mrf3d/io/read_image.h"
 #include "mrf3d/restore/blur_kernel.h"
+#include "mrf3d/restore/diagnose_epll_index.h"
 #include "mrf3d/restore/epll_deblur.h"
 #include "mrf3d/restore/epll_denoise.h"
 #include "mrf3d/restore/epll_methods.h"
@@ -74,14 +75,142 @@ struct Case {
   std::vector<Figure> by_method;  // in --methods order
 };
 
+// Centre crop to at most crop×crop (0: unchanged).
+Eigen::MatrixXf centre_crop(Eigen::MatrixXf g, int crop) {
+  if (crop <= 0) return g;
+  const Eigen::Index h = std::min<Eigen::Index>(g.rows(), crop), w = std::min<Eigen::Index>(g.cols(), crop);
+  return Eigen::MatrixXf(g.block((g.rows() - h) / 2, (g.cols() - w) / 2, h, w));
+}
+
+std::vector<Eigen::MatrixXf> load_grey_folder(const fs::path& dir, int limit, int crop) {
+  std::vector<fs::path> files =
+      list_files(dir, {".png", ".jpg", ".jpeg", ".pgm", ".ppm"}, "images (.png, .jpg, .pgm, .ppm)");
+  if (limit > 0 && std::size_t(limit) < files.size()) files.resize(std::size_t(limit));
+  std::vector<Eigen::MatrixXf> out;
+  for (const fs::path& f : files) out.push_back(centre_crop(to_grey_image(read_color_image(f)), crop));
+  return out;
+}
+
+// --diagnose: the accuracy table of diagnose_epll_index as JSON, CSV and two PNG plots.
+template <class Args>
+int run_diagnose(const Args& a, const CommonOptions& common) {
+  if (a.depths.empty() && a.sizes.empty()) throw UsageError("--diagnose: no --depths and no --sizes");
+  for (int dpt : a.depths)
+    if (dpt < 1 || dpt > 40) throw UsageError("--depths: " + std::to_string(dpt) + " is not in 1..40");
+  for (std::size_t n : a.sizes)
+    if (n == 0) throw UsageError("--sizes: 0 training patches");
+  const double sigma = a.sigmas.empty() ? 25.0 : a.sigmas.front();
+  if (!(sigma > 0) || !std::isfinite(sigma))
+    throw InputError("--sigma", "", "noise level must be a positive number, got " + std::to_string(sigma));
+  const GaussianMixture prior = read_gaussian_mixture(a.prior);
+  fs::path train_dir = a.train_images;
+  if (train_dir.empty()) {
+    const char* data = std::getenv("MRF3D_DATA");
+    if (data == nullptr) throw UsageError("--train-images DIR is needed (or set MRF3D_DATA)");
+    train_dir = fs::path(data) / "images" / "train400";
+  }
+  const int crop = a.crop > 0 ? a.crop : 96;
+  const std::vector<Eigen::MatrixXf> train = load_grey_folder(train_dir, a.train_limit, crop);
+  const std::vector<Eigen::MatrixXf> test = load_grey_folder(a.images, a.limit > 0 ? a.limit : 3, crop);
+  EpllIndexDiagnosis opt;
+  opt.sigma = sigma / 255.0;
+  opt.depths = a.depths;
+  opt.training_sizes = a.sizes;
+  opt.patches_per_tree = a.patches_per_tree;
+  opt.training.tree.optimize_threshold = a.optimize_threshold;
+  opt.search = a.search;
+  opt.seed = common.seed;
+  const auto t0 = std::chrono::steady_clock::now();
+  const EpllIndexDiagnosisTable table =
+      naming_input(a.prior, [&] { return diagnose_epll_index(prior, train, test, opt); });
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  nlohmann::json rows = nlohmann::json::array();
+  for (const auto& row : table.rows)
+    rows.push_back({{"depth", row.depth},
+                    {"training_patches_per_beta", row.training_patches},
+                    {"accuracy_unary", row.accuracy_unary},
+                    {"accuracy_pairwise", row.accuracy_pairwise}});
+  nlohmann::json json{{"diagnose", true},
+                      {"prior", a.prior},
+                      {"components", prior.size()},
+                      {"sigma", sigma},
+                      {"train_images", train_dir.string()},
+                      {"train_count", train.size()},
+                      {"test_images", a.images},
+                      {"test_count", test.size()},
+                      {"crop", crop},
+                      {"optimize_threshold", a.optimize_threshold},
+                      {"test_patches", table.test_patches},
+                      {"seconds", secs},
+                      {"rows", rows}};
+  if (!a.out.empty()) {
+    const fs::path out = a.out;
+    std::error_code ec;
+    fs::create_directories(out, ec);
+    if (!fs::is_directory(out)) throw InputError(out.string(), "", "cannot create the output folder");
+    std::ostringstream csv;
+    csv.precision(6);
+    csv << "row,depth,training_patches_per_beta,accuracy_unary,accuracy_pairwise\n";
+    for (std::size_t i = 0; i < table.rows.size(); ++i) {
+      const auto& row = table.rows[i];
+      csv << (i < a.depths.size() ? "depth" : "size") << "," << row.depth << "," << row.training_patches << ","
+          << row.accuracy_unary << "," << row.accuracy_pairwise << "\n";
+    }
+    write_file_atomically(out / "diagnose.csv", [&](const fs::path& tmp) {
+      std::ofstream f(tmp, std::ios::binary);
+      f << csv.str();
+      if (!f) throw Error("cannot write " + tmp.string());
+    });
+    json["csv"] = (out / "diagnose.csv").string();
+    // Depth rows (Fig. 5.5) and size rows (Fig. 5.6), unary and pairwise each.
+    const auto plot = [&](std::size_t begin, std::size_t end, bool by_size, const fs::path& file) {
+      PlotSeries unary{"unary (leaf top-1)", {}, {}}, pairwise{"unary + Potts pairwise", {}, {}};
+      for (std::size_t i = begin; i < end; ++i) {
+        const auto& row = table.rows[i];
+        const double x = by_size ? double(row.training_patches) : double(row.depth);
+        unary.x.push_back(x);
+        unary.y.push_back(100 * row.accuracy_unary);
+        pairwise.x.push_back(x);
+        pairwise.y.push_back(100 * row.accuracy_pairwise);
+      }
+      PlotOptions po;
+      std::ostringstream title;
+      title << "Index vs brute force, K = " << prior.size() << ", sigma = " << sigma;
+      po.title = title.str();
+      po.x_label = by_size ? "training patches per beta" : "tree depth";
+      po.y_label = "dominant Gaussian identified (%)";
+      po.markers = true;
+      write_line_plot(file, {unary, pairwise}, po);
+    };
+    if (!a.depths.empty()) {
+      plot(0, a.depths.size(), false, out / "diagnose_depth.png");
+      json["plot_depth"] = (out / "diagnose_depth.png").string();
+    }
+    if (!a.sizes.empty()) {
+      plot(a.depths.size(), table.rows.size(), true, out / "diagnose_training_size.png");
+      json["plot_training_size"] = (out / "diagnose_training_size.png").string();
+    }
+  }
+  print_result(common, json);
+  return 0;
+}
+
 }  // namespace
 
 void register_eval_restore(Registration r) {
   struct Args {
-    std::string task = "denoise", images, prior, kernels, out;
+    std::string task = "denoise", images, prior, kernels, out, index;
     std::vector<double> sigmas;
     std::vector<std::string> methods{"exact"};
     int limit = 0, kernel_limit = 0, crop = 0, cg_iterations = 20;
+    // --diagnose
+    bool diagnose = false, optimize_threshold = true;
+    std::string train_images;
+    std::vector<int> depths{8, 9, 10, 11, 12, 13, 14, 15, 16};
+    std::vector<std::size_t> sizes{5000, 20000, 50000};
+    std::size_t patches_per_tree = 50000;
+    int train_limit = 10;
+    EpllIndexSearch search;  // indexed methods
   };
   auto args = std::make_shared<Args>();
   CLI::App& eval = command_group(r.root, "eval", "Measured evaluations on public data");
@@ -93,6 +222,7 @@ void register_eval_restore(Registration r) {
       ->delimiter(',');
   sub->add_option("--methods", args->methods, "EPLL methods, comma-separated (default exact)")->delimiter(',');
   sub->add_option("--prior", args->prior, "GMM patch prior (.gmm, from mrf3d gmm train)")->required();
+  sub->add_option("--index", args->index, "EPLL index of the indexed methods (default: beside the prior)");
   sub->add_option("--limit", args->limit, "Use only the first N images (0 = all)")->check(CLI::NonNegativeNumber);
   sub->add_option("--kernels", args->kernels,
                   "Deblurring: folder of kernel .txt files (default $MRF3D_DATA/images/kernels_levin09)");
@@ -103,10 +233,36 @@ void register_eval_restore(Registration r) {
   sub->add_option("--cg-iterations", args->cg_iterations,
                   "Deblurring: CG iterations after each FFT x-step (default 20)")
       ->check(CLI::Range(0, 10000));
-  sub->add_option("--out", args->out, "Folder for restore.csv and restore_psnr.png");
+  sub->add_option("--out", args->out, "Folder for restore.csv and restore_psnr.png (--diagnose: diagnose.csv, plots)");
+  sub->add_option("--index-radius", args->search.radius, "Indexed: guided-filter radius on the patch grid")
+      ->check(CLI::Range(0, 64));
+  sub->add_option("--index-epsilon", args->search.epsilon, "Indexed: guided-filter epsilon")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--index-leaf-classes", args->search.leaf_classes, "Indexed: classes of each leaf in the cost volume")
+      ->check(CLI::Range(1, 10000));
+  sub->add_option("--index-tile-labels", args->search.tile_labels,
+                  "Indexed: labels filtered per tile, the most frequent (0 = all)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_flag("--diagnose", args->diagnose,
+                "Instead: index accuracy vs brute force per tree depth and training size (seed Figs. 5.5, 5.6) at the "
+                "first --sigma (default 25); --images are the test images");
+  sub->add_option("--train-images", args->train_images,
+                  "--diagnose: clean training images (default $MRF3D_DATA/images/train400)");
+  sub->add_option("--train-limit", args->train_limit, "--diagnose: training images used (0 = all; default 10)")
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--depths", args->depths, "--diagnose: tree depths (default 8..16)")->delimiter(',');
+  sub->add_option("--sizes", args->sizes,
+                  "--diagnose: training patches per beta of the size rows (default 5000,20000,50000)")
+      ->delimiter(',');
+  sub->add_option("--patches-per-tree", args->patches_per_tree,
+                  "--diagnose: training patches per beta of the depth rows")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--optimize-threshold", args->optimize_threshold,
+                  "--diagnose: exact offset sweep per split direction (default true)");
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {
     run = [args, &common] {
+      if (args->diagnose) return run_diagnose(*args, common);
       const bool deblur = args->task == "deblur";
       std::vector<double> sigmas = args->sigmas;
       if (sigmas.empty()) sigmas = deblur ? std::vector<double>{2.55} : std::vector<double>{15, 25, 50};
@@ -119,10 +275,20 @@ void register_eval_restore(Registration r) {
 
       const GaussianMixture prior = read_gaussian_mixture(args->prior);
       const int p = static_cast<int>(std::lround(std::sqrt(double(prior.dim()))));
+      // One path per method: its selector in the deblurring loop, its denoiser for denoising.
       std::vector<EpllComponentSelector> selectors;
-      for (const std::string& m : args->methods)
-        selectors.push_back(make_epll_selector(
-            m, {.prior = &prior, .prior_path = args->prior, .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise}));
+      std::vector<EpllDenoiser> denoisers;
+      for (const std::string& m : args->methods) {
+        const EpllMethodContext context{.prior = &prior,
+                                        .prior_path = args->prior,
+                                        .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise,
+                                        .index_path = args->index,
+                                        .search = args->search};
+        if (deblur)
+          selectors.push_back(make_epll_selector(m, context));
+        else
+          denoisers.push_back(make_epll_denoiser(m, context));
+      }
 
       // Ground truth.
       std::vector<fs::path> files =
@@ -198,9 +364,7 @@ void register_eval_restore(Registration r) {
                 return epll_deblur(degraded, kernels[std::size_t(cs.kernel)], sigma, prior, o,
                                    {.cg_iterations = args->cg_iterations});
               }
-              EpllOptions o;
-              o.select_components = selectors[m];
-              return epll_denoise(degraded, sigma, prior, o);
+              return denoisers[m](degraded, sigma, EpllOptions{}, nullptr);
             });
             const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             result = clamp01(result);

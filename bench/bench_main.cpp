@@ -49,6 +49,8 @@ int main(int argc, char** argv) {
   restore_cmd->add_option("--threads", restore.threads, "worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
   restore_cmd->add_option("--seed", restore.seed, "noise seed");
   restore_cmd->add_flag("--json", restore.json, "print one JSON object");
+  restore_cmd->add_flag("--filters", restore.filters,
+                        "instead: one-core timings of the guided filter, cost-volume filter and FFT x-step");
 
   CLI11_PARSE(app, argc, argv);
   try {

@@ -19,11 +19,15 @@
 #include <vector>
 
 #include "mrf3d/io/read_image.h"
+#include "mrf3d/restore/blur_kernel.h"
 #include "mrf3d/restore/epll_denoise.h"
 #include "mrf3d/restore/epll_methods.h"
+#include "mrf3d/restore/fft_deconvolution.h"
 #include "mrf3d/restore/gaussian_mixture.h"
 #include "mrf3d/restore/grey_image.h"
+#include "mrf3d/restore/guided_filter.h"
 #include "mrf3d/restore/image_metrics.h"
+#include "mrf3d/restore/potts_cost_volume_filter.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/random.h"
 
@@ -100,9 +104,95 @@ Eigen::MatrixXf noisy_copy(const Eigen::MatrixXf& clean, float sigma, std::uint6
   return out;
 }
 
+// Random image in [0, 1] (fixed seed).
+RowMatrixXf random_image(int h, int w, std::uint64_t seed) {
+  Rng rng(seed);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  RowMatrixXf m(h, w);
+  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = u(rng);
+  return m;
+}
+
+// Mean CPU milliseconds of `reps` calls of f after one warm-up call.
+template <class F>
+double cpu_ms(int reps, F&& f) {
+  f();
+  const std::clock_t c0 = std::clock();
+  for (int i = 0; i < reps; ++i) f();
+  return 1000.0 * cpu_seconds_since(c0) / reps;
+}
+
+// The building blocks on one core: guided filter, Potts cost-volume filter, FFT deconvolution x-step.
+nlohmann::json filter_timings(const fs::path& data) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  nlohmann::json guided = nlohmann::json::array(), cost = nlohmann::json::array(), fft = nlohmann::json::array();
+  {
+    const RowMatrixXf guide = random_image(512, 512, 11), input = random_image(512, 512, 12);
+    for (int r = 2; r <= 8; r += 2) {
+      const GuidedFilter gf(guide, r, 1e-2f);
+      RowMatrixXf out(512, 512);
+      guided.push_back({{"size", 512},
+                        {"radius", r},
+                        {"ms_per_slice_guide_reused", cpu_ms(20, [&] { gf.filter(input, out); })},
+                        {"ms_one_shot", cpu_ms(20, [&] { (void)guided_filter(guide, input, r, 1e-2f); })}});
+    }
+  }
+  {
+    // 200 labels on a 128×128 grid: four flat quadrants, noisy unary costs (as the Potts filter tests).
+    const int n = 128, labels = 200;
+    RowMatrixXf guide(n, n), costs(labels, n * n);
+    Rng rng(4);
+    std::normal_distribution<float> noise(0.0f, 0.5f);
+    const float level[4] = {0.1f, 0.4f, 0.7f, 0.95f};
+    const int label[4] = {0, 2, 3, labels - 1};
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x) {
+        const int q = (y < n / 2 ? 0 : 2) + (x < n / 2 ? 0 : 1);
+        guide(y, x) = level[q];
+        for (int l = 0; l < labels; ++l) costs(l, y * n + x) = (l == label[q] ? 0.0f : 1.0f) + noise(rng);
+      }
+    for (int r : {2, 4})
+      cost.push_back({{"size", n}, {"labels", labels}, {"radius", r}, {"ms", cpu_ms(5, [&] {
+                                                                         (void)filter_cost_volume(
+                                                                             guide, costs,
+                                                                             {.radius = r, .epsilon = 1e-2f});
+                                                                       })}});
+  }
+  {
+    const BlurKernel k = read_blur_kernel(data / "images" / "kernels_levin09" / "levin09_k1.txt");
+    const RowMatrixXf yr = random_image(512, 512, 8);
+    const Eigen::MatrixXf y = yr, w = Eigen::MatrixXf::Constant(512, 512, 64.0f);
+    for (ImageBoundary b : {ImageBoundary::kCircular, ImageBoundary::kSymmetric})
+      fft.push_back({{"size", 512},
+                     {"kernel", "levin09_k1"},
+                     {"boundary", b == ImageBoundary::kCircular ? "circular" : "symmetric (padded)"},
+                     {"ms", cpu_ms(10, [&] { (void)fft_deconvolve_step(y, k, y, w, 1.0f, 0.01f, {.boundary = b}); })}});
+  }
+  return {{"threads", 1}, {"guided_filter", guided}, {"potts_cost_volume_filter", cost}, {"fft_deconvolution", fft}};
+}
+
 }  // namespace
 
 int run_restore_bench(const RestoreBenchOptions& o) {
+  if (o.filters) {
+    fs::path data = o.data;
+    if (data.empty())
+      data = std::getenv("MRF3D_DATA") != nullptr ? fs::path(std::getenv("MRF3D_DATA"))
+                                                  : fs::path(MRF3D_BENCH_SOURCE_DIR) / ".." / "shared" / "data";
+    const nlohmann::json f = filter_timings(data);
+    if (o.json) {
+      std::cout << nlohmann::json{{"filters", f}}.dump(2) << "\n";
+      return 0;
+    }
+    for (const auto& g : f["guided_filter"])
+      std::printf("guided filter 512x512 r=%d: %.2f ms per slice (guide reused), %.2f ms one-shot (CPU, 1 thread)\n",
+                  g["radius"].get<int>(), g["ms_per_slice_guide_reused"].get<double>(), g["ms_one_shot"].get<double>());
+    for (const auto& c : f["potts_cost_volume_filter"])
+      std::printf("cost-volume filter L=200 128x128 r=%d: %.2f ms\n", c["radius"].get<int>(), c["ms"].get<double>());
+    for (const auto& c : f["fft_deconvolution"])
+      std::printf("fft x-step 512x512 %s: %.2f ms\n", c["boundary"].get<std::string>().c_str(), c["ms"].get<double>());
+    return 0;
+  }
   std::unique_ptr<tbb::global_control> limit;
   if (o.threads > 0)
     limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, o.threads);
@@ -120,11 +210,10 @@ int run_restore_bench(const RestoreBenchOptions& o) {
 
   std::vector<Denoiser> denoisers;
   for (const std::string& m : o.methods) {
-    EpllOptions eo;
-    eo.select_components =
-        make_epll_selector(m, {.prior = &prior, .prior_path = prior_path, .task = EpllTask::kDenoise});
+    const EpllDenoiser run =
+        make_epll_denoiser(m, {.prior = &prior, .prior_path = prior_path, .task = EpllTask::kDenoise});
     denoisers.push_back(
-        {"epll_" + m, [&prior, eo](const Eigen::MatrixXf& y, float s) { return epll_denoise(y, s, prior, eo); }});
+        {"epll_" + m, [run](const Eigen::MatrixXf& y, float s) { return run(y, s, EpllOptions{}, nullptr); }});
   }
   const bool have_opencv =
 #ifdef MRF3D_HAVE_OPENCV

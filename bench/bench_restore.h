@@ -12,6 +12,10 @@
 // documents no h(σ) rule, only that a larger h removes more noise and more detail, so h = σ (on the 0–255 scale):
 // OpenCV weighs a candidate by exp(−d²/h²) with d² the mean squared patch difference, which is ≈ 2σ² between two
 // noisy copies of one patch, so h = σ gives such matches weight e⁻² (`nlm_h_factor` scales it).
+//
+// `filters` (--filters): instead, the building blocks on one thread, CPU ms per call after a warm-up: GuidedFilter on
+// 512×512 (r = 2, 4, 6, 8; guide statistics reused and one-shot), filter_cost_volume with 200 labels on 128×128
+// (r = 2, 4), fft_deconvolve_step on 512×512 with Levin kernel 1 (circular and padded). No prior needed.
 
 #include <cstdint>
 #include <string>
@@ -32,6 +36,7 @@ struct RestoreBenchOptions {
   int threads = 0;            // worker threads (TBB and OpenCV); 0 = all cores
   std::uint64_t seed = 0;     // noise seed
   bool json = false;          // print one JSON object instead of a table
+  bool filters = false;  // instead: one-core CPU timings of the guided filter, Potts cost-volume filter, FFT x-step
 };
 
 // Runs the benchmark and prints its figures to stdout. Returns the process exit code.

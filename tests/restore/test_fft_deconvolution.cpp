@@ -1,8 +1,6 @@
 // The FFT x-step: exact against conjugate gradients in the circular model, close in the interior with padding
 // (and closer than an unpadded solve), better than the blurred input as a deconvolution; errors.
 #include <gtest/gtest.h>
-#include <tbb/global_control.h>
-#include <time.h>
 
 #include <cmath>
 #include <cstdio>
@@ -147,33 +145,6 @@ TEST(FftDeconvolution, RejectsBadInput) {
                                    Eigen::MatrixXf::Zero(10, 10), 1.0f, 0.1f),
                InputError);
   EXPECT_THROW(solve_deconvolution_step_cg(a, k, a, w, 1.0f, 0.1f, Eigen::MatrixXf::Zero(3, 3)), Error);
-}
-
-// CPU time of this thread in ms: timings run on one thread (tbb::global_control) so a shared, loaded machine
-// inflates them less than wall time would.
-double cpu_now() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
-}
-
-// Timing, run by hand (--gtest_also_run_disabled_tests): one x-step on 512×512.
-TEST(FftDeconvolution, DISABLED_Timing512) {
-  tbb::global_control one_thread(tbb::global_control::max_allowed_parallelism, 1);
-  const BlurKernel k = levin(1);
-  Rng rng(8);
-  std::uniform_real_distribution<float> u(0.0f, 1.0f);
-  Eigen::MatrixXf y(512, 512);
-  for (Eigen::Index i = 0; i < y.size(); ++i) y.data()[i] = u(rng);
-  const Eigen::MatrixXf w = Eigen::MatrixXf::Constant(512, 512, 64.0f);
-  for (ImageBoundary b : {ImageBoundary::kCircular, ImageBoundary::kSymmetric}) {
-    (void)fft_deconvolve_step(y, k, y, w, 1.0f, 0.01f, {.boundary = b});
-    const auto t0 = cpu_now();
-    const int reps = 10;
-    for (int i = 0; i < reps; ++i) (void)fft_deconvolve_step(y, k, y, w, 1.0f, 0.01f, {.boundary = b});
-    const double ms = (cpu_now() - t0) / reps;
-    std::printf("fft x-step 512x512 %s: %.2f ms\n", b == ImageBoundary::kCircular ? "circular" : "padded", ms);
-  }
 }
 
 }  // namespace

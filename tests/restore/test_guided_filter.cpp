@@ -1,7 +1,5 @@
 // Box filter and guided filter against brute-force window sums, edge preservation, slice reuse, errors.
 #include <gtest/gtest.h>
-#include <tbb/global_control.h>
-#include <time.h>
 
 #include <cstdio>
 #include <random>
@@ -133,34 +131,6 @@ TEST(GuidedFilter, RejectsBadInput) {
     gf.filter(random_image(9, 8, 8));
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("8x9"), std::string::npos) << e.what();
-  }
-}
-
-// CPU time of this thread in ms: timings run on one thread (tbb::global_control) so a shared, loaded machine
-// inflates them less than wall time would.
-double cpu_now() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
-}
-
-// Timing, run by hand: test_restore --gtest_also_run_disabled_tests --gtest_filter='*DISABLED_Timing*'
-TEST(GuidedFilter, DISABLED_Timing512) {
-  tbb::global_control one_thread(tbb::global_control::max_allowed_parallelism, 1);
-  const RowMatrixXf guide = random_image(512, 512, 11);
-  const RowMatrixXf input = random_image(512, 512, 12);
-  for (int r = 2; r <= 8; ++r) {
-    const GuidedFilter gf(guide, r, 1e-2f);
-    RowMatrixXf out(512, 512);
-    gf.filter(input, out);
-    const auto t0 = cpu_now();
-    const int reps = 20;
-    for (int i = 0; i < reps; ++i) gf.filter(input, out);
-    const double ms = (cpu_now() - t0) / reps;
-    const auto t1 = cpu_now();
-    for (int i = 0; i < reps; ++i) (void)guided_filter(guide, input, r, 1e-2f);
-    const double ms_full = (cpu_now() - t1) / reps;
-    std::printf("guided filter 512x512 r=%d: %.2f ms per slice (guide reused), %.2f ms one-shot\n", r, ms, ms_full);
   }
 }
 

@@ -2,7 +2,6 @@
 // slice-by-slice reference, thread-count independence, errors.
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
-#include <time.h>
 
 #include <cstdio>
 #include <limits>
@@ -142,28 +141,6 @@ TEST(PottsCostVolumeFilter, RejectsBadInput) {
   EXPECT_THROW(filter_cost_volume(guide, nan_costs), Error);
   EXPECT_THROW(filter_cost_volume(guide, RowMatrixXf::Zero(3, 30), {.radius = -1}), Error);
   EXPECT_THROW(filter_cost_volume(guide, RowMatrixXf::Zero(3, 30), {.radius = 2, .epsilon = -1.0f}), Error);
-}
-
-// CPU time of this thread in ms: timings run on one thread (tbb::global_control) so a shared, loaded machine
-// inflates them less than wall time would.
-double cpu_now() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
-}
-
-// Timing, run by hand (--gtest_also_run_disabled_tests): L = 200 labels on a 128×128 patch grid.
-TEST(PottsCostVolumeFilter, DISABLED_Timing200Labels128) {
-  tbb::global_control one_thread(tbb::global_control::max_allowed_parallelism, 1);
-  const Scene s = quadrant_scene(128, 128, 200, 0.5f, 4);
-  for (int r : {2, 4}) {
-    (void)filter_cost_volume(s.guide, s.costs, {.radius = r, .epsilon = 1e-2f});
-    const auto t0 = cpu_now();
-    const int reps = 5;
-    for (int i = 0; i < reps; ++i) (void)filter_cost_volume(s.guide, s.costs, {.radius = r, .epsilon = 1e-2f});
-    const double ms = (cpu_now() - t0) / reps;
-    std::printf("cost-volume filter L=200 128x128 r=%d: %.2f ms\n", r, ms);
-  }
 }
 
 }  // namespace

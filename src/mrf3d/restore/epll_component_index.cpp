@@ -209,7 +209,7 @@ void EpllComponentIndex::search(const RowMatrixXf& patches, const Eigen::VectorX
   }
   const Eigen::Map<const RowMatrixXf> guide(means.data(), nx, ny);
   const CostVolumeLabels result =
-      filter_sparse_cost_volume(guide, volume, {options.radius, options.epsilon}, options.tile);
+      filter_sparse_cost_volume(guide, volume, {options.radius, options.epsilon}, options.tile, options.tile_labels);
   std::copy(result.labels.data(), result.labels.data() + n, components.begin());
 }
 

@@ -73,6 +73,7 @@ struct EpllIndexSearch {
   float epsilon = 1e-2f;  // guided-filter ε (squared intensity units)
   int leaf_classes = 4;   // most probable classes of each leaf entered in the cost volume
   int tile = 32;          // tile side of the sparse cost-volume filter
+  int tile_labels = 0;    // labels filtered per tile, the most frequent (0 = all: exact sparse filtering)
 };
 
 class EpllComponentIndex {

@@ -1,12 +1,57 @@
 #include "mrf3d/restore/epll_methods.h"
 
+#include <memory>
+
+#include "mrf3d/restore/epll_component_index.h"
+#include "mrf3d/restore/epll_denoise_indexed.h"
+#include "mrf3d/restore/epll_z_step_by_component.h"
 #include "mrf3d/util/error.h"
 
 namespace mrf3d {
 
+namespace {
+
+std::shared_ptr<const EpllComponentIndex> load_index(const EpllMethodContext& c) {
+  const std::filesystem::path path = c.index_path.empty() ? default_epll_index_path(c.prior_path) : c.index_path;
+  return std::make_shared<const EpllComponentIndex>(EpllComponentIndex::load(path, *c.prior));
+}
+
+EpllComponentSelector indexed_selector(const EpllMethodContext& c, bool pairwise) {
+  auto index = load_index(c);
+  EpllIndexSearch search = c.search;
+  search.pairwise = pairwise;
+  return [index, search](const Eigen::MatrixXf& x, const EpllStage& stage, std::vector<std::int32_t>& components) {
+    RowMatrixXf patches;
+    Eigen::VectorXf means;
+    extract_grid_patches(x, stage.patch_size, patches, means);
+    index->search(patches, means, static_cast<int>(x.rows()) - stage.patch_size + 1, stage.beta, search, components);
+  };
+}
+
+EpllDenoiser indexed_denoiser(const EpllMethodContext& c, bool pairwise) {
+  auto index = load_index(c);
+  IndexedEpllOptions indexed;
+  indexed.search = c.search;
+  indexed.search.pairwise = pairwise;
+  const GaussianMixture* prior = c.prior;
+  return [index, indexed, prior](const Eigen::MatrixXf& noisy, float sigma, const EpllOptions& options,
+                                 EpllDiagnostics* diagnostics) {
+    return epll_denoise_indexed(noisy, sigma, *prior, *index, options, indexed, diagnostics);
+  };
+}
+
+}  // namespace
+
 const std::vector<EpllMethod>& epll_methods() {
   static const std::vector<EpllMethod> methods{
-      {"exact", "brute-force dominant Gaussian over all K components (Zoran & Weiss; seed eq. 5.9)", {}},
+      {"exact", "brute-force dominant Gaussian over all K components (Zoran & Weiss; seed eq. 5.9)", {}, {}},
+      {"indexed",
+       "per-beta index trees (seed Algorithm 4) + Potts cost-volume filter; index beside the prior (.epll-index)",
+       [](const EpllMethodContext& c) { return indexed_selector(c, true); },
+       [](const EpllMethodContext& c) { return indexed_denoiser(c, true); }},
+      {"indexed-unary", "the indexed method's trees alone (leaf top-1, no pairwise term)",
+       [](const EpllMethodContext& c) { return indexed_selector(c, false); },
+       [](const EpllMethodContext& c) { return indexed_denoiser(c, false); }},
   };
   return methods;
 }
@@ -20,10 +65,30 @@ const EpllMethod& find_epll_method(const std::string& name) {
   throw UsageError("unknown EPLL method '" + name + "' (known: " + known + ")");
 }
 
+std::string describe_epll_methods() {
+  std::string s;
+  for (const EpllMethod& m : epll_methods()) s += (s.empty() ? "" : "; ") + m.name + ": " + m.description;
+  return s;
+}
+
 EpllComponentSelector make_epll_selector(const std::string& name, const EpllMethodContext& context) {
   const EpllMethod& m = find_epll_method(name);
   if (context.prior == nullptr) throw Error("EPLL method " + name + ": no prior");
   return m.make_selector ? m.make_selector(context) : EpllComponentSelector{};
+}
+
+EpllDenoiser make_epll_denoiser(const std::string& name, const EpllMethodContext& context) {
+  const EpllMethod& m = find_epll_method(name);
+  if (context.prior == nullptr) throw Error("EPLL method " + name + ": no prior");
+  if (m.make_denoiser) return m.make_denoiser(context);
+  EpllComponentSelector selector = m.make_selector ? m.make_selector(context) : EpllComponentSelector{};
+  const GaussianMixture* prior = context.prior;
+  return [selector, prior](const Eigen::MatrixXf& noisy, float sigma, const EpllOptions& options,
+                           EpllDiagnostics* diagnostics) {
+    EpllOptions o = options;
+    o.select_components = selector;
+    return epll_denoise(noisy, sigma, *prior, o, diagnostics);
+  };
 }
 
 }  // namespace mrf3d

@@ -1,13 +1,21 @@
 #pragma once
 // The named EPLL methods — ways of choosing the dominant Gaussian of every patch in the z-step (seed eq. 5.9) —
-// shared by mrf3d deblur, mrf3d eval restore and mrf3d-bench restore. Each entry can supply an
-// EpllComponentSelector (epll_denoise.h); an empty selector is the exact brute-force scan over all K components.
-// A new method (e.g. the per-β tree index of seed §5.3–5.4) is one more entry in epll_methods().
+// shared by mrf3d denoise, mrf3d deblur, mrf3d eval restore and mrf3d-bench restore. Each entry supplies an
+// EpllComponentSelector (epll_denoise.h) for the generic half-quadratic loops (deblurring); an empty selector is the
+// exact brute-force scan over all K components. A method may also supply its own denoiser (the indexed methods use
+// epll_denoise_indexed, whose z-step is grouped by component); make_epll_denoiser gives the one denoising path of a
+// method. A new method is one more entry in epll_methods().
+//
+// Methods: "exact" (brute force), "indexed" (per-β trees + Potts cost-volume filter, EpllComponentIndex),
+// "indexed-unary" (the same trees, leaf top-1, no pairwise term). The indexed methods load the index from
+// EpllMethodContext::index_path, or, when empty, default_epll_index_path(prior_path) (beside the prior).
+#include <Eigen/Core>
 #include <filesystem>
 #include <functional>
 #include <string>
 #include <vector>
 
+#include "mrf3d/restore/epll_component_index.h"
 #include "mrf3d/restore/epll_denoise.h"
 #include "mrf3d/restore/gaussian_mixture.h"
 
@@ -21,7 +29,13 @@ struct EpllMethodContext {
   const GaussianMixture* prior = nullptr;  // the patch prior, not null
   std::filesystem::path prior_path;        // its file (a method's own data, e.g. index trees, lies beside it)
   EpllTask task = EpllTask::kDenoise;      // denoising or deblurring
+  std::filesystem::path index_path;        // indexed methods: index file; empty = default_epll_index_path(prior_path)
+  EpllIndexSearch search;                  // indexed methods: search options (pairwise is set by the method)
 };
+
+// Denoises `noisy` (σ on the prior's scale) with the method's selection; fills diagnostics when not null.
+using EpllDenoiser = std::function<Eigen::MatrixXf(const Eigen::MatrixXf& noisy, float sigma,
+                                                   const EpllOptions& options, EpllDiagnostics* diagnostics)>;
 
 // One named method.
 struct EpllMethod {
@@ -30,6 +44,8 @@ struct EpllMethod {
   // Builds the selector for a context; an empty function (or an empty result) means exact selection. Throws
   // mrf3d::Error (naming the file) if the method's data cannot be loaded.
   std::function<EpllComponentSelector(const EpllMethodContext&)> make_selector;
+  // Optional: the method's own denoiser (used instead of epll_denoise + make_selector). Throws as make_selector.
+  std::function<EpllDenoiser(const EpllMethodContext&)> make_denoiser;
 };
 
 // Every method, "exact" first.
@@ -38,7 +54,14 @@ const std::vector<EpllMethod>& epll_methods();
 // The method called `name`. Throws mrf3d::UsageError listing the known names if there is none.
 const EpllMethod& find_epll_method(const std::string& name);
 
+// The names of every method, comma-separated, each with its description ("name: description; …") for --help.
+std::string describe_epll_methods();
+
 // The selector of method `name` for a context (empty = exact). Throws as find_epll_method and make_selector.
 EpllComponentSelector make_epll_selector(const std::string& name, const EpllMethodContext& context);
+
+// The denoiser of method `name`: its own make_denoiser, else epll_denoise with its selector (options'
+// select_components is replaced). The prior must outlive the result. Throws as make_epll_selector.
+EpllDenoiser make_epll_denoiser(const std::string& name, const EpllMethodContext& context);
 
 }  // namespace mrf3d

@@ -40,7 +40,7 @@ inline double box_sum(const std::vector<double>& sat, int cols, int y0, int y1, 
 }  // namespace
 
 CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& guide, const SparseCostVolume& costs,
-                                           const CostVolumeFilterOptions& options, int tile) {
+                                           const CostVolumeFilterOptions& options, int tile, int max_tile_labels) {
   const int h = static_cast<int>(guide.rows()), w = static_cast<int>(guide.cols()), r = options.radius;
   const std::size_t n = static_cast<std::size_t>(h) * w;
   if (guide.size() == 0) throw Error("sparse cost-volume filter: the guide image is empty");
@@ -49,6 +49,7 @@ CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& 
   if (!(options.epsilon > 0.0f) || !std::isfinite(options.epsilon))
     throw Error("sparse cost-volume filter: epsilon must be a positive finite number");
   if (tile < 1) throw Error("sparse cost-volume filter: tile must be >= 1");
+  if (max_tile_labels < 0) throw Error("sparse cost-volume filter: max_tile_labels must be >= 0");
   const int num_labels = costs.num_labels;
   if (num_labels < 1) throw Error("sparse cost-volume filter: the cost volume has no labels");
   if (costs.offsets.size() != n + 1)
@@ -85,7 +86,8 @@ CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& 
     std::vector<std::int32_t> bucket_begin, fill;
     std::vector<std::int32_t> entry_pixel;
     std::vector<float> entry_cost, slice, guided_in, a, b, best_cost;
-    std::vector<std::int32_t> best_label;
+    std::vector<std::int32_t> best_label, order;
+    std::vector<double> mass;
     std::vector<double> sat_p, sat_ip, sat_a, sat_b;
     for (int t = range.begin(); t < range.end(); ++t) {
       const int ty0 = (t / tiles_x) * tile, tx0 = (t % tiles_x) * tile;
@@ -140,7 +142,22 @@ CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& 
       guided_in.assign(slice.size(), 0.0f);
       a.resize(static_cast<std::size_t>(ah) * aw);
       b.resize(a.size());
-      for (std::size_t s = 0; s < present.size(); ++s) {
+      // Slots to filter: all, or the max_tile_labels of largest total −cost in the dilated tile (ascending label).
+      order.resize(present.size());
+      for (std::size_t s = 0; s < present.size(); ++s) order[s] = static_cast<std::int32_t>(s);
+      if (max_tile_labels > 0 && present.size() > static_cast<std::size_t>(max_tile_labels)) {
+        mass.assign(present.size(), 0.0);
+        for (std::size_t s = 0; s < present.size(); ++s)
+          for (std::int32_t k = bucket_begin[s]; k < bucket_begin[s + 1]; ++k)
+            mass[s] -= entry_cost[static_cast<std::size_t>(k)];
+        std::nth_element(
+            order.begin(), order.begin() + max_tile_labels, order.end(),
+            [&](std::int32_t u, std::int32_t v) { return mass[u] > mass[v] || (mass[u] == mass[v] && u < v); });
+        order.resize(static_cast<std::size_t>(max_tile_labels));
+        std::sort(order.begin(), order.end());
+      }
+      for (const std::int32_t slot_index : order) {
+        const auto s = static_cast<std::size_t>(slot_index);
         for (std::int32_t k = bucket_begin[s]; k < bucket_begin[s + 1]; ++k) {
           const auto px = static_cast<std::size_t>(entry_pixel[static_cast<std::size_t>(k)]);
           const float c = entry_cost[static_cast<std::size_t>(k)];

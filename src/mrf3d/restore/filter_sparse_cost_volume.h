@@ -31,11 +31,15 @@ struct SparseCostVolume {
 //   costs    sparse volume over the guide's pixels (see SparseCostVolume)
 //   options  guided-filter radius and ε (as filter_cost_volume)
 //   tile     side of the square tiles processed independently (≥ 1; 32 is a good size)
+//   max_tile_labels  0: exact (every label listed near the tile). M > 0: an approximation — only the M labels of
+//            largest total −cost (sum over the dilated tile's entries; ties → lower label) are filtered in a tile,
+//            the others are not candidates there (the fallback unlisted label still is)
 // Output: per pixel the label of least filtered cost (ties → lowest label) and that cost. Tiles run in parallel
 // (TBB); the result does not depend on the thread count.
 // Throws mrf3d::Error on a malformed volume (offset count, decreasing offsets, label out of range, non-finite
-// cost), invalid options or tile < 1.
+// cost), invalid options, tile < 1 or max_tile_labels < 0.
 CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& guide, const SparseCostVolume& costs,
-                                           const CostVolumeFilterOptions& options = {}, int tile = 32);
+                                           const CostVolumeFilterOptions& options = {}, int tile = 32,
+                                           int max_tile_labels = 0);
 
 }  // namespace mrf3d
