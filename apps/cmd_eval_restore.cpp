@@ -11,6 +11,11 @@
 // its speed-up over exact and its PSNR loss against exact.
 // --out DIR writes DIR/restore.csv (one row per case and method, the degraded input as method "input") and
 // DIR/restore_psnr.png (PSNR per image per method and σ; deblurring: mean over kernels).
+// --diagnose instead runs diagnose_epll_index at the first --sigma (default 25): index trees trained on
+// --train-images (default $MRF3D_DATA/images/train400, first --train-limit = 10), tested on the first --limit (default
+// 3) of --images, every image centre-cropped to --crop (default 96); rows per --depths (8..16) and per --sizes
+// (training patches per β at depth 12), accuracy with the unary term alone and with the Potts term; --out writes
+// diagnose.csv, diagnose_depth.png (Fig. 5.5) and diagnose_training_size.png (Fig. 5.6).
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
@@ -179,6 +184,8 @@ int run_diagnose(const Args& a, const CommonOptions& common) {
       po.title = title.str();
       po.x_label = by_size ? "training patches per beta" : "tree depth";
       po.y_label = "dominant Gaussian identified (%)";
+      po.y_min = 0;
+      po.y_max = 100;
       po.markers = true;
       write_line_plot(file, {unary, pairwise}, po);
     };

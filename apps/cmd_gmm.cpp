@@ -184,7 +184,7 @@ void register_gmm(Registration r) {
     std::string prior, images, out, sigmas = "15,25,50";
     std::size_t patches_per_tree = 200000;
     int depth = 12, images_limit = 0, crop = 0, pairs = 48;
-    bool optimize_threshold = false;
+    bool optimize_threshold = true;
   };
   auto ia = std::make_shared<IndexArgs>();
   CLI::App* index = gmm->add_subcommand(
@@ -201,8 +201,8 @@ void register_gmm(Registration r) {
       ->check(CLI::NonNegativeNumber);
   index->add_option("--pairs", ia->pairs, "Component pairs (Algorithm 4 candidates) per node")
       ->check(CLI::Range(1, 10000));
-  index->add_flag("--optimize-threshold", ia->optimize_threshold,
-                  "Best offset per Algorithm-4 direction by an exact sweep (instead of sampled offsets)");
+  index->add_flag("--optimize-threshold,!--no-optimize-threshold", ia->optimize_threshold,
+                  "Best offset per Algorithm-4 direction by an exact sweep (default; --no-...: sampled offsets)");
   index->add_option("--out", ia->out, "Output index (default: the prior's path with extension .epll-index)");
   add_common_options(*index, r.common);
   index->callback([ia, &run = r.run, &common = r.common] {
@@ -255,7 +255,7 @@ void register_gmm(Registration r) {
     double sigma = 25;
     std::size_t patches_per_tree = 50000;
     int images_limit = 10, test_limit = 3, crop = 96;
-    bool optimize_threshold = false;
+    bool optimize_threshold = true;
   };
   auto da = std::make_shared<DiagArgs>();
   CLI::App* diagnose = gmm->add_subcommand(
@@ -271,7 +271,8 @@ void register_gmm(Registration r) {
   diagnose->add_option("--test-limit", da->test_limit, "Test images used")->check(CLI::NonNegativeNumber);
   diagnose->add_option("--crop", da->crop, "Centre crop side of every image (0 = whole)")
       ->check(CLI::NonNegativeNumber);
-  diagnose->add_flag("--optimize-threshold", da->optimize_threshold, "Exact offset sweep per direction");
+  diagnose->add_flag("--optimize-threshold,!--no-optimize-threshold", da->optimize_threshold,
+                     "Exact offset sweep per direction (default; --no-...: sampled offsets)");
   add_common_options(*diagnose, r.common);
   diagnose->callback([da, &run = r.run, &common = r.common] {
     run = [da, &common] {

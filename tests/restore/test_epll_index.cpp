@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <random>
+#include <set>
 
 #include "mrf3d/core/linear_split_tree.h"
 #include "mrf3d/io/read_image.h"
@@ -12,6 +13,7 @@
 #include "mrf3d/restore/epll_component_index.h"
 #include "mrf3d/restore/epll_denoise.h"
 #include "mrf3d/restore/epll_denoise_indexed.h"
+#include "mrf3d/restore/epll_methods.h"
 #include "mrf3d/restore/epll_steps.h"
 #include "mrf3d/restore/epll_z_step_by_component.h"
 #include "mrf3d/restore/extract_patches.h"
@@ -149,8 +151,22 @@ TEST(SparseCostVolume, EqualsTheDenseFilter) {
       const CostVolumeLabels b = filter_sparse_cost_volume(guide, sparse, opt, tile);
       EXPECT_EQ(a.labels, b.labels) << h << "x" << w << " tile " << tile;
       EXPECT_LT((a.cost - b.cost).cwiseAbs().maxCoeff(), 1e-5f);
+      // A per-tile label cap at least the label count changes nothing; cap 1 leaves one label per tile (or the
+      // unlisted fallback), and every label it picks is listed in that pixel's dilated tile.
+      const CostVolumeLabels c = filter_sparse_cost_volume(guide, sparse, opt, tile, labels);
+      EXPECT_EQ(a.labels, c.labels);
+      const CostVolumeLabels one = filter_sparse_cost_volume(guide, sparse, opt, tile, 1);
+      for (int ty = 0; ty < h; ty += tile)
+        for (int tx = 0; tx < w; tx += tile) {
+          std::set<int> seen;
+          for (int y = ty; y < std::min(h, ty + tile); ++y)
+            for (int x = tx; x < std::min(w, tx + tile); ++x) seen.insert(one.labels(y, x));
+          EXPECT_LE(seen.size(), 2u) << "tile " << tile << " at " << tx << "," << ty;
+        }
     }
   }
+  EXPECT_THROW(filter_sparse_cost_volume(RowMatrixXf::Zero(1, 1), SparseCostVolume{1, {0, 0}, {}, {}}, {}, 32, -1),
+               Error);
   SparseCostVolume bad;
   bad.num_labels = 2;
   bad.offsets = {0, 1};
@@ -302,6 +318,31 @@ TEST_F(EpllIndexFixture, IndexedDenoisingRaisesPsnr) {
   }
   const Eigen::MatrixXf exact = epll_denoise(noisy, sigma, *prior_);
   EXPECT_GT(compute_psnr(clean, exact) - before, 8.0);
+}
+
+TEST_F(EpllIndexFixture, MethodTableLoadsTheIndexBesideThePrior) {
+  const std::filesystem::path dir = test::fresh_temp_dir("epll_methods");
+  const std::filesystem::path prior_path = dir / "p.gmm";
+  write_gaussian_mixture(prior_path, *prior_);
+  const Eigen::MatrixXf clean = test_crop(sanitized() ? 32 : 64);
+  const float sigma = 25.0f / 255;
+  const Eigen::MatrixXf noisy = with_noise(clean, sigma, 5);
+  const EpllMethodContext context{.prior = prior_, .prior_path = prior_path};
+  EXPECT_THROW(make_epll_denoiser("indexed", context), InputError);  // no index file yet
+  index_->save(default_epll_index_path(prior_path));
+  for (const char* name : {"indexed", "indexed-unary"}) {
+    // The table's denoiser is epll_denoise_indexed with the method's pairwise flag.
+    IndexedEpllOptions o;
+    o.search.pairwise = std::string(name) == "indexed";
+    const Eigen::MatrixXf direct = epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, o);
+    const Eigen::MatrixXf via = make_epll_denoiser(name, context)(noisy, sigma, {}, nullptr);
+    EXPECT_EQ((direct - via).cwiseAbs().maxCoeff(), 0.0f) << name;
+    EXPECT_TRUE(make_epll_selector(name, context)) << name;
+  }
+  EXPECT_FALSE(make_epll_selector("exact", context));
+  const Eigen::MatrixXf exact = make_epll_denoiser("exact", context)(noisy, sigma, {}, nullptr);
+  EXPECT_EQ((exact - epll_denoise(noisy, sigma, *prior_)).cwiseAbs().maxCoeff(), 0.0f);
+  EXPECT_THROW(find_epll_method("nearest"), UsageError);
 }
 
 TEST_F(EpllIndexFixture, DiagnosisBeatsChanceAndGrowsWithDepth) {

@@ -59,8 +59,9 @@ struct EpllIndexTraining {
     o.max_depth = 12;
     o.gamma = 0.5f;
     o.min_samples_leaf = 5;
+    o.optimize_threshold = true;  // exact offset sweep: +1-2 points of accuracy at K = 200 (eval restore --diagnose)
     return o;
-  }();                               // depth 12, γ = 0.5 (seed)
+  }();                               // depth 12, γ = 0.5 (seed), exact thresholds
   GmmSplitProposerOptions proposer;  // Algorithm 4 sampling
   std::uint64_t seed = 0;            // tree seeds
   std::function<void()> on_tree;     // after each tree (progress)
@@ -69,7 +70,7 @@ struct EpllIndexTraining {
 // Options of EpllComponentIndex::search.
 struct EpllIndexSearch {
   bool pairwise = true;   // Potts term by cost-volume filtering (false: unary only, leaf top-1)
-  int radius = 2;         // guided-filter radius on the patch grid
+  int radius = 1;         // guided-filter radius on the patch grid (1: +0.3 dB over 2 at K = 200, sigma 25)
   float epsilon = 1e-2f;  // guided-filter ε (squared intensity units)
   int leaf_classes = 4;   // most probable classes of each leaf entered in the cost volume
   int tile = 32;          // tile side of the sparse cost-volume filter
