@@ -79,6 +79,13 @@ target_link_libraries(mrf3d
   PRIVATE embree nlohmann_json::nlohmann_json spdlog::spdlog PNG::PNG JPEG::JPEG ZLIB::ZLIB ${LZF_LIBRARY} ${FFTW3F_LIBRARY}
           ${CAIRO_LINK_LIBRARIES} ${BULLET_LINK_LIBRARIES} CGAL::CGAL ${LIBLINEAR_LIBRARY})
 
+if(MRF3D_SANITIZE)
+  # CGAL 5.5's Heat_method_3 swaps its uninitialised member m_source_change_flag during construction (a library
+  # bug: UBSan "load of value 190, which is not a valid value for type 'bool'"); exempt that one check there only.
+  set_source_files_properties(src/mrf3d/garment/compute_geodesic_distances.cpp PROPERTIES COMPILE_OPTIONS
+                              -fno-sanitize=bool)
+endif()
+
 file(GLOB MRF3D_APP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/*.cpp)
 add_executable(mrf3d_cli ${MRF3D_APP_SOURCES})
 set_target_properties(mrf3d_cli PROPERTIES OUTPUT_NAME mrf3d RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -349,7 +349,7 @@ TEST_F(EpllIndexFixture, DiagnosisBeatsChanceAndGrowsWithDepth) {
   EpllIndexDiagnosis o;
   o.depths = {2, 8};
   o.training_sizes = {500};
-  o.patches_per_tree = sanitized() ? 3000 : 10000;
+  o.patches_per_tree = 10000;  // with 3000 (tried for the sanitizer run) depth 8 overfits and loses to depth 2
   o.training.tree.max_depth = 8;
   const std::vector<Eigen::MatrixXf> test{test_crop(32)};
   const std::vector<Eigen::MatrixXf> train(train_->begin(), train_->begin() + 3);
