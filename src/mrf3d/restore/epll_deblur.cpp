@@ -6,6 +6,7 @@
 #include <string>
 
 #include "mrf3d/restore/epll_steps.h"
+#include "mrf3d/restore/run_epll_half_quadratic.h"
 #include "mrf3d/util/error.h"
 
 namespace mrf3d {
@@ -60,42 +61,16 @@ Eigen::MatrixXf epll_deblur(const Eigen::MatrixXf& blurred, const BlurKernel& ke
   cg.max_iterations = std::max(1, x_step.cg_iterations);
   cg.tolerance = 1e-9;  // the iteration count is the stop
   EpllDiagnostics diag;
-  Eigen::MatrixXf x = blurred, patch_sum, weight;
-  for (double factor : options.beta_factors) {
-    const double beta = factor / var;
-    auto t0 = std::chrono::steady_clock::now();
-    const EpllStage stage = prepare_epll_stage(gmm, beta);
-    diag.precompute_seconds += since(t0);
-    const int p = stage.patch_size;
-    if (blurred.rows() < p || blurred.cols() < p)
-      throw Error("EPLL deblurring: image " + std::to_string(blurred.cols()) + "x" + std::to_string(blurred.rows()) +
-                  " is smaller than a " + std::to_string(p) + "x" + std::to_string(p) + " patch");
-    if (weight.size() == 0) weight = patch_count_image(int(blurred.rows()), int(blurred.cols()), p);
-    diag.patches = std::int64_t{blurred.rows() - p + 1} * (blurred.cols() - p + 1);
-    for (int it = 0; it < options.iterations_per_beta; ++it) {
-      t0 = std::chrono::steady_clock::now();
-      std::vector<std::int32_t> chosen;
-      const bool want_chosen = options.keep_components || bool(options.on_z_step);
-      if (options.select_components) {
-        options.select_components(x, stage, chosen);
-        diag.selection_seconds += since(t0);
-        epll_z_step(x, stage, patch_sum, &chosen, nullptr);
-      } else {
-        epll_z_step(x, stage, patch_sum, nullptr, want_chosen ? &chosen : nullptr);
-      }
-      diag.z_step_seconds += since(t0);
-      if (options.on_z_step) options.on_z_step(x, stage, chosen);
-      t0 = std::chrono::steady_clock::now();
-      const Eigen::MatrixXf zbar = patch_sum.cwiseQuotient(weight);  // every pixel is covered: weight ≥ 1
-      x = fft_deconvolve_step(blurred, kernel, zbar, weight, float(lambda), float(beta), x_step.fft);
-      if (x_step.cg_iterations > 0)
-        x = solve_deconvolution_step_cg(blurred, kernel, zbar, weight, float(lambda), float(beta), x, cg);
-      diag.x_step_seconds += since(t0);
-      diag.betas.push_back(beta);
-      if (options.keep_components) diag.components.push_back(std::move(chosen));
-      if (options.on_iteration) options.on_iteration();
-    }
-  }
+  Eigen::MatrixXf weight;  // patches covering each pixel, made at the first x-step (it needs the patch size)
+  const EpllXStep step = [&](const EpllStage& stage, double beta, const Eigen::MatrixXf& patch_sum) {
+    if (weight.size() == 0) weight = patch_count_image(int(blurred.rows()), int(blurred.cols()), stage.patch_size);
+    const Eigen::MatrixXf zbar = patch_sum.cwiseQuotient(weight);  // every pixel is covered: weight ≥ 1
+    Eigen::MatrixXf x = fft_deconvolve_step(blurred, kernel, zbar, weight, float(lambda), float(beta), x_step.fft);
+    if (x_step.cg_iterations > 0)
+      x = solve_deconvolution_step_cg(blurred, kernel, zbar, weight, float(lambda), float(beta), x, cg);
+    return x;
+  };
+  Eigen::MatrixXf x = run_epll_half_quadratic(blurred, var, gmm, options, step, "EPLL deblurring", diag);
   diag.seconds = since(t_start);
   if (diagnostics) *diagnostics = std::move(diag);
   return x;

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "mrf3d/restore/epll_steps.h"
+#include "mrf3d/restore/run_epll_half_quadratic.h"
 #include "mrf3d/util/error.h"
 
 namespace mrf3d {
@@ -25,38 +26,10 @@ Eigen::MatrixXf epll_denoise(const Eigen::MatrixXf& noisy, float sigma, const Ga
   const double var = double(sigma) * sigma;
   const double lambda = (options.lambda_factor > 0 ? options.lambda_factor : double(gmm.dim())) / var;
   EpllDiagnostics diag;
-  Eigen::MatrixXf x = noisy, patch_sum;
-  for (double factor : options.beta_factors) {
-    const double beta = factor / var;
-    auto t0 = std::chrono::steady_clock::now();
-    const EpllStage stage = prepare_epll_stage(gmm, beta);
-    diag.precompute_seconds += since(t0);
-    const int p = stage.patch_size;
-    if (noisy.rows() < p || noisy.cols() < p)
-      throw Error("EPLL: image " + std::to_string(noisy.cols()) + "x" + std::to_string(noisy.rows()) +
-                  " is smaller than a " + std::to_string(p) + "x" + std::to_string(p) + " patch");
-    diag.patches = std::int64_t{noisy.rows() - p + 1} * (noisy.cols() - p + 1);
-    for (int it = 0; it < options.iterations_per_beta; ++it) {
-      t0 = std::chrono::steady_clock::now();
-      std::vector<std::int32_t> chosen;
-      const bool want_chosen = options.keep_components || bool(options.on_z_step);
-      if (options.select_components) {
-        options.select_components(x, stage, chosen);
-        diag.selection_seconds += since(t0);
-        epll_z_step(x, stage, patch_sum, &chosen, nullptr);
-      } else {
-        epll_z_step(x, stage, patch_sum, nullptr, want_chosen ? &chosen : nullptr);
-      }
-      diag.z_step_seconds += since(t0);
-      if (options.on_z_step) options.on_z_step(x, stage, chosen);
-      t0 = std::chrono::steady_clock::now();
-      x = epll_x_step(noisy, patch_sum, lambda, beta, p);
-      diag.x_step_seconds += since(t0);
-      diag.betas.push_back(beta);
-      if (options.keep_components) diag.components.push_back(std::move(chosen));
-      if (options.on_iteration) options.on_iteration();
-    }
-  }
+  const EpllXStep x_step = [&](const EpllStage& stage, double beta, const Eigen::MatrixXf& patch_sum) {
+    return epll_x_step(noisy, patch_sum, lambda, beta, stage.patch_size);
+  };
+  Eigen::MatrixXf x = run_epll_half_quadratic(noisy, var, gmm, options, x_step, "EPLL", diag);
   diag.seconds = since(t_start);
   if (diagnostics) *diagnostics = std::move(diag);
   return x;
