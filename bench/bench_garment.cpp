@@ -3,14 +3,16 @@
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 
+#include <algorithm>
 #include <chrono>
-#include <ctime>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "mrf3d/garment/compute_garment_feature.h"
@@ -63,6 +65,57 @@ std::vector<std::uint64_t> random_codes(std::size_t n, std::size_t words, Rng& r
   return c;
 }
 
+// Garment-like codes: star-shaped bodies whose radius varies smoothly down the layers (a random walk) and around
+// the axis (two harmonics), as a hanging garment's cylinder code does. Queries are database bodies seen again with
+// a small change of shape and an arbitrary turn (a reconstruction of a pose that is in the database).
+struct StarBody {
+  std::vector<float> profile;  // radius per layer, in rings
+  float a1, p1, a2, p2;        // harmonic amplitudes (relative) and phases
+};
+
+StarBody random_star(const GarmentCodeLayout& l, Rng& rng) {
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  StarBody b{{}, 0.3f * u(rng), 6.2831853f * u(rng), 0.3f * u(rng), 6.2831853f * u(rng)};
+  float r = 2.0f + u(rng) * static_cast<float>(l.rings - 4);
+  for (int layer = 0; layer < l.layers; ++layer) {
+    r = std::clamp(r + 3.0f * (u(rng) - 0.5f), 1.0f, static_cast<float>(l.rings));
+    b.profile.push_back(r);
+  }
+  return b;
+}
+
+GarmentCode star_code(const GarmentCodeLayout& l, const StarBody& b, float turn) {
+  GarmentCode c(static_cast<std::size_t>(l.words()), 0);
+  for (int s = 0; s < l.sectors; ++s) {
+    const float phi = 6.2831853f * (static_cast<float>(s) + 0.5f) / static_cast<float>(l.sectors) + turn;
+    const float m = 1.0f + b.a1 * std::cos(phi - b.p1) + b.a2 * std::cos(2 * phi - b.p2);
+    for (int layer = 0; layer < l.layers; ++layer)
+      for (int ring = 0; ring < l.rings; ++ring)
+        if (static_cast<float>(ring) + 0.5f < m * b.profile[static_cast<std::size_t>(layer)])
+          c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
+  }
+  return c;
+}
+
+void garment_like_codes(const GarmentCodeLayout& l, std::size_t n, std::size_t nq, Rng& rng,
+                        std::vector<std::uint64_t>& db, std::vector<std::uint64_t>& queries) {
+  std::vector<StarBody> bodies;
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  for (std::size_t i = 0; i < n; ++i) {
+    bodies.push_back(random_star(l, rng));
+    const GarmentCode c = star_code(l, bodies.back(), 0);
+    db.insert(db.end(), c.begin(), c.end());
+  }
+  for (std::size_t q = 0; q < nq; ++q) {
+    StarBody b = bodies[std::uniform_int_distribution<std::size_t>(0, n - 1)(rng)];
+    for (float& r : b.profile) r = std::max(1.0f, r + 0.6f * (u(rng) - 0.5f));
+    b.a1 += 0.04f * (u(rng) - 0.5f);
+    b.a2 += 0.04f * (u(rng) - 0.5f);
+    const GarmentCode c = star_code(l, b, 6.2831853f * u(rng));
+    queries.insert(queries.end(), c.begin(), c.end());
+  }
+}
+
 // CPU seconds used by the process (all threads): on a shared machine wall time overstates the cost.
 double cpu_seconds() {
   timespec t{};
@@ -71,6 +124,7 @@ double cpu_seconds() {
 }
 
 struct ScanFigures {
+  double exact_fraction;         // share of the codes that got the full Φ-shift distance (1 without pruning)
   double codes_per_s;            // database codes scanned per wall second (all Φ shifts each)
   double code_shifts_per_s;      // codes × shifts per wall second
   double codes_per_cpu_s;        // codes per CPU second (= per core, whatever the machine's load)
@@ -84,13 +138,19 @@ ScanFigures scan(const HammingIndex& index, const std::vector<std::uint64_t>& qu
   std::vector<std::int64_t> l(nq);
   index.search(std::span(queries).subspan(0, static_cast<std::size_t>(index.words())), 1, std::span(d).subspan(0, 1),
                std::span(l).subspan(0, 1), metric);  // warm-up
+  HammingSearchStats stats;
   const auto t0 = Clock::now();
   const double c0 = cpu_seconds();
-  index.search(queries, 1, d, l, metric);
+  index.search(queries, 1, d, l, metric, {}, &stats);
   const double s = seconds_since(t0), c = cpu_seconds() - c0;
   const double codes = static_cast<double>(index.ntotal()) * static_cast<double>(nq);
   const double sectors = index.layout().sectors;
-  return {codes / s, codes * sectors / s, codes / c, codes * sectors / c, 1000 * s / static_cast<double>(nq)};
+  return {static_cast<double>(stats.exact) / static_cast<double>(std::max<std::int64_t>(stats.scanned, 1)),
+          codes / s,
+          codes * sectors / s,
+          codes / c,
+          codes * sectors / c,
+          1000 * s / static_cast<double>(nq)};
 }
 
 }  // namespace
@@ -103,34 +163,52 @@ int run_garment_bench(const GarmentBenchOptions& o) {
   out["kernel"] = hamming_kernel_name();
   out["code_bits"] = layout.bits();
   out["cores"] = tbb::info::default_concurrency();
+  // Weights tied over the sectors, as learn_hamming_weights makes them (per cell column).
   std::vector<float> weights(words * 64);
   std::uniform_real_distribution<float> u(0.2f, 2.0f);
-  for (auto& w : weights) w = u(rng);
+  for (int j = 0; j < layout.bits_per_sector(); ++j) {
+    const float w = u(rng);
+    for (int sct = 0; sct < layout.sectors; ++sct)
+      weights[static_cast<std::size_t>(sct * layout.words_per_sector() * 64 + j)] = w;
+  }
 
   nlohmann::json scans = nlohmann::json::array();
   for (const int n : {o.small_db, o.large_db}) {
     if (n <= 0) continue;
-    HammingIndex index(layout);
-    const std::vector<std::uint64_t> codes = random_codes(static_cast<std::size_t>(n), words, rng);
-    std::vector<std::int64_t> ids(static_cast<std::size_t>(n));
-    for (int i = 0; i < n; ++i) ids[static_cast<std::size_t>(i)] = i;
-    index.add(codes, ids);
-    index.set_weights(weights);
-    const std::vector<std::uint64_t> queries = random_codes(static_cast<std::size_t>(o.queries), words, rng);
-    for (const int threads : {1, 0}) {
-      std::unique_ptr<tbb::global_control> limit;
-      if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, 1);
-      for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted}) {
-        const ScanFigures f = scan(index, queries, m);
-        scans.push_back({{"database_codes", n},
-                         {"database_mb", static_cast<double>(n) * static_cast<double>(words) * 8 / 1e6},
-                         {"threads", threads == 1 ? 1 : tbb::info::default_concurrency()},
-                         {"metric", m == HammingMetric::plain ? "plain" : "weighted"},
-                         {"codes_per_s", f.codes_per_s},
-                         {"code_shifts_per_s", f.code_shifts_per_s},
-                         {"codes_per_cpu_s", f.codes_per_cpu_s},
-                         {"code_shifts_per_cpu_s", f.code_shifts_per_cpu_s},
-                         {"ms_per_query", f.ms_per_query}});
+    for (const char* kind : {"random", "garment-like"}) {
+      HammingIndex index(layout);
+      std::vector<std::uint64_t> codes, queries;
+      if (std::string(kind) == "random") {
+        codes = random_codes(static_cast<std::size_t>(n), words, rng);
+        queries = random_codes(static_cast<std::size_t>(o.queries), words, rng);
+      } else {
+        garment_like_codes(layout, static_cast<std::size_t>(n), static_cast<std::size_t>(o.queries), rng, codes,
+                           queries);
+      }
+      std::vector<std::int64_t> ids(static_cast<std::size_t>(n));
+      for (int i = 0; i < n; ++i) ids[static_cast<std::size_t>(i)] = i;
+      index.add(codes, ids);
+      index.set_weights(weights);
+      for (const int threads : {1, 0}) {
+        std::unique_ptr<tbb::global_control> limit;
+        if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, 1);
+        for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
+          for (const bool prune : {false, true}) {
+            index.set_pruning(prune);
+            const ScanFigures f = scan(index, queries, m);
+            scans.push_back({{"database", kind},
+                             {"database_codes", n},
+                             {"database_mb", static_cast<double>(n) * static_cast<double>(words) * 8 / 1e6},
+                             {"threads", threads == 1 ? 1 : tbb::info::default_concurrency()},
+                             {"metric", m == HammingMetric::plain ? "plain" : "weighted"},
+                             {"pruning", prune},
+                             {"exact_fraction", f.exact_fraction},
+                             {"codes_per_s", f.codes_per_s},
+                             {"code_shifts_per_s", f.code_shifts_per_s},
+                             {"codes_per_cpu_s", f.codes_per_cpu_s},
+                             {"code_shifts_per_cpu_s", f.code_shifts_per_cpu_s},
+                             {"ms_per_query", f.ms_per_query}});
+          }
       }
     }
   }

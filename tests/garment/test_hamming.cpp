@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <bit>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <iterator>
@@ -176,6 +178,117 @@ TEST(HammingIndex, SaveLoadRoundTripAndCorruptionIsRejected) {
   std::ofstream(dir / "short.idx", std::ios::binary).write(bytes.data(), 40);
   EXPECT_THROW(HammingIndex::load(dir / "short.idx"), InputError);
   EXPECT_THROW(index.set_weights(std::vector<float>(w.size(), -1.0f)), Error);
+}
+
+}  // namespace
+}  // namespace mrf3d
+
+namespace mrf3d {
+namespace {
+
+// A garment-like code: a star-shaped body, cell inside when its ring is below a radius that varies smoothly with
+// the layer and the sector (a family's profile, plus a per-code wobble and turn).
+GarmentCode star_code(const GarmentCodeLayout& l, const std::vector<float>& profile, float wobble, float phase) {
+  GarmentCode c(static_cast<std::size_t>(l.words()), 0);
+  for (int s = 0; s < l.sectors; ++s)
+    for (int layer = 0; layer < l.layers; ++layer) {
+      const float phi = 6.2831853f * (static_cast<float>(s) + 0.5f) / static_cast<float>(l.sectors);
+      const float r = profile[static_cast<std::size_t>(layer)] * (1.0f + wobble * std::cos(2 * phi + phase));
+      for (int ring = 0; ring < l.rings; ++ring)
+        if (static_cast<float>(ring) + 0.5f < r) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
+    }
+  return c;
+}
+
+std::vector<GarmentCode> star_codes(const GarmentCodeLayout& l, int n, Rng& rng) {
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<GarmentCode> codes;
+  for (int i = 0; i < n; ++i) {
+    std::vector<float> profile(static_cast<std::size_t>(l.layers));
+    for (float& r : profile) r = 2.0f + u(rng) * static_cast<float>(l.rings - 2);
+    codes.push_back(star_code(l, profile, 0.4f * u(rng), 6.2831853f * u(rng)));
+  }
+  return codes;
+}
+
+TEST(GarmentHamming, ProfileBoundNeverExceedsAnyShift) {
+  for (const GarmentCodeLayout l : {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}}) {
+    Rng rng(11);
+    std::vector<GarmentCode> codes = star_codes(l, 6, rng);
+    for (int i = 0; i < 6; ++i) codes.push_back(random_code(l, rng, 0.2 + 0.1 * i));
+    const int np = l.bits_per_sector();
+    std::vector<std::uint8_t> pa(static_cast<std::size_t>(np)), pb(pa.size());
+    for (std::size_t i = 0; i < codes.size(); ++i)
+      for (std::size_t j = 0; j < codes.size(); ++j) {
+        sector_count_profile(codes[i].data(), l, pa.data());
+        sector_count_profile(codes[j].data(), l, pb.data());
+        const int lb = profile_lower_bound(pa.data(), pb.data(), np);
+        int best = 1 << 30;
+        for (int s = 0; s < l.sectors; ++s) best = std::min(best, reference_distance(codes[i], codes[j], l, s));
+        EXPECT_LE(lb, best) << i << " vs " << j;
+        if (i == j) {
+          EXPECT_EQ(lb, 0);
+        }
+      }
+    // A shifted copy has the same profile; a cell count per column is what the bound sees.
+    sector_count_profile(codes[0].data(), l, pa.data());
+    sector_count_profile(rotate_sectors(codes[0], l, 3).data(), l, pb.data());
+    EXPECT_EQ(pa, pb);
+  }
+}
+
+TEST(HammingIndex, PrunedSearchEqualsFullScan) {
+  const GarmentCodeLayout l;
+  Rng rng(12);
+  const std::vector<GarmentCode> db = star_codes(l, 400, rng);
+  HammingIndex index(l);
+  for (std::size_t i = 0; i < db.size(); ++i) {
+    const std::int64_t id = 1000 + static_cast<std::int64_t>(i);
+    index.add(db[i], std::span(&id, 1));
+  }
+  // Duplicates (ties: insertion order must survive pruning) and random codes (nothing to prune) too.
+  for (int i = 0; i < 20; ++i) {
+    const std::int64_t id = 5000 + i;
+    index.add(i % 2 ? db[static_cast<std::size_t>(i)] : random_code(l, rng), std::span(&id, 1));
+  }
+  // Weights tied over the sectors (as learn_hamming_weights makes them), with a little per-sector variation.
+  std::vector<float> weights(static_cast<std::size_t>(l.words()) * 64);
+  std::uniform_real_distribution<float> u(0.1f, 2.0f), jitter(0.95f, 1.05f);
+  for (int j = 0; j < l.bits_per_sector(); ++j) {
+    const float w = u(rng);
+    for (int s = 0; s < l.sectors; ++s)
+      weights[static_cast<std::size_t>(s * l.words_per_sector() * 64 + j)] = w * jitter(rng);
+  }
+  index.set_weights(weights);
+  // Queries: database codes turned and with flipped bits, fresh star codes, one random code.
+  std::vector<std::uint64_t> queries;
+  for (int q = 0; q < 12; ++q) {
+    GarmentCode c = rotate_sectors(db[static_cast<std::size_t>(q * 31)], l, q);
+    for (int f = 0; f < 40; ++f) c[static_cast<std::size_t>(rng() % c.size())] ^= std::uint64_t{1} << (rng() % 64);
+    queries.insert(queries.end(), c.begin(), c.end());
+  }
+  for (const GarmentCode& c : star_codes(l, 4, rng)) queries.insert(queries.end(), c.begin(), c.end());
+  const GarmentCode r = random_code(l, rng);
+  queries.insert(queries.end(), r.begin(), r.end());
+  const std::size_t nq = queries.size() / static_cast<std::size_t>(l.words());
+  for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
+    for (const int k : {1, 5}) {
+      std::vector<float> d0(nq * k), d1(nq * k);
+      std::vector<std::int64_t> l0(nq * k), l1(nq * k);
+      std::vector<int> s0(nq * k), s1(nq * k);
+      HammingSearchStats full, pruned;
+      index.set_pruning(false);
+      index.search(queries, k, d0, l0, m, s0, &full);
+      index.set_pruning(true);
+      index.search(queries, k, d1, l1, m, s1, &pruned);
+      EXPECT_EQ(d0, d1);
+      EXPECT_EQ(l0, l1);
+      EXPECT_EQ(s0, s1);
+      EXPECT_EQ(full.exact, full.scanned);
+      EXPECT_EQ(pruned.scanned, full.scanned);
+      // Star codes differ in their profiles: most of the database is pruned.
+      EXPECT_LT(pruned.exact, full.scanned / 2) << (m == HammingMetric::plain ? "plain" : "weighted") << " k=" << k;
+    }
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <cstdlib>
 #include <string>
 
 #include "mrf3d/util/error.h"
@@ -70,12 +71,122 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts_avx512(const std:
 }
 #endif
 
+using ProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, int);
+
+int profile_l1_portable(const std::uint8_t* pa, const std::uint8_t* pb, int n) {
+  int sum = 0;  // GCC turns this loop into PSADBW at -O2 and above
+  for (int j = 0; j < n; ++j) sum += std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j]));
+  return sum;
+}
+
+using WeightedProfileKernel = float (*)(const std::uint8_t*, const std::uint8_t*, const float*, int);
+
+float weighted_profile_portable(const std::uint8_t* pa, const std::uint8_t* pb, const float* w, int n) {
+  float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};  // independent partial sums, so the compiler may vectorise
+  int j = 0;
+  for (; j + 8 <= n; j += 8)
+    for (int k = 0; k < 8; ++k)
+      acc[k] += w[j + k] * static_cast<float>(std::abs(static_cast<int>(pa[j + k]) - static_cast<int>(pb[j + k])));
+  float sum = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+  for (; j < n; ++j) sum += w[j] * static_cast<float>(std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j])));
+  return sum;
+}
+
+#if defined(__x86_64__)
+// GCC 12's AVX-512 headers build some results from _mm512_undefined_*(), which -Wmaybe-uninitialized reports as
+// a false positive (GCC bug 105593); silenced for this kernel only.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+__attribute__((target("avx512f,avx512bw"))) float weighted_profile_avx512(const std::uint8_t* pa,
+                                                                          const std::uint8_t* pb, const float* w,
+                                                                          int n) {
+  __m512 acc = _mm512_setzero_ps();
+  int j = 0;
+  for (; j + 64 <= n; j += 64) {
+    const __m512i a = _mm512_loadu_si512(pa + j), b = _mm512_loadu_si512(pb + j);
+    const __m512i d = _mm512_sub_epi8(_mm512_max_epu8(a, b), _mm512_min_epu8(a, b));  // |a − b| per byte
+    // The four 16-byte quarters widened to 32-bit lanes (explicit: the extract index must be a constant).
+    const __m128i d0 = _mm512_castsi512_si128(d), d1 = _mm512_extracti32x4_epi32(d, 1);
+    const __m128i d2 = _mm512_extracti32x4_epi32(d, 2), d3 = _mm512_extracti32x4_epi32(d, 3);
+    acc = _mm512_fmadd_ps(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(d0)), _mm512_loadu_ps(w + j), acc);
+    acc = _mm512_fmadd_ps(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(d1)), _mm512_loadu_ps(w + j + 16), acc);
+    acc = _mm512_fmadd_ps(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(d2)), _mm512_loadu_ps(w + j + 32), acc);
+    acc = _mm512_fmadd_ps(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(d3)), _mm512_loadu_ps(w + j + 48), acc);
+  }
+  alignas(64) float lanes[16];
+  _mm512_store_ps(lanes, acc);
+  float sum = 0;
+  for (const float v : lanes) sum += v;
+  for (; j < n; ++j) sum += w[j] * static_cast<float>(std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j])));
+  return sum;
+}
+#pragma GCC diagnostic pop
+
+__attribute__((target("avx512f,avx512bw"))) int profile_l1_avx512(const std::uint8_t* pa, const std::uint8_t* pb,
+                                                                  int n) {
+  __m512i acc = _mm512_setzero_si512();
+  int j = 0;
+  for (; j + 64 <= n; j += 64)
+    acc = _mm512_add_epi64(acc, _mm512_sad_epu8(_mm512_loadu_si512(pa + j), _mm512_loadu_si512(pb + j)));
+  alignas(64) std::int64_t lanes[8];
+  _mm512_store_si512(lanes, acc);
+  int sum = static_cast<int>(lanes[0] + lanes[1] + lanes[2] + lanes[3] + lanes[4] + lanes[5] + lanes[6] + lanes[7]);
+  for (; j < n; ++j) sum += std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j]));
+  return sum;
+}
+#endif
+
+using WeightedShiftKernel = float (*)(const std::uint64_t*, const std::uint64_t*, int, int, const float*);
+
+float weighted_shift_portable(const std::uint64_t* a, const std::uint64_t* b, int words, int off, const float* w) {
+  double sum = 0;
+  for (int i = 0; i < words; ++i) {
+    std::uint64_t x = a[(i - off + words) % words] ^ b[i];
+    const float* ww = w + static_cast<std::size_t>(i) * 64;
+    while (x) {
+      sum += ww[std::countr_zero(x)];
+      x &= x - 1;
+    }
+  }
+  return static_cast<float>(sum);
+}
+
+#if defined(__x86_64__)
+// Masked adds: each 16-bit slice of a XOR word selects which of 16 weights to add (no bit loop, no branches).
+__attribute__((target("avx512f"))) float weighted_shift_avx512(const std::uint64_t* a, const std::uint64_t* b,
+                                                               int words, int off, const float* w) {
+  __m512 acc0 = _mm512_setzero_ps(), acc1 = _mm512_setzero_ps();
+  for (int i = 0; i < words; ++i) {
+    const std::uint64_t x = a[(i - off + words) % words] ^ b[i];
+    if (!x) continue;
+    const float* ww = w + static_cast<std::size_t>(i) * 64;
+    acc0 = _mm512_mask_add_ps(acc0, static_cast<__mmask16>(x), acc0, _mm512_loadu_ps(ww));
+    acc1 = _mm512_mask_add_ps(acc1, static_cast<__mmask16>(x >> 16), acc1, _mm512_loadu_ps(ww + 16));
+    acc0 = _mm512_mask_add_ps(acc0, static_cast<__mmask16>(x >> 32), acc0, _mm512_loadu_ps(ww + 32));
+    acc1 = _mm512_mask_add_ps(acc1, static_cast<__mmask16>(x >> 48), acc1, _mm512_loadu_ps(ww + 48));
+  }
+  alignas(64) float lanes[16];
+  _mm512_store_ps(lanes, _mm512_add_ps(acc0, acc1));
+  double sum = 0;
+  for (const float v : lanes) sum += v;
+  return static_cast<float>(sum);
+}
+#endif
+
 struct Dispatch {
-  Kernel kernel = shifts_portable;  // the chosen implementation
-  const char* name = "portable";    // its name
+  Kernel kernel = shifts_portable;                                     // the chosen implementation
+  ProfileKernel profile = profile_l1_portable;                         // the profile lower bound's implementation
+  WeightedProfileKernel weighted_profile = weighted_profile_portable;  // and the weighted one's
+  WeightedShiftKernel weighted_shift = weighted_shift_portable;        // eq. 4.4 at one shift
+  const char* name = "portable";                                       // the shift kernel's name
   Dispatch() {
 #if defined(__x86_64__)
     __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw")) {
+      profile = profile_l1_avx512;
+      weighted_shift = weighted_shift_avx512;
+      weighted_profile = weighted_profile_avx512;
+    }
     if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vpopcntdq")) {
       kernel = shifts_avx512;
       name = "avx512-vpopcntdq";
@@ -105,6 +216,26 @@ void hamming_all_shifts(const std::uint64_t* a, const std::uint64_t* b2, const G
 }
 
 const char* hamming_kernel_name() { return dispatch().name; }
+
+void sector_count_profile(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out) {
+  const int n = layout.bits_per_sector(), wps = layout.words_per_sector();
+  std::fill(out, out + n, std::uint8_t{0});
+  for (int s = 0; s < layout.sectors; ++s)
+    for (int w = 0; w < wps; ++w) {
+      std::uint64_t x = code[static_cast<std::size_t>(s) * wps + w];
+      while (x) {
+        const int j = w * 64 + std::countr_zero(x);
+        x &= x - 1;
+        if (j < n) ++out[j];
+      }
+    }
+}
+
+int profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, int n) { return dispatch().profile(pa, pb, n); }
+
+float weighted_profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, const float* w, int n) {
+  return dispatch().weighted_profile(pa, pb, w, n);
+}
 
 GarmentCode double_code(std::span<const std::uint64_t> b) {
   GarmentCode b2(2 * b.size());
@@ -143,18 +274,8 @@ float weighted_hamming_at_shift(std::span<const std::uint64_t> a, std::span<cons
   if (weights.size() != static_cast<std::size_t>(layout.words()) * 64)
     throw Error("weighted garment code distance: " + std::to_string(weights.size()) + " weights, the layout needs " +
                 std::to_string(layout.words() * 64));
-  const int words = layout.words(), s = ((shift % layout.sectors) + layout.sectors) % layout.sectors;
-  const int off = s * layout.words_per_sector();
-  double sum = 0;
-  for (int w = 0; w < words; ++w) {
-    std::uint64_t x = a[(w - off + words) % words] ^ b[w];
-    const float* ww = weights.data() + static_cast<std::size_t>(w) * 64;
-    while (x) {
-      sum += ww[std::countr_zero(x)];
-      x &= x - 1;
-    }
-  }
-  return static_cast<float>(sum);
+  const int s = ((shift % layout.sectors) + layout.sectors) % layout.sectors;
+  return dispatch().weighted_shift(a.data(), b.data(), layout.words(), s * layout.words_per_sector(), weights.data());
 }
 
 float weighted_rotation_invariant_hamming(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,

@@ -38,6 +38,18 @@ float weighted_rotation_invariant_hamming(std::span<const std::uint64_t> a, std:
                                           const GarmentCodeLayout& layout, std::span<const float> weights,
                                           int* best_shift = nullptr);
 
+// Shift-invariant profile of a code: out[j] = number of sectors whose bit j (j = layer·R + ring) is set, for the
+// bits_per_sector() cells of a sector (needs Φ ≤ 255). A sector shift permutes the sectors, so it keeps the profile.
+void sector_count_profile(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out);
+
+// Σ_j |pa[j] − pb[j]| over n profile entries: a lower bound of ‖R_s a ⊕ b‖₁ for every shift s (each cell column j
+// holds |pa[j] − pb[j]| unmatched bits whatever the shift). AVX-512BW / SSE2 (VPSADBW / PSADBW) kernels.
+int profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, int n);
+
+// Σ_j w[j] · |pa[j] − pb[j]|: with w[j] ≤ every sector's weight of cell column j, a lower bound of
+// wᵀ(R_s a ⊕ b) for every shift s (eq. 4.4). AVX-512 kernel where the CPU has it.
+float weighted_profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, const float* w, int n);
+
 // Which kernel hamming_all_shifts uses on this CPU: "avx512-vpopcntdq", "popcnt" or "portable".
 const char* hamming_kernel_name();
 

@@ -3,7 +3,9 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <string>
 
@@ -55,6 +57,18 @@ void HammingIndex::add(std::span<const std::uint64_t> codes, std::span<const std
                 " ids; expected " + std::to_string(ids.size() * w));
   codes_.insert(codes_.end(), codes.begin(), codes.end());
   ids_.insert(ids_.end(), ids.begin(), ids.end());
+  append_profiles(ids.size());
+}
+
+bool HammingIndex::profiles_usable() const noexcept { return layout_.sectors <= 255; }
+
+void HammingIndex::append_profiles(std::size_t added) {
+  if (!profiles_usable()) return;
+  const std::size_t w = static_cast<std::size_t>(words()), p = static_cast<std::size_t>(layout_.bits_per_sector());
+  const std::size_t first = ids_.size() - added;
+  profiles_.resize(ids_.size() * p);
+  for (std::size_t i = first; i < ids_.size(); ++i)
+    sector_count_profile(codes_.data() + i * w, layout_, profiles_.data() + i * p);
 }
 
 void HammingIndex::set_weights(std::vector<float> weights) {
@@ -66,10 +80,22 @@ void HammingIndex::set_weights(std::vector<float> weights) {
       if (!(v >= 0) || !std::isfinite(v)) throw Error("HammingIndex::set_weights: weights must be finite and >= 0");
   }
   weights_ = std::move(weights);
+  // Per cell column j, the smallest weight over the sectors: Σ_j min_φ w_φj · |pa_j − pb_j| bounds eq. 4.4 below.
+  min_weights_.clear();
+  if (!weights_.empty()) {
+    const int p = layout_.bits_per_sector(), wps = layout_.words_per_sector();
+    min_weights_.assign(static_cast<std::size_t>(p), std::numeric_limits<float>::infinity());
+    for (int sector = 0; sector < layout_.sectors; ++sector)
+      for (int j = 0; j < p; ++j)
+        min_weights_[static_cast<std::size_t>(j)] =
+            std::min(min_weights_[static_cast<std::size_t>(j)],
+                     weights_[static_cast<std::size_t>(sector) * wps * 64 + static_cast<std::size_t>(j)]);
+  }
 }
 
 void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::span<float> distances,
-                          std::span<std::int64_t> labels, HammingMetric metric, std::span<int> shifts) const {
+                          std::span<std::int64_t> labels, HammingMetric metric, std::span<int> shifts,
+                          HammingSearchStats* stats) const {
   const std::size_t w = static_cast<std::size_t>(words());
   if (k < 1) throw Error("HammingIndex::search: k must be at least 1");
   if (queries.size() % w != 0)
@@ -83,23 +109,43 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   const std::int64_t block = 2048;
   const std::int64_t blocks = (n + block - 1) / block;
   const int sectors = layout_.sectors;
+  const bool prune = pruning_ && profiles_usable();
+  const bool weighted = metric == HammingMetric::weighted;
+  const int np = layout_.bits_per_sector();
+  std::vector<std::uint8_t> qp(static_cast<std::size_t>(np));
+  std::atomic<std::int64_t> exact{0};
   for (std::size_t q = 0; q < nq; ++q) {
     const std::span<const std::uint64_t> query = queries.subspan(q * w, w);
     const GarmentCode q2 = double_code(query);
+    if (prune) sector_count_profile(query.data(), layout_, qp.data());
     std::vector<std::vector<Hit>> partial(static_cast<std::size_t>(blocks));
     tbb::parallel_for(std::int64_t{0}, blocks, [&](std::int64_t b) {
       TopK top(k);
       std::vector<int> d(static_cast<std::size_t>(sectors));
+      std::int64_t computed = 0;
       const std::int64_t end = std::min(n, (b + 1) * block);
       for (std::int64_t i = b * block; i < end; ++i) {
+        // Slots rise within a block, so a candidate whose bound reaches the k-th best (same distance, later slot)
+        // cannot enter the heap: skip its exact distance.
+        if (prune) {
+          const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(np);
+          const float worst = top.worst();
+          if (!weighted) {
+            if (static_cast<float>(profile_lower_bound(pa, qp.data(), np)) >= worst) continue;
+          } else if (worst < std::numeric_limits<float>::infinity()) {
+            const float lb = weighted_profile_lower_bound(pa, qp.data(), min_weights_.data(), np);
+            if (lb * (1.0f - 1e-5f) >= worst) continue;  // margin for float rounding against the exact sum
+          }
+        }
+        ++computed;
         const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
         hamming_all_shifts(a, q2.data(), layout_, d.data());
         const int s = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
         float dist = static_cast<float>(d[static_cast<std::size_t>(s)]);
-        if (metric == HammingMetric::weighted)
-          dist = weighted_hamming_at_shift(std::span(a, w), query, layout_, s, weights_);
+        if (weighted) dist = weighted_hamming_at_shift(std::span(a, w), query, layout_, s, weights_);
         if (dist <= top.worst()) top.push(Hit{dist, i, s});
       }
+      exact += computed;
       partial[static_cast<std::size_t>(b)] = std::move(top.hits());
     });
     std::vector<Hit> all;
@@ -118,11 +164,16 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
       }
     }
   }
+  if (stats) {
+    stats->scanned = static_cast<std::int64_t>(nq) * n;
+    stats->exact = exact.load();
+  }
 }
 
 void HammingIndex::reset() {
   codes_.clear();
   ids_.clear();
+  profiles_.clear();
 }
 
 void HammingIndex::save(const std::filesystem::path& path) const {
@@ -155,6 +206,7 @@ HammingIndex HammingIndex::load(const std::filesystem::path& path) {
     in.fail("ntotal", std::to_string(n) + " codes cannot fit in the file");
   index.codes_ = in.read_vector<std::uint64_t>(static_cast<std::int64_t>(n * l.words()), "codes");
   index.ids_ = in.read_vector<std::int64_t>(static_cast<std::int64_t>(n), "ids");
+  index.append_profiles(index.ids_.size());
   std::vector<float> weights = in.read_vector<float>(-1, "weights");
   try {
     index.set_weights(std::move(weights));

@@ -8,6 +8,13 @@
 // ŝ = argmin; plain distance = that minimum (eq. 4.3), weighted distance = wᵀ(R_ŝ a ⊕ q) (eq. 4.4). Results are
 // sorted by distance, ties by insertion order; parallel over blocks of the database, deterministic.
 //
+// Pruning (exact, on by default): each stored code also keeps its shift-invariant sector-count profile (256 bytes
+// for 16×16×16 codes, sector_count_profile). The profile L1 distance bounds every shift's Hamming distance below
+// (weighted: with the smallest weight of each cell column), so a code whose bound already reaches the k-th best
+// distance found so far is skipped without the Φ-shift scan. The results are those of the full scan (tested);
+// only the work changes, and how much depends on the data (near nothing on random codes, most of the database on
+// garment codes, whose profiles differ). Profiles are derived: not stored in the file.
+//
 // File format "mrf3d.hamming-index" version 1 (util/binary_file.h container, CRC-32): layout (3 × i32), ntotal
 // (u64), codes (u64 array), ids (i64 array), weights (f32 array, empty = none), metadata (string).
 #include <cstdint>
@@ -19,6 +26,12 @@
 #include "mrf3d/garment/garment_code.h"
 
 namespace mrf3d {
+
+// What one search did (for benchmarks).
+struct HammingSearchStats {
+  std::int64_t scanned = 0;  // query × stored-code pairs considered
+  std::int64_t exact = 0;    // of which got the full Φ-shift distance (the rest were pruned by their bound)
+};
 
 enum class HammingMetric {
   plain,     // eq. 4.3
@@ -40,8 +53,14 @@ class HammingIndex {
   // Inputs: queries (nq × words() words), k ≥ 1, metric (weighted needs weights). Outputs (nq × k each, row-major;
   // rows padded with distance +inf, label −1, shift 0 when k > ntotal): distances, labels (the ids given to add),
   // shifts (ŝ of each result, optional). Throws mrf3d::Error on a size mismatch or missing weights.
+  // `stats` (optional) receives the work done.
   void search(std::span<const std::uint64_t> queries, int k, std::span<float> distances, std::span<std::int64_t> labels,
-              HammingMetric metric = HammingMetric::plain, std::span<int> shifts = {}) const;
+              HammingMetric metric = HammingMetric::plain, std::span<int> shifts = {},
+              HammingSearchStats* stats = nullptr) const;
+
+  // Lower-bound pruning in search (default on; off = the plain full scan, e.g. as a benchmark baseline).
+  void set_pruning(bool on) noexcept { pruning_ = on; }
+  bool pruning() const noexcept { return pruning_; }
 
   void reset();  // removes every code (keeps layout, weights and metadata)
 
@@ -64,10 +83,16 @@ class HammingIndex {
   static constexpr std::uint32_t kVersion = 1;                   // container version
 
  private:
-  GarmentCodeLayout layout_;          // code geometry
-  std::vector<std::uint64_t> codes_;  // ntotal × words, flat
-  std::vector<std::int64_t> ids_;     // one per code
-  std::vector<float> weights_;        // words·64 or empty
+  GarmentCodeLayout layout_;            // code geometry
+  std::vector<std::uint64_t> codes_;    // ntotal × words, flat
+  std::vector<std::int64_t> ids_;       // one per code
+  std::vector<float> weights_;          // words·64 or empty
+  std::vector<std::uint8_t> profiles_;  // ntotal × bits_per_sector sector counts (empty when Φ > 255)
+  std::vector<float> min_weights_;      // bits_per_sector: per cell column, the smallest weight over the sectors
+  bool pruning_ = true;                 // skip codes whose profile bound reaches the k-th best
+
+  bool profiles_usable() const noexcept;    // Φ ≤ 255 (counts fit a byte)
+  void append_profiles(std::size_t added);  // profiles of the last `added` codes
 };
 
 }  // namespace mrf3d
