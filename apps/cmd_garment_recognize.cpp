@@ -259,7 +259,8 @@ void register_garment_recognize(Registration r) {
     struct Args {
       std::string db, index, out;
       std::vector<std::string> calibration;
-      double c = 10;
+      double c = 0;                    // 0: chosen by cross-validation
+      bool plain_regulariser = false;  // ‖w‖² instead of ‖w − α·1‖²
       bool untied = false;
       int max_negatives = 0, frames = 0;
       RigArgs rig;
@@ -272,7 +273,10 @@ void register_garment_recognize(Registration r) {
     sub->add_option("--out", a->out, "Index file to write, with the learned weights")->required();
     sub->add_option("calibration", a->calibration, "Calibration capture folders (their hanging.json names the pose)")
         ->required();
-    sub->add_option("--C", a->c, "SVM penalty (seed: 10)")->check(CLI::PositiveNumber);
+    sub->add_option("--C", a->c, "SVM penalty; fixes C instead of choosing it by cross-validation (seed: 10)")
+        ->check(CLI::PositiveNumber);
+    sub->add_flag("--plain-regulariser", a->plain_regulariser,
+                  "Regularise ‖w‖² (seed eq. 4.5) instead of the deviation from unit weights");
     sub->add_flag("--untied", a->untied, "One weight per bit instead of one per (layer, ring)");
     sub->add_option("--max-negatives", a->max_negatives, "Hardest negatives per query (0 = all)")
         ->check(CLI::NonNegativeNumber);
@@ -302,7 +306,11 @@ void register_garment_recognize(Registration r) {
           labels.push_back(c.truth.grasp_index);
         }
         LearnWeightsOptions o;
-        o.C = a->c;
+        if (a->c > 0) {
+          o.C = a->c;
+          o.c_grid.clear();
+        }
+        o.toward_uniform = !a->plain_regulariser;
         o.tie_sectors = !a->untied;
         o.max_negatives = a->max_negatives;
         const LearnedWeights w = learn_hamming_weights(index, db_labels, queries, labels, o);
@@ -314,7 +322,10 @@ void register_garment_recognize(Registration r) {
                               {"clipped_negative_weights", w.clipped},
                               {"fallback_unit_weights", w.fallback},
                               {"calibration_top1_plain", w.top1_plain},
-                              {"calibration_top1_weighted", w.top1_weighted}});
+                              {"calibration_top1_weighted", w.top1_weighted},
+                              {"svm_c", w.C},
+                              {"cv_rank_plain", w.cv_rank_plain},
+                              {"cv_rank_weighted", w.cv_rank_weighted}});
         return 0;
       };
     });

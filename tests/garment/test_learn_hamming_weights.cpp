@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 
 #include "mrf3d/garment/hamming_index.h"
@@ -54,6 +56,7 @@ TEST(LearnHammingWeights, DownweightsUnreliableLayers) {
   }
   LearnWeightsOptions o;
   o.max_negatives = 10;
+  o.c_grid.clear();  // the seed's C = 10 (plain Hamming already ranks these queries first: every C would tie)
   const LearnedWeights w = learn_hamming_weights(db, db_labels, queries, query_labels, o);
   ASSERT_EQ(w.weights.size(), static_cast<std::size_t>(l.words()) * 64);
   EXPECT_GT(w.pairs, 0);
@@ -74,6 +77,66 @@ TEST(LearnHammingWeights, DownweightsUnreliableLayers) {
   std::vector<std::int64_t> bad = query_labels;
   bad[0] = 999;
   EXPECT_THROW(learn_hamming_weights(db, db_labels, queries, bad, o), Error);
+}
+
+// With few calibration queries, the towards-uniform regulariser at a small C stays close to unit weights (the plain
+// distance), while the seed's ‖w‖² at the same C moves far from it; cross-validation reports its ranks.
+TEST(LearnHammingWeights, TowardsUniformKeepsUnitWeightsAtSmallC) {
+  const GarmentCodeLayout l;
+  Rng rng(10);
+  std::bernoulli_distribution half(0.5), rare(0.05);
+  HammingIndex db(l);
+  std::vector<std::int64_t> db_labels;
+  std::vector<GarmentCode> codes;
+  for (int p = 0; p < 12; ++p) {
+    GarmentCode c(static_cast<std::size_t>(l.words()), 0);
+    for (int s = 0; s < l.sectors; ++s)
+      for (int layer = 0; layer < l.layers; ++layer)
+        for (int ring = 0; ring < l.rings; ++ring)
+          if (half(rng)) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
+    const std::int64_t id = p;
+    db.add(c, std::span(&id, 1));
+    db_labels.push_back(p);
+    codes.push_back(c);
+  }
+  std::vector<std::uint64_t> queries;
+  std::vector<std::int64_t> labels;
+  for (int j = 0; j < 4; ++j) {
+    GarmentCode c = codes[static_cast<std::size_t>(3 * j)];
+    for (int s = 0; s < l.sectors; ++s)
+      for (int layer = 0; layer < l.layers; ++layer)
+        for (int ring = 0; ring < l.rings; ++ring)
+          if (rare(rng)) c[l.word(layer, ring, s)] ^= std::uint64_t{1} << l.bit(layer, ring);
+    queries.insert(queries.end(), c.begin(), c.end());
+    labels.push_back(3 * j);
+  }
+  auto spread = [&](const LearnedWeights& w) {  // largest |w − 1| over the meaningful bits
+    double m = 0;
+    for (int s = 0; s < l.sectors; ++s)
+      for (int layer = 0; layer < l.layers; ++layer)
+        for (int ring = 0; ring < l.rings; ++ring)
+          m = std::max(m, std::abs(static_cast<double>(w.weights[l.weight_index(layer, ring, s)]) - 1.0));
+    return m;
+  };
+  LearnWeightsOptions o;
+  o.c_grid.clear();
+  o.toward_uniform = true;
+  o.C = 1e-4;
+  const LearnedWeights uniform = learn_hamming_weights(db, db_labels, queries, labels, o);
+  EXPECT_LT(spread(uniform), 0.05);
+  EXPECT_EQ(uniform.clipped, 0);
+  o.toward_uniform = false;
+  const LearnedWeights plain = learn_hamming_weights(db, db_labels, queries, labels, o);
+  EXPECT_GT(spread(plain), 0.2);
+
+  // Cross-validated C: one rank per grid entry, the chosen C is on the grid, ranks are at least 1.
+  const LearnedWeights cv = learn_hamming_weights(db, db_labels, queries, labels);
+  const LearnWeightsOptions defaults;
+  ASSERT_EQ(cv.cv_rank_per_c.size(), defaults.c_grid.size());
+  EXPECT_NE(std::find(defaults.c_grid.begin(), defaults.c_grid.end(), cv.C), defaults.c_grid.end());
+  EXPECT_GE(cv.cv_rank_plain, 1.0);
+  EXPECT_GE(cv.cv_rank_weighted, 1.0);
+  EXPECT_EQ(cv.cv_rank_weighted, *std::min_element(cv.cv_rank_per_c.begin(), cv.cv_rank_per_c.end()));
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <numeric>
 #include <string>
@@ -51,6 +52,111 @@ double top1(const HammingIndex& db, std::span<const std::int64_t> db_labels, std
   return nq ? static_cast<double>(ok) / static_cast<double>(nq) : 0;
 }
 
+// Per calibration query: the XOR features of every database code at its best shift (n × dims) and which codes
+// have the query's pose.
+struct QueryFeatures {
+  std::vector<float> features;  // n × dims
+  std::vector<char> positive;   // n
+  std::vector<int> plain;       // n: plain distance at the best shift
+};
+
+// s of the towards-uniform feature: its value is s·Σ_j d_j, so a uniform part α·1 of w needs only the feature
+// weight u = α/s and costs the regulariser u² = α²/s².
+constexpr double kUniformScale = 100;
+constexpr std::size_t kMaxFolds = 5;  // cross-validation folds for the choice of C
+
+// Ranking-SVM weights (dims) from the pairs of the queries with use[j]; empty problem → unit weights.
+std::vector<double> train_weights(const std::vector<QueryFeatures>& qs, const std::vector<char>& use, std::size_t dims,
+                                  const LearnWeightsOptions& o, double C, int* pairs) {
+  std::vector<std::vector<feature_node>> rows;
+  std::vector<double> y;
+  const int extra = o.toward_uniform ? 1 : 0;
+  for (std::size_t j = 0; j < qs.size(); ++j) {
+    if (!use[j]) continue;
+    const QueryFeatures& q = qs[j];
+    const std::size_t n = q.positive.size();
+    std::vector<std::size_t> positives, negatives;
+    for (std::size_t i = 0; i < n; ++i) (q.positive[i] ? positives : negatives).push_back(i);
+    if (o.max_negatives > 0 && negatives.size() > static_cast<std::size_t>(o.max_negatives)) {
+      std::stable_sort(negatives.begin(), negatives.end(),
+                       [&](std::size_t a, std::size_t b) { return q.plain[a] < q.plain[b]; });
+      negatives.resize(static_cast<std::size_t>(o.max_negatives));
+    }
+    for (const std::size_t i : positives) {
+      const float* fi = q.features.data() + i * dims;
+      for (const std::size_t k : negatives) {
+        const float* fk = q.features.data() + k * dims;
+        std::vector<feature_node> pos, neg;
+        double total = 0;
+        for (std::size_t d = 0; d < dims; ++d) {
+          const double v = static_cast<double>(fk[d]) - fi[d];
+          total += v;
+          if (v != 0) {
+            pos.push_back({static_cast<int>(d) + 1, v});
+            neg.push_back({static_cast<int>(d) + 1, -v});
+          }
+        }
+        if (pos.empty()) continue;  // identical differences: no constraint
+        if (extra && total != 0) {
+          pos.push_back({static_cast<int>(dims) + 1, total * kUniformScale});
+          neg.push_back({static_cast<int>(dims) + 1, -total * kUniformScale});
+        }
+        pos.push_back({-1, 0});
+        neg.push_back({-1, 0});
+        rows.push_back(std::move(pos));
+        y.push_back(+1);
+        rows.push_back(std::move(neg));
+        y.push_back(-1);
+      }
+    }
+  }
+  if (pairs) *pairs = static_cast<int>(rows.size() / 2);
+  std::vector<double> wd(dims, 1.0);
+  if (rows.empty()) return wd;
+  std::vector<feature_node*> x(rows.size());
+  for (std::size_t r = 0; r < rows.size(); ++r) x[r] = rows[r].data();
+  problem prob{};
+  prob.l = static_cast<int>(rows.size());
+  prob.n = static_cast<int>(dims) + extra;
+  prob.y = y.data();
+  prob.x = x.data();
+  prob.bias = -1;
+  parameter param{};
+  param.solver_type = L2R_L2LOSS_SVC;
+  param.eps = o.eps;
+  param.C = C;
+  param.nr_weight = 0;
+  param.p = 0.1;
+  set_print_string_function(quiet);
+  if (const char* problem_text = check_parameter(&prob, &param))
+    throw Error(std::string("learn weights: liblinear rejects the problem: ") + problem_text);
+  std::unique_ptr<model, ModelDeleter> m(train(&prob, &param));
+  if (!m) throw Error("learn weights: liblinear training failed");
+  int labels[2] = {0, 0};
+  get_labels(m.get(), labels);
+  const double sign = labels[0] == 1 ? 1.0 : -1.0;
+  const double alpha = extra ? sign * m->w[dims] * kUniformScale : 0.0;
+  for (std::size_t d = 0; d < dims; ++d) wd[d] = sign * m->w[d] + alpha;
+  return wd;
+}
+
+// Rank (1 = first) of the best database code of the query's pose under weights wd.
+double pose_rank(const QueryFeatures& q, const std::vector<double>& wd, std::size_t dims) {
+  const std::size_t n = q.positive.size();
+  std::vector<double> d(n, 0.0);
+  double best_positive = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < n; ++i) {
+    const float* f = q.features.data() + i * dims;
+    double v = 0;
+    for (std::size_t k = 0; k < dims; ++k) v += std::max(wd[k], 0.0) * f[k];  // the clipped weights, as used
+    d[i] = v;
+    if (q.positive[i]) best_positive = std::min(best_positive, v);
+  }
+  int rank = 1;
+  for (std::size_t i = 0; i < n; ++i) rank += !q.positive[i] && d[i] < best_positive;
+  return rank;
+}
+
 }  // namespace
 
 LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<const std::int64_t> database_labels,
@@ -66,6 +172,8 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
   if (n == 0 || query_labels.empty())
     throw Error("learn weights: the database and the calibration set must be non-empty");
   if (!(options.C > 0) || !(options.eps > 0)) throw Error("learn weights: C and eps must be positive");
+  for (const double c : options.c_grid)
+    if (!(c > 0)) throw Error("learn weights: every C of the grid must be positive");
 
   const bool tie = options.tie_sectors;
   const std::size_t dims = tie ? static_cast<std::size_t>(l.bits_per_sector()) : w * 64;
@@ -77,84 +185,60 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
     slots.add(database.codes(), ids);
   }
 
-  std::vector<std::vector<feature_node>> rows;
-  std::vector<double> y;
-  std::vector<float> fi(dims), fk(dims);
-  std::vector<int> shift(n), plain(n), all_shifts(static_cast<std::size_t>(l.sectors));
-  for (std::size_t j = 0; j < query_labels.size(); ++j) {
+  const std::size_t nq = query_labels.size();
+  std::vector<QueryFeatures> qs(nq);
+  std::vector<float> f(dims);
+  std::vector<int> all_shifts(static_cast<std::size_t>(l.sectors));
+  for (std::size_t j = 0; j < nq; ++j) {
     const std::span<const std::uint64_t> q = queries.subspan(j * w, w);
     const GarmentCode q2 = double_code(q);
-    std::vector<std::size_t> positives, negatives;
+    QueryFeatures& qf = qs[j];
+    qf.features.resize(n * dims);
+    qf.positive.resize(n);
+    qf.plain.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
       hamming_all_shifts(database.codes().data() + i * w, q2.data(), l, all_shifts.data());
       const auto best = std::min_element(all_shifts.begin(), all_shifts.end());
-      shift[i] = static_cast<int>(best - all_shifts.begin());
-      plain[i] = *best;
-      (database_labels[i] == query_labels[j] ? positives : negatives).push_back(i);
+      qf.plain[i] = *best;
+      qf.positive[i] = database_labels[i] == query_labels[j];
+      xor_features(database.codes().data() + i * w, q, l, static_cast<int>(best - all_shifts.begin()), tie, f);
+      std::copy(f.begin(), f.end(), qf.features.begin() + static_cast<std::ptrdiff_t>(i * dims));
     }
-    if (positives.empty())
+    const auto positives = std::count(qf.positive.begin(), qf.positive.end(), 1);
+    if (positives == 0)
       throw Error("learn weights: calibration query " + std::to_string(j) + " has pose " +
                   std::to_string(query_labels[j]) + ", which no database code has");
-    if (negatives.empty())
+    if (static_cast<std::size_t>(positives) == n)
       throw Error("learn weights: every database code has the pose of calibration query " + std::to_string(j) +
                   "; nothing to rank against");
-    if (options.max_negatives > 0 && negatives.size() > static_cast<std::size_t>(options.max_negatives)) {
-      std::stable_sort(negatives.begin(), negatives.end(),
-                       [&](std::size_t a, std::size_t b) { return plain[a] < plain[b]; });
-      negatives.resize(static_cast<std::size_t>(options.max_negatives));
-    }
-    for (const std::size_t i : positives) {
-      xor_features(database.codes().data() + i * w, q, l, shift[i], tie, fi);
-      for (const std::size_t k : negatives) {
-        xor_features(database.codes().data() + k * w, q, l, shift[k], tie, fk);
-        std::vector<feature_node> pos, neg;
-        for (std::size_t d = 0; d < dims; ++d) {
-          const double v = static_cast<double>(fk[d]) - fi[d];
-          if (v != 0) {
-            pos.push_back({static_cast<int>(d) + 1, v});
-            neg.push_back({static_cast<int>(d) + 1, -v});
-          }
-        }
-        if (pos.empty()) continue;  // identical differences: no constraint
-        pos.push_back({-1, 0});
-        neg.push_back({-1, 0});
-        rows.push_back(std::move(pos));
-        y.push_back(+1);
-        rows.push_back(std::move(neg));
-        y.push_back(-1);
-      }
-    }
   }
 
   LearnedWeights result;
-  result.pairs = static_cast<int>(rows.size() / 2);
   result.top1_plain = top1(slots, database_labels, queries, query_labels, HammingMetric::plain);
-  std::vector<double> wd(dims, 1.0);
-  if (!rows.empty()) {
-    std::vector<feature_node*> x(rows.size());
-    for (std::size_t r = 0; r < rows.size(); ++r) x[r] = rows[r].data();
-    problem prob{};
-    prob.l = static_cast<int>(rows.size());
-    prob.n = static_cast<int>(dims);
-    prob.y = y.data();
-    prob.x = x.data();
-    prob.bias = -1;
-    parameter param{};
-    param.solver_type = L2R_L2LOSS_SVC;
-    param.eps = options.eps;
-    param.C = options.C;
-    param.nr_weight = 0;
-    param.p = 0.1;
-    set_print_string_function(quiet);
-    if (const char* problem_text = check_parameter(&prob, &param))
-      throw Error(std::string("learn weights: liblinear rejects the problem: ") + problem_text);
-    std::unique_ptr<model, ModelDeleter> m(train(&prob, &param));
-    if (!m) throw Error("learn weights: liblinear training failed");
-    int labels[2] = {0, 0};
-    get_labels(m.get(), labels);
-    const double sign = labels[0] == 1 ? 1.0 : -1.0;
-    for (std::size_t d = 0; d < dims; ++d) wd[d] = sign * m->w[d];
+  result.C = options.C;
+  const std::vector<double> unit(dims, 1.0);
+  for (const QueryFeatures& q : qs) result.cv_rank_plain += pose_rank(q, unit, dims) / static_cast<double>(nq);
+  if (!options.c_grid.empty() && nq >= 2) {
+    double best = std::numeric_limits<double>::infinity();
+    for (const double c : options.c_grid) {
+      // Query j is held out in fold j mod folds (leave-one-out up to kMaxFolds queries).
+      const std::size_t folds = std::min(nq, kMaxFolds);
+      double rank = 0;
+      for (std::size_t fold = 0; fold < folds; ++fold) {
+        std::vector<char> use(nq, 1);
+        for (std::size_t j = fold; j < nq; j += folds) use[j] = 0;
+        const std::vector<double> wf = train_weights(qs, use, dims, options, c, nullptr);
+        for (std::size_t j = fold; j < nq; j += folds) rank += pose_rank(qs[j], wf, dims) / static_cast<double>(nq);
+      }
+      result.cv_rank_per_c.push_back(rank);
+      if (rank < best) {  // strict: ties keep the smaller C (the grid's order)
+        best = rank;
+        result.C = c;
+      }
+    }
+    result.cv_rank_weighted = best;
   }
+  std::vector<double> wd = train_weights(qs, std::vector<char>(nq, 1), dims, options, result.C, &result.pairs);
 
   for (double& v : wd)
     if (v < 0) {

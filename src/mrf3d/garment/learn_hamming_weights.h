@@ -11,6 +11,13 @@
 // after training (their count is reported). The weights are then scaled to mean 1 over the code's bits (the
 // ranking is scale-invariant); if every weight clips to 0 the unit weights are returned and `fallback` is set.
 //
+// Towards uniform (default): an extra feature s·Σ_j d_j (s = 100) carries the uniform part α·1 of w almost free
+// of the regulariser, so the SVM penalises only the deviation from uniform weights — with few calibration
+// queries (seed: 5 poses) a plain ‖w‖² pulls every weight to 0 and the ranking onto a few bits (measured: worse
+// than unit weights on held-out captures). C is chosen from c_grid by cross-validation over the queries
+// (leave-one-out up to 5 queries, else 5 folds): each query is ranked by weights learned without it, and the C
+// with the smallest mean rank of the query's own pose wins (ties: the smaller C, closer to the plain distance).
+//
 // Tied sectors (default): the azimuth origin of a capture is arbitrary (where the turntable started), so a weight
 // per absolute sector has no meaning; with tie_sectors the SVM learns one weight per (layer, ring), shared by the
 // Φ sectors (features summed over the sectors), N·R unknowns instead of N·R·Φ.
@@ -24,19 +31,25 @@
 namespace mrf3d {
 
 struct LearnWeightsOptions {
-  double C = 10;            // SVM penalty (seed §4.5.3: C = 10)
-  double eps = 0.01;        // liblinear stopping tolerance
-  bool tie_sectors = true;  // one weight per (layer, ring); false: one per bit (seed)
-  int max_negatives = 0;    // per query: keep only the hardest negatives under the plain distance (0 = all)
+  double C = 10;                                        // SVM penalty when c_grid is empty (seed §4.5.3: C = 10)
+  std::vector<double> c_grid{0.001, 0.01, 0.1, 1, 10};  // C chosen by cross-validation over the queries (needs ≥ 2)
+  double eps = 1e-4;           // liblinear stopping tolerance (0.01 stops far from the optimum at small C, measured)
+  bool tie_sectors = true;     // one weight per (layer, ring); false: one per bit (seed)
+  bool toward_uniform = true;  // regularise w − α·1 instead of w (α free): small C keeps the plain distance
+  int max_negatives = 0;       // per query: keep only the hardest negatives under the plain distance (0 = all)
 };
 
 struct LearnedWeights {
-  std::vector<float> weights;  // layout.words()·64 (GarmentCodeLayout::weight_index), ≥ 0, mean 1 over the bits
-  int pairs = 0;               // ranking constraints (pairwise differences) given to the SVM
-  int clipped = 0;             // learned weights below 0, set to 0
-  bool fallback = false;       // every weight clipped: unit weights returned
-  double top1_plain = 0;       // calibration queries whose nearest entry has their pose, plain distance
-  double top1_weighted = 0;    // the same with the learned weights
+  std::vector<float> weights;   // layout.words()·64 (GarmentCodeLayout::weight_index), ≥ 0, mean 1 over the bits
+  int pairs = 0;                // ranking constraints (pairwise differences) given to the SVM
+  int clipped = 0;              // learned weights below 0, set to 0
+  bool fallback = false;        // every weight clipped: unit weights returned
+  double top1_plain = 0;        // calibration queries whose nearest entry has their pose, plain distance
+  double top1_weighted = 0;     // the same with the learned weights
+  double C = 0;                 // the penalty used for the returned weights
+  double cv_rank_plain = 0;     // cross-validation: mean rank of the query's pose with unit weights (1 = first)
+  double cv_rank_weighted = 0;  // the same with weights learned without that query, at the chosen C
+  std::vector<double> cv_rank_per_c;  // per c_grid entry (empty without the grid)
 };
 
 // Inputs: `database` (codes; its ids are ignored), `database_labels` (pose of each stored code, in insertion
