@@ -79,48 +79,35 @@ int profile_l1_portable(const std::uint8_t* pa, const std::uint8_t* pb, int n) {
   return sum;
 }
 
-using WeightedProfileKernel = float (*)(const std::uint8_t*, const std::uint8_t*, const float*, int);
+using WeightedProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, const std::uint8_t*, int);
 
-float weighted_profile_portable(const std::uint8_t* pa, const std::uint8_t* pb, const float* w, int n) {
-  float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};  // independent partial sums, so the compiler may vectorise
-  int j = 0;
-  for (; j + 8 <= n; j += 8)
-    for (int k = 0; k < 8; ++k)
-      acc[k] += w[j + k] * static_cast<float>(std::abs(static_cast<int>(pa[j + k]) - static_cast<int>(pb[j + k])));
-  float sum = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
-  for (; j < n; ++j) sum += w[j] * static_cast<float>(std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j])));
+int weighted_profile_portable(const std::uint8_t* pa, const std::uint8_t* pb, const std::uint8_t* wq, int n) {
+  int sum = 0;
+  for (int j = 0; j < n; ++j) sum += wq[j] * std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j]));
   return sum;
 }
 
 #if defined(__x86_64__)
-// GCC 12's AVX-512 headers build some results from _mm512_undefined_*(), which -Wmaybe-uninitialized reports as
-// a false positive (GCC bug 105593); silenced for this kernel only.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-__attribute__((target("avx512f,avx512bw"))) float weighted_profile_avx512(const std::uint8_t* pa,
-                                                                          const std::uint8_t* pb, const float* w,
-                                                                          int n) {
-  __m512 acc = _mm512_setzero_ps();
+// |a − b| per byte (unsigned) times 7-bit weights: VPMADDUBSW sums byte pairs into int16 (saturating, which can
+// only lower the bound), VPMADDWD sums int16 pairs into int32.
+__attribute__((target("avx512f,avx512bw"))) int weighted_profile_avx512(const std::uint8_t* pa, const std::uint8_t* pb,
+                                                                        const std::uint8_t* wq, int n) {
+  __m512i acc = _mm512_setzero_si512();
+  const __m512i ones = _mm512_set1_epi16(1);
   int j = 0;
   for (; j + 64 <= n; j += 64) {
     const __m512i a = _mm512_loadu_si512(pa + j), b = _mm512_loadu_si512(pb + j);
-    const __m512i d = _mm512_sub_epi8(_mm512_max_epu8(a, b), _mm512_min_epu8(a, b));  // |a − b| per byte
-    // The four 16-byte quarters widened to 32-bit lanes (explicit: the extract index must be a constant).
-    const __m128i d0 = _mm512_castsi512_si128(d), d1 = _mm512_extracti32x4_epi32(d, 1);
-    const __m128i d2 = _mm512_extracti32x4_epi32(d, 2), d3 = _mm512_extracti32x4_epi32(d, 3);
-    acc = _mm512_fmadd_ps(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(d0)), _mm512_loadu_ps(w + j), acc);
-    acc = _mm512_fmadd_ps(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(d1)), _mm512_loadu_ps(w + j + 16), acc);
-    acc = _mm512_fmadd_ps(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(d2)), _mm512_loadu_ps(w + j + 32), acc);
-    acc = _mm512_fmadd_ps(_mm512_cvtepi32_ps(_mm512_cvtepu8_epi32(d3)), _mm512_loadu_ps(w + j + 48), acc);
+    const __m512i d = _mm512_sub_epi8(_mm512_max_epu8(a, b), _mm512_min_epu8(a, b));
+    const __m512i p16 = _mm512_maddubs_epi16(d, _mm512_loadu_si512(wq + j));
+    acc = _mm512_add_epi32(acc, _mm512_madd_epi16(p16, ones));
   }
-  alignas(64) float lanes[16];
-  _mm512_store_ps(lanes, acc);
-  float sum = 0;
-  for (const float v : lanes) sum += v;
-  for (; j < n; ++j) sum += w[j] * static_cast<float>(std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j])));
+  alignas(64) std::int32_t lanes[16];
+  _mm512_store_si512(lanes, acc);
+  int sum = 0;
+  for (const std::int32_t v : lanes) sum += v;
+  for (; j < n; ++j) sum += wq[j] * std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j]));
   return sum;
 }
-#pragma GCC diagnostic pop
 
 __attribute__((target("avx512f,avx512bw"))) int profile_l1_avx512(const std::uint8_t* pa, const std::uint8_t* pb,
                                                                   int n) {
@@ -233,8 +220,8 @@ void sector_count_profile(const std::uint64_t* code, const GarmentCodeLayout& la
 
 int profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, int n) { return dispatch().profile(pa, pb, n); }
 
-float weighted_profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, const float* w, int n) {
-  return dispatch().weighted_profile(pa, pb, w, n);
+int weighted_profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, const std::uint8_t* wq, int n) {
+  return dispatch().weighted_profile(pa, pb, wq, n);
 }
 
 GarmentCode double_code(std::span<const std::uint64_t> b) {

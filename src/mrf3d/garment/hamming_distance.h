@@ -46,9 +46,10 @@ void sector_count_profile(const std::uint64_t* code, const GarmentCodeLayout& la
 // holds |pa[j] − pb[j]| unmatched bits whatever the shift). AVX-512BW / SSE2 (VPSADBW / PSADBW) kernels.
 int profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, int n);
 
-// Σ_j w[j] · |pa[j] − pb[j]|: with w[j] ≤ every sector's weight of cell column j, a lower bound of
-// wᵀ(R_s a ⊕ b) for every shift s (eq. 4.4). AVX-512 kernel where the CPU has it.
-float weighted_profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, const float* w, int n);
+// Σ_j wq[j] · |pa[j] − pb[j]| with 7-bit weights wq[j] ∈ [0, 127]: with wq[j]·scale ≤ every sector's weight of cell
+// column j, scale times this bounds wᵀ(R_s a ⊕ b) below for every shift s (eq. 4.4). AVX-512BW (VPMADDUBSW) kernel
+// where the CPU has it.
+int weighted_profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, const std::uint8_t* wq, int n);
 
 // Which kernel hamming_all_shifts uses on this CPU: "avx512-vpopcntdq", "popcnt" or "portable".
 const char* hamming_kernel_name();

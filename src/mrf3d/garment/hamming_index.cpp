@@ -80,16 +80,26 @@ void HammingIndex::set_weights(std::vector<float> weights) {
       if (!(v >= 0) || !std::isfinite(v)) throw Error("HammingIndex::set_weights: weights must be finite and >= 0");
   }
   weights_ = std::move(weights);
-  // Per cell column j, the smallest weight over the sectors: Σ_j min_φ w_φj · |pa_j − pb_j| bounds eq. 4.4 below.
-  min_weights_.clear();
+  // Per cell column j, the smallest weight over the sectors, quantised down to 7 bits: scale·Σ_j wq_j·|pa_j − pb_j|
+  // ≤ Σ_j min_φ w_φj · |pa_j − pb_j| ≤ eq. 4.4 at any shift.
+  quantised_min_weights_.clear();
+  weight_bound_scale_ = 0;
   if (!weights_.empty()) {
     const int p = layout_.bits_per_sector(), wps = layout_.words_per_sector();
-    min_weights_.assign(static_cast<std::size_t>(p), std::numeric_limits<float>::infinity());
+    std::vector<float> wmin(static_cast<std::size_t>(p), std::numeric_limits<float>::infinity());
     for (int sector = 0; sector < layout_.sectors; ++sector)
       for (int j = 0; j < p; ++j)
-        min_weights_[static_cast<std::size_t>(j)] =
-            std::min(min_weights_[static_cast<std::size_t>(j)],
+        wmin[static_cast<std::size_t>(j)] =
+            std::min(wmin[static_cast<std::size_t>(j)],
                      weights_[static_cast<std::size_t>(sector) * wps * 64 + static_cast<std::size_t>(j)]);
+    const float top = *std::max_element(wmin.begin(), wmin.end());
+    quantised_min_weights_.assign(static_cast<std::size_t>(p), 0);
+    if (top > 0) {
+      weight_bound_scale_ = top / 127.0f;
+      for (int j = 0; j < p; ++j)
+        quantised_min_weights_[static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(
+            std::clamp(std::floor(wmin[static_cast<std::size_t>(j)] / weight_bound_scale_), 0.0f, 127.0f));
+    }
   }
 }
 
@@ -133,7 +143,8 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
           if (!weighted) {
             if (static_cast<float>(profile_lower_bound(pa, qp.data(), np)) >= worst) continue;
           } else if (worst < std::numeric_limits<float>::infinity()) {
-            const float lb = weighted_profile_lower_bound(pa, qp.data(), min_weights_.data(), np);
+            const float lb = weight_bound_scale_ * static_cast<float>(weighted_profile_lower_bound(
+                                                       pa, qp.data(), quantised_min_weights_.data(), np));
             if (lb * (1.0f - 1e-5f) >= worst) continue;  // margin for float rounding against the exact sum
           }
         }

@@ -83,13 +83,14 @@ class HammingIndex {
   static constexpr std::uint32_t kVersion = 1;                   // container version
 
  private:
-  GarmentCodeLayout layout_;            // code geometry
-  std::vector<std::uint64_t> codes_;    // ntotal × words, flat
-  std::vector<std::int64_t> ids_;       // one per code
-  std::vector<float> weights_;          // words·64 or empty
-  std::vector<std::uint8_t> profiles_;  // ntotal × bits_per_sector sector counts (empty when Φ > 255)
-  std::vector<float> min_weights_;      // bits_per_sector: per cell column, the smallest weight over the sectors
-  bool pruning_ = true;                 // skip codes whose profile bound reaches the k-th best
+  GarmentCodeLayout layout_;                         // code geometry
+  std::vector<std::uint64_t> codes_;                 // ntotal × words, flat
+  std::vector<std::int64_t> ids_;                    // one per code
+  std::vector<float> weights_;                       // words·64 or empty
+  std::vector<std::uint8_t> profiles_;               // ntotal × bits_per_sector sector counts (empty when Φ > 255)
+  std::vector<std::uint8_t> quantised_min_weights_;  // per cell column: min weight over the sectors / scale, ≤ 127
+  float weight_bound_scale_ = 0;                     // the weight of one quantisation step
+  bool pruning_ = true;                              // skip codes whose profile bound reaches the k-th best
 
   bool profiles_usable() const noexcept;    // Φ ≤ 255 (counts fit a byte)
   void append_profiles(std::size_t added);  // profiles of the last `added` codes
