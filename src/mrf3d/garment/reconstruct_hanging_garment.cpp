@@ -62,11 +62,12 @@ HangingReconstruction reconstruct_hanging_capture(const DepthFrameSource& frames
 
 HangingReconstruction reconstruct_hanging_garment(const TriangleMesh& garment_mesh,
                                                   const HangingCaptureOptions& options,
-                                                  const std::function<void()>& progress) {
+                                                  const std::function<void()>& progress,
+                                                  const HangingFrameObserver& observer) {
   if (garment_mesh.empty()) throw Error("hanging reconstruction: the garment mesh has no triangles");
   const HangingCaptureSetup setup = plan_hanging_capture(options);
   const RaycastingScene scene(transform_mesh(garment_mesh, setup.garment_to_world));
-  double render_seconds = 0;
+  double render_seconds = 0, observer_seconds = 0;
   DepthFrameSource source;
   source.count = options.frames;
   source.intrinsic = options.intrinsic;
@@ -83,11 +84,17 @@ HangingReconstruction reconstruct_hanging_garment(const TriangleMesh& garment_me
       depth = render.depth;
     }
     render_seconds += seconds_since(t0);
+    if (observer) {
+      const auto t1 = std::chrono::steady_clock::now();
+      observer(f, depth);
+      observer_seconds += seconds_since(t1);
+    }
     return depth;
   };
   HangingReconstruction r = reconstruct_hanging_capture(source, options, progress);
   r.render_seconds = render_seconds;
-  r.fuse_seconds -= render_seconds;
+  r.observer_seconds = observer_seconds;
+  r.fuse_seconds -= render_seconds + observer_seconds;
   return r;
 }
 

@@ -21,6 +21,7 @@ struct HangingReconstruction {
   CameraTrajectory poses;              // camera-to-world pose used per frame (compensated rotation)
   double render_seconds = 0;           // simulated frames only: ray casting + noise
   double fuse_seconds = 0;             // segmentation, ICP and integration (the reconstruction proper)
+  double observer_seconds = 0;         // time spent in the caller's per-frame observer (not in fuse_seconds)
   int frames = 0;                      // frames fused
 };
 
@@ -30,12 +31,18 @@ struct HangingReconstruction {
 HangingReconstruction reconstruct_hanging_capture(const DepthFrameSource& frames, const HangingCaptureOptions& options,
                                                   const std::function<void()>& progress = {});
 
+// Called with every frame of a simulated capture as it is rendered (frame index, the depth image the fusion
+// gets), e.g. to run a per-frame method on exactly the frames of the reconstruction.
+using HangingFrameObserver = std::function<void(int, const DepthImage&)>;
+
 // Simulates the rig's capture of `garment_mesh` (garment frame, metres) frame by frame (ray casting + Kinect
 // noise, the same frames write_hanging_capture stores) and reconstructs it, without touching the disk.
+// `observer`, if set, sees every frame once (its time goes to observer_seconds, not fuse_seconds).
 // Throws mrf3d::Error on an empty mesh.
 HangingReconstruction reconstruct_hanging_garment(const TriangleMesh& garment_mesh,
                                                   const HangingCaptureOptions& options,
-                                                  const std::function<void()>& progress = {});
+                                                  const std::function<void()>& progress = {},
+                                                  const HangingFrameObserver& observer = {});
 
 // Reconstructs a capture folder (sensor/capture_folder.h layout) taken with the rig `options`; `max_frames` > 0
 // keeps only the first frames. Throws mrf3d::InputError naming the folder when it holds no frame or its
