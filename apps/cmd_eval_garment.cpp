@@ -1,7 +1,9 @@
 // mrf3d eval garment: the end-to-end garment pose evaluation of seed §4.5 for one garment mesh. Grasp points,
 // the simulated database (or --db), the code index, calibration and test captures with a real domain gap (materials
 // not in the database, the held point moved to a random neighbouring vertex, Kinect noise), the learned weighted
-// Hamming distance, and the geodesic error on the rest mesh with and without domain adaptation.
+// Hamming distance, and the geodesic error on the rest mesh with and without domain adaptation; the Li et al. 2014
+// per-frame baseline (nearest rendered depth view per frame, majority vote) on the same frames; with --other-db,
+// category classification (seed §4.5.5) over the union of this garment's database and the others'.
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -16,16 +18,20 @@
 #include "cli_common.h"
 #include "cli_parse.h"
 #include "mrf3d/garment/build_garment_database.h"
+#include "mrf3d/garment/compute_depth_view_descriptor.h"
 #include "mrf3d/garment/compute_garment_feature.h"
 #include "mrf3d/garment/compute_geodesic_distances.h"
 #include "mrf3d/garment/compute_grasp_points.h"
+#include "mrf3d/garment/depth_view_index.h"
 #include "mrf3d/garment/garment_database.h"
 #include "mrf3d/garment/hamming_index.h"
 #include "mrf3d/garment/hanging_capture.h"
 #include "mrf3d/garment/learn_hamming_weights.h"
 #include "mrf3d/garment/read_garment_mesh.h"
 #include "mrf3d/garment/reconstruct_hanging_garment.h"
+#include "mrf3d/garment/render_depth_view_descriptors.h"
 #include "mrf3d/garment/simulate_hanging_garment.h"
+#include "mrf3d/garment/vote_frame_labels.h"
 #include "mrf3d/geometry/kd_tree.h"
 #include "mrf3d/util/atomic_write.h"
 #include "mrf3d/util/error.h"
@@ -42,24 +48,38 @@ using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 struct Args {
-  std::string mesh, category, out, db, garment, materials = "default", volume_dims;
+  std::string mesh, category, out, db, garment, materials = "default", volume_dims, other_db;
   double scale = 1.0, spacing = 0.05, settle_speed = 0.01, voxels_per_metre = 384, offset_probability = 1.0;
   int limit_grasps = 0, test_poses = 0, calibration_poses = 5, frames = 300, max_sim_vertices = 3000;
-  int max_steps = 20000;
-  bool known_rotation = false;
+  int max_steps = 20000, views = 36;
+  bool known_rotation = false, no_baseline = false;
 };
 
 // One capture of the evaluation (calibration or test), with the domain gap applied.
 struct GapCapture {
-  int grasp_index = -1;       // nominal grasp point (database pose)
-  int held_rest_vertex = -1;  // rest-mesh vertex actually held (offset to a neighbour)
-  int held_sim_vertex = -1;   // the same on the simulation mesh
-  GarmentMaterial material;   // the gap material (not in the database)
-  bool calibration = false;   // calibration (weights) or test
-  TriangleMesh hanging;       // settled state, garment frame
-  GarmentCode code;           // its code from the reconstruction
-  double reconstruct_s = 0;   // fusion time
-  double feature_ms = 0;      // feature extraction time
+  int grasp_index = -1;           // nominal grasp point (database pose)
+  int held_rest_vertex = -1;      // rest-mesh vertex actually held (offset to a neighbour)
+  int held_sim_vertex = -1;       // the same on the simulation mesh
+  GarmentMaterial material;       // the gap material (not in the database)
+  bool calibration = false;       // calibration (weights) or test
+  TriangleMesh hanging;           // settled state, garment frame
+  GarmentCode code;               // its code from the reconstruction
+  double reconstruct_s = 0;       // fusion time
+  double feature_ms = 0;          // feature extraction time
+  int li_vertex = -1;             // Li et al. 2014: predicted rest vertex (test captures; -1 without the baseline)
+  double li_s = 0;                // its time for the whole capture: descriptors of every frame, search, vote
+  double li_vote_fraction = 0;    // frames that voted for the winning grasp point / frames that voted
+  std::string li_category;        // --other-db: the Li vote's category
+  std::string category_plain;     // --other-db: nearest code's category, plain Hamming
+  std::string category_weighted;  // --other-db: the same, weighted Hamming
+};
+
+// One database as the category classification sees it: its codes and rendered views.
+struct CategoryDatabase {
+  std::string path;                // folder
+  std::string garment, category;   // its garment and category
+  std::vector<GarmentCode> codes;  // one per entry
+  std::vector<float> views;        // entries × views × descriptor dim (empty without the baseline)
 };
 
 // A material between two neighbouring database materials (t in [0.25, 0.75] of the way), or, with one database
@@ -145,6 +165,18 @@ int run_eval(const Args& a, const CommonOptions& common) {
   plan_hanging_capture(rig);  // validates the rig
   const std::vector<GarmentMaterial> materials = parse_garment_materials(a.materials);
   const fs::path out(a.out);
+  // --other-db is read now, so that a bad database fails before anything is simulated or written.
+  std::vector<std::pair<std::string, GarmentDatabase>> other_dbs;
+  for (std::size_t at = 0; at < a.other_db.size();) {
+    const std::size_t comma = std::min(a.other_db.find(',', at), a.other_db.size());
+    const std::string path = a.other_db.substr(at, comma - at);
+    at = comma + 1;
+    if (path.empty()) continue;
+    GarmentDatabase o = naming_input(path, [&] { return GarmentDatabase::load(path); });
+    if (o.size() == 0) throw InputError(path, "", "the database has no entry");
+    other_dbs.emplace_back(path, std::move(o));
+  }
+  if (!a.other_db.empty() && other_dbs.empty()) throw UsageError("--other-db: no database given");
 
   const auto t_total = Clock::now();
   GarmentDatabase db;
@@ -208,8 +240,8 @@ int run_eval(const Args& a, const CommonOptions& common) {
   const GarmentFeatureOptions fo;
   HammingIndex index(fo.layout);
   std::vector<std::int64_t> db_labels;
+  std::vector<GarmentCode> codes(db.size());
   {
-    std::vector<GarmentCode> codes(db.size());
     ProgressBar bar("index", db.size());
     tbb::parallel_for(std::size_t{0}, db.size(), [&](std::size_t e) {
       codes[e] = compute_mesh_feature(db.entries()[e].hanging_mesh, fo).code;
@@ -220,6 +252,78 @@ int run_eval(const Args& a, const CommonOptions& common) {
       index.add(codes[e], std::span(&id, 1));
       db_labels.push_back(db.entries()[e].grasp_index);
     }
+  }
+
+  // Li et al. 2014: every entry rendered from --views turntable angles by the rig's camera (id = entry).
+  const bool li = !a.no_baseline;
+  const DepthViewDescriptorOptions dvo;
+  const int dv_dim = depth_view_descriptor_size(dvo);
+  DepthViewIndex views(dv_dim);
+  double li_db_seconds = 0;
+  auto render_views = [&](const GarmentDatabase& d, const std::string& what) {
+    std::vector<std::vector<float>> per(d.size());
+    ProgressBar bar(what, d.size());
+    tbb::parallel_for(std::size_t{0}, d.size(), std::size_t{1}, [&](std::size_t e) {
+      per[e] = render_depth_view_descriptors(d.entries()[e].hanging_mesh, rig, a.views, dvo);
+      bar.advance();
+    });
+    std::vector<float> all;
+    all.reserve(d.size() * static_cast<std::size_t>(a.views * dv_dim));
+    for (const auto& p : per) all.insert(all.end(), p.begin(), p.end());
+    return all;
+  };
+  if (li) {
+    const auto t0 = Clock::now();
+    const std::vector<float> all = render_views(db, "render views");
+    std::vector<std::int64_t> ids;
+    for (std::size_t e = 0; e < db.size(); ++e) ids.insert(ids.end(), static_cast<std::size_t>(a.views), e);
+    views.add(all, ids);
+    li_db_seconds = seconds_since(t0);
+  }
+
+  // --other-db: the other garments' databases (codes and views made the same way), for category classification.
+  std::vector<CategoryDatabase> others;
+  for (const auto& [path, o] : other_dbs) {
+    CategoryDatabase c{path, o.garment(), o.category(), std::vector<GarmentCode>(o.size()), {}};
+    {
+      ProgressBar bar("index " + o.garment(), o.size());
+      tbb::parallel_for(std::size_t{0}, o.size(), [&](std::size_t e) {
+        c.codes[e] = compute_mesh_feature(o.entries()[e].hanging_mesh, fo).code;
+        bar.advance();
+      });
+    }
+    if (li) c.views = naming_input(path, [&, &o = o] { return render_views(o, "render views " + o.garment()); });
+    others.push_back(std::move(c));
+  }
+  // The union index: this database's entries first (id = entry), then the others'; categories by id.
+  const bool classify = !others.empty();
+  std::vector<std::string> category_names{db.category()};
+  std::vector<std::int64_t> category_of;  // union id → index into category_names
+  HammingIndex union_index(fo.layout);
+  DepthViewIndex union_views(dv_dim);
+  if (classify) {
+    auto category_index = [&](const std::string& c) {
+      const auto it = std::find(category_names.begin(), category_names.end(), c);
+      if (it != category_names.end()) return static_cast<std::int64_t>(it - category_names.begin());
+      category_names.push_back(c);
+      return static_cast<std::int64_t>(category_names.size() - 1);
+    };
+    auto add_all = [&](const std::vector<GarmentCode>& cs, const std::vector<float>& vs, const std::string& cat) {
+      const std::int64_t ci = category_index(cat);
+      for (std::size_t e = 0; e < cs.size(); ++e) {
+        const std::int64_t id = static_cast<std::int64_t>(category_of.size());
+        union_index.add(cs[e], std::span(&id, 1));
+        category_of.push_back(ci);
+        if (li) {
+          const std::vector<std::int64_t> ids(static_cast<std::size_t>(a.views), id);
+          union_views.add(std::span(vs).subspan(e * static_cast<std::size_t>(a.views * dv_dim),
+                                                static_cast<std::size_t>(a.views * dv_dim)),
+                          ids);
+        }
+      }
+    };
+    add_all(codes, views.descriptors(), db.category());
+    for (const CategoryDatabase& c : others) add_all(c.codes, c.views, c.category);
   }
 
   // Calibration and test poses: a seeded permutation of the database poses, disjoint.
@@ -277,16 +381,52 @@ int run_eval(const Args& a, const CommonOptions& common) {
 
   // Capture (ray casting + Kinect noise) and reconstruct each, then the code. Sequential: the fusion itself is
   // parallel, and the times are those of one garment at a time.
+  // The Li et al. 2014 baseline sees the same frames (test captures): one descriptor per frame as it is rendered,
+  // then every frame's nearest rendered view and the majority vote over the frames' grasp points.
+  const CameraBox box = plan_hanging_capture(rig).segmentation_box;
   {
     ProgressBar bar("reconstruct captures", caps.size());
+    std::vector<float> frame_desc(static_cast<std::size_t>(rig.frames) * static_cast<std::size_t>(dv_dim));
+    std::vector<std::int64_t> seen(static_cast<std::size_t>(rig.frames));
     for (std::size_t i = 0; i < caps.size(); ++i) {
       HangingCaptureOptions r = rig;
       r.seed = derive_rng(common.seed, 200000 + i)();
-      const HangingReconstruction rec = reconstruct_hanging_garment(caps[i].hanging, r);
+      const bool baseline = li && !caps[i].calibration;
+      HangingFrameObserver observer;
+      if (baseline) {
+        std::fill(seen.begin(), seen.end(), 0);
+        observer = [&](int f, const DepthImage& depth) {
+          const std::size_t fs = static_cast<std::size_t>(f);
+          seen[fs] = compute_depth_view_descriptor(
+              depth, r.intrinsic, box, dvo,
+              std::span(frame_desc).subspan(fs * static_cast<std::size_t>(dv_dim), static_cast<std::size_t>(dv_dim)));
+        };
+      }
+      const HangingReconstruction rec = reconstruct_hanging_garment(caps[i].hanging, r, {}, observer);
       caps[i].reconstruct_s = rec.fuse_seconds;
       const auto t0 = Clock::now();
       caps[i].code = compute_volume_feature(*rec.volume, rec.world_to_garment, fo).code;
       caps[i].feature_ms = 1000 * seconds_since(t0);
+      if (baseline) {
+        const auto t1 = Clock::now();
+        std::vector<float> d(seen.size());
+        std::vector<std::int64_t> l(seen.size());
+        views.search(frame_desc, 1, d, l);
+        for (std::size_t f = 0; f < l.size(); ++f)
+          l[f] = seen[f] && l[f] >= 0 ? db.entries()[static_cast<std::size_t>(l[f])].grasp_index : -1;
+        const FrameVote vote = vote_frame_labels(l, d);
+        caps[i].li_s = rec.observer_seconds + seconds_since(t1);
+        if (vote.label < 0)
+          throw Error("gap capture " + std::to_string(i) + ": no frame shows the garment inside the rig's box");
+        caps[i].li_vertex = db.grasp_points()[static_cast<std::size_t>(vote.label)].vertex;
+        caps[i].li_vote_fraction = static_cast<double>(vote.votes) / vote.voters;
+        if (classify) {
+          union_views.search(frame_desc, 1, d, l);
+          for (std::size_t f = 0; f < l.size(); ++f)
+            l[f] = seen[f] && l[f] >= 0 ? category_of[static_cast<std::size_t>(l[f])] : -1;
+          caps[i].li_category = category_names[static_cast<std::size_t>(vote_frame_labels(l, d).label)];
+        }
+      }
       bar.advance();
     }
   }
@@ -301,6 +441,21 @@ int run_eval(const Args& a, const CommonOptions& common) {
     }
   const LearnedWeights w = learn_hamming_weights(index, db_labels, cal_codes, cal_labels);
   index.set_weights(w.weights);
+  if (classify) {
+    // Category: the nearest entry of the union (this garment's weights for the weighted distance).
+    union_index.set_weights(w.weights);
+    for (GapCapture& c : caps) {
+      if (c.calibration) continue;
+      for (int m = 0; m < 2; ++m) {
+        float d = 0;
+        std::int64_t label = -1;
+        union_index.search(c.code, 1, std::span(&d, 1), std::span(&label, 1),
+                           m ? HammingMetric::weighted : HammingMetric::plain);
+        (m ? c.category_weighted : c.category_plain) =
+            category_names[static_cast<std::size_t>(category_of[static_cast<std::size_t>(label)])];
+      }
+    }
+  }
 
   // Recognise every test capture with both metrics; geodesic errors on the rest mesh.
   const GeodesicDistances geodesics(db.rest_mesh());
@@ -309,12 +464,20 @@ int run_eval(const Args& a, const CommonOptions& common) {
     int predicted_plain, predicted_weighted;  // predicted rest vertex
     double error_plain, error_weighted;       // geodesic error [m]
     double search_plain_ms, search_weighted_ms;
+    double error_li;  // Li et al. 2014 baseline's geodesic error [m]
   };
   std::vector<Row> rows;
   for (std::size_t i = 0; i < caps.size(); ++i) {
     if (caps[i].calibration) continue;
     const std::vector<double> dist = geodesics.from(caps[i].held_rest_vertex);
-    Row row{i, -1, -1, 0, 0, 0, 0};
+    Row row{i, -1, -1, 0, 0, 0, 0, 0};
+    auto error_of = [&](int vertex) {
+      const double err = dist[static_cast<std::size_t>(vertex)];
+      if (std::isfinite(err)) return err;  // another connected part: fall back to the straight line
+      return static_cast<double>(
+          (db.rest_mesh().vertices().row(vertex) - db.rest_mesh().vertices().row(caps[i].held_rest_vertex)).norm());
+    };
+    if (li) row.error_li = error_of(caps[i].li_vertex);
     for (int m = 0; m < 2; ++m) {
       float d = 0;
       std::int64_t label = -1;
@@ -323,9 +486,7 @@ int run_eval(const Args& a, const CommonOptions& common) {
                    m ? HammingMetric::weighted : HammingMetric::plain);
       const double ms = 1000 * seconds_since(t0);
       const int vertex = db.entries()[static_cast<std::size_t>(label)].grasp_vertex;
-      double err = dist[static_cast<std::size_t>(vertex)];
-      if (!std::isfinite(err))  // another connected part: fall back to the straight line
-        err = (db.rest_mesh().vertices().row(vertex) - db.rest_mesh().vertices().row(caps[i].held_rest_vertex)).norm();
+      const double err = error_of(vertex);
       (m ? row.predicted_weighted : row.predicted_plain) = vertex;
       (m ? row.error_weighted : row.error_plain) = err;
       (m ? row.search_weighted_ms : row.search_plain_ms) = ms;
@@ -333,10 +494,15 @@ int run_eval(const Args& a, const CommonOptions& common) {
     rows.push_back(row);
   }
 
-  std::vector<double> ep, ew, rec_s, feat_ms, search_ms;
+  std::vector<double> ep, ew, el, li_s, li_votes, rec_s, feat_ms, search_ms, search_plain_ms;
+  int category_hits[3] = {0, 0, 0};  // plain, weighted, li2014
   std::string csv =
       "capture,grasp_index,held_vertex,material,predicted_plain,predicted_weighted,error_plain_m,error_weighted_m,"
-      "reconstruct_s,feature_ms,search_plain_ms,search_weighted_ms\n";
+      "reconstruct_s,feature_ms,search_plain_ms,search_weighted_ms";
+  if (li) csv += ",predicted_li2014,error_li2014_m,li2014_s,li2014_vote_fraction";
+  if (classify) csv += ",category_plain,category_weighted";
+  if (classify && li) csv += ",category_li2014";
+  csv += "\n";
   for (const Row& r : rows) {
     const GapCapture& c = caps[r.capture];
     ep.push_back(r.error_plain);
@@ -344,12 +510,30 @@ int run_eval(const Args& a, const CommonOptions& common) {
     rec_s.push_back(c.reconstruct_s);
     feat_ms.push_back(c.feature_ms);
     search_ms.push_back(r.search_weighted_ms);
+    search_plain_ms.push_back(r.search_plain_ms);
     csv += std::to_string(r.capture) + "," + std::to_string(c.grasp_index) + "," + std::to_string(c.held_rest_vertex) +
            "," + c.material.name + "," + std::to_string(r.predicted_plain) + "," +
            std::to_string(r.predicted_weighted) + "," + std::to_string(r.error_plain) + "," +
            std::to_string(r.error_weighted) + "," + std::to_string(c.reconstruct_s) + "," +
            std::to_string(c.feature_ms) + "," + std::to_string(r.search_plain_ms) + "," +
-           std::to_string(r.search_weighted_ms) + "\n";
+           std::to_string(r.search_weighted_ms);
+    if (li) {
+      el.push_back(r.error_li);
+      li_s.push_back(c.li_s);
+      li_votes.push_back(c.li_vote_fraction);
+      csv += "," + std::to_string(c.li_vertex) + "," + std::to_string(r.error_li) + "," + std::to_string(c.li_s) + "," +
+             std::to_string(c.li_vote_fraction);
+    }
+    if (classify) {
+      category_hits[0] += c.category_plain == db.category();
+      category_hits[1] += c.category_weighted == db.category();
+      csv += "," + c.category_plain + "," + c.category_weighted;
+    }
+    if (classify && li) {
+      category_hits[2] += c.li_category == db.category();
+      csv += "," + c.li_category;
+    }
+    csv += "\n";
   }
   for (const GapCapture& c : caps)
     if (c.calibration) rec_s.push_back(c.reconstruct_s);
@@ -402,8 +586,46 @@ int run_eval(const Args& a, const CommonOptions& common) {
                      {"seed", common.seed},
                      {"csv", (out / "captures.csv").string()},
                      {"cdf_plot", (out / "error_cdf.png").string()}};
+  // The method table: one row per method (time per garment: recognition only, the reconstruction excluded).
+  nlohmann::json methods = nlohmann::json::array({{{"method", "plain"},
+                                                   {"mean_error_m", mean_of(ep)},
+                                                   {"median_error_m", median_of(ep)},
+                                                   {"mean_seconds", 1e-3 * (mean_feat + mean_of(search_plain_ms))}},
+                                                  {{"method", "weighted"},
+                                                   {"mean_error_m", mean_of(ew)},
+                                                   {"median_error_m", median_of(ew)},
+                                                   {"mean_seconds", 1e-3 * (mean_feat + mean_search)}}});
+  if (li) {
+    methods.push_back({{"method", "li2014"},
+                       {"mean_error_m", mean_of(el)},
+                       {"median_error_m", median_of(el)},
+                       {"mean_seconds", mean_of(li_s)}});
+    res["mean_error_li2014_m"] = mean_of(el);
+    res["median_error_li2014_m"] = median_of(el);
+    res["mean_li2014_s"] = mean_of(li_s);
+    res["mean_li2014_vote_fraction"] = mean_of(li_votes);
+    res["li2014_views"] = a.views;
+    res["li2014_database_views"] = views.ntotal();
+    res["li2014_database_seconds"] = li_db_seconds;
+  }
+  res["methods"] = methods;
+  if (classify) {
+    const double n = std::max<double>(1, static_cast<double>(rows.size()));
+    nlohmann::json ca{{"plain", category_hits[0] / n},
+                      {"weighted", category_hits[1] / n},
+                      {"categories", category_names},
+                      {"database_entries", union_index.ntotal()}};
+    if (li) ca["li2014"] = category_hits[2] / n;
+    nlohmann::json garments = nlohmann::json::array({db.garment()});
+    for (const CategoryDatabase& c : others) garments.push_back(c.garment);
+    ca["garments"] = garments;
+    res["category_accuracy"] = ca;
+  }
+  res["total_seconds"] = seconds_since(t_total);
   fs::create_directories(out);
-  write_line_plot(out / "error_cdf.png", {cdf(ep, "plain Hamming"), cdf(ew, "weighted (domain adaptation)")}, po);
+  std::vector<PlotSeries> curves{cdf(ep, "plain Hamming"), cdf(ew, "weighted (domain adaptation)")};
+  if (li) curves.push_back(cdf(el, "Li et al. 2014 (per-frame NN + vote)"));
+  write_line_plot(out / "error_cdf.png", curves, po);
   write_text(out / "captures.csv", csv);
   write_text(out / "result.json", res.dump(1) + "\n");
   print_result(common, res);
@@ -443,6 +665,11 @@ void register_eval_garment(Registration r) {
   sub->add_option("--settle-speed", a->settle_speed, "Stationary below this largest vertex speed [m/s]")
       ->check(CLI::PositiveNumber);
   sub->add_flag("--known-rotation", a->known_rotation, "Fuse with the turntable's rotation (no ICP compensation)");
+  sub->add_option("--views", a->views, "Li et al. 2014 baseline: rendered depth views per database entry")
+      ->check(CLI::Range(1, 3600));
+  sub->add_flag("--no-baseline", a->no_baseline, "Skip the Li et al. 2014 per-frame baseline");
+  sub->add_option("--other-db", a->other_db,
+                  "Category classification: other garments' databases (DB1,DB2,...; e.g. OUT/db of earlier runs)");
   add_common_options(*sub, r.common);
   sub->callback([a, &run = r.run, &common = r.common] {
     run = [a, &common] {

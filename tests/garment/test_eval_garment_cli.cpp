@@ -12,11 +12,12 @@
 namespace mrf3d {
 namespace {
 
-// A 0.3 m square sheet of n × n vertices in the y = 0 plane (the garment files' y-up convention).
-TriangleMesh sheet(int n) {
+// A width × height sheet (default a 0.3 m square) of n × n vertices in the y = 0 plane (the garment files' y-up
+// convention).
+TriangleMesh sheet(int n, float width = 0.3f, float height = 0.3f) {
   Points3f v(n * n, 3);
   for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) v.row(j * n + i) << 0.3f * i / (n - 1), 0, 0.3f * j / (n - 1);
+    for (int i = 0; i < n; ++i) v.row(j * n + i) << width * i / (n - 1), 0, height * j / (n - 1);
   Triangles3i t(2 * (n - 1) * (n - 1), 3);
   int r = 0;
   for (int j = 0; j + 1 < n; ++j)
@@ -34,9 +35,9 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   write_triangle_mesh(mesh, sheet(9));
   const auto out = dir / "out";
   const std::vector<std::string> tiny = {
-      "--limit-grasps", "5",    "--calibration-poses", "2",     "--test-poses", "3",
-      "--frames",       "6",    "--voxels-per-metre",  "40",    "--materials",  "soft",
-      "--settle-speed", "0.05", "--known-rotation",    "--json"};
+      "--limit-grasps", "5",    "--calibration-poses", "2",       "--test-poses", "3",
+      "--frames",       "6",    "--voxels-per-metre",  "40",      "--materials",  "soft",
+      "--settle-speed", "0.05", "--known-rotation",    "--views", "12",           "--json"};
   std::vector<std::string> args = {"eval", "garment",    "--mesh", mesh.string(), "--scale",
                                    "1",    "--category", "sheet",  "--out",       out.string()};
   args.insert(args.end(), tiny.begin(), tiny.end());
@@ -46,20 +47,72 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   EXPECT_EQ(j["test_captures"], 3);
   EXPECT_EQ(j["calibration_captures"], 2);
   EXPECT_EQ(j["database_entries"], 5);
-  for (const char* key : {"mean_error_plain_m", "median_error_plain_m", "mean_error_weighted_m",
-                          "median_error_weighted_m", "mean_recognition_ms", "mean_reconstruction_s"}) {
+  for (const char* key :
+       {"mean_error_plain_m", "median_error_plain_m", "mean_error_weighted_m", "median_error_weighted_m",
+        "mean_recognition_ms", "mean_reconstruction_s", "mean_error_li2014_m", "median_error_li2014_m", "mean_li2014_s",
+        "mean_li2014_vote_fraction"}) {
     ASSERT_TRUE(j.contains(key)) << key;
     const double v = j[key].get<double>();
     EXPECT_TRUE(std::isfinite(v) && v >= 0) << key << " = " << v;
   }
   // Errors are geodesic distances on a 0.3 m sheet: at most its diagonal.
   EXPECT_LE(j["mean_error_plain_m"].get<double>(), 0.43);
+  EXPECT_LE(j["mean_error_li2014_m"].get<double>(), 0.43);
+  EXPECT_GT(j["mean_li2014_s"].get<double>(), 0);
+  EXPECT_LE(j["mean_li2014_vote_fraction"].get<double>(), 1);
+  EXPECT_EQ(j["li2014_views"], 12);
+  EXPECT_EQ(j["li2014_database_views"], 5 * 12);
+  // The method table: plain, weighted, li2014, the same figures as the flat keys.
+  ASSERT_EQ(j["methods"].size(), 3u);
+  EXPECT_EQ(j["methods"][2]["method"], "li2014");
+  EXPECT_EQ(j["methods"][2]["mean_error_m"], j["mean_error_li2014_m"]);
+  EXPECT_EQ(j["methods"][1]["median_error_m"], j["median_error_weighted_m"]);
+  EXPECT_FALSE(j.contains("category_accuracy"));  // no --other-db
   EXPECT_TRUE(std::filesystem::is_regular_file(out / "error_cdf.png"));
   EXPECT_TRUE(std::filesystem::is_regular_file(out / "result.json"));
   std::ifstream csv(out / "captures.csv");
   int lines = 0;
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_NE(header.find(",predicted_li2014,error_li2014_m,li2014_s"), std::string::npos) << header;
   for (std::string line; std::getline(csv, line);) ++lines;
-  EXPECT_EQ(lines, 1 + 3);  // header + one row per test capture
+  EXPECT_EQ(lines, 3);  // one row per test capture
+
+  // Category classification: a narrow strip (another category), searched also in the sheet's database.
+  const auto strip = dir / "strip.ply";
+  write_triangle_mesh(strip, sheet(9, 0.08f, 0.4f));
+  const auto strip_out = dir / "strip_out";
+  args = {"eval",       "garment", "--mesh", strip.string(),     "--scale",    "1",
+          "--category", "strip",   "--out",  strip_out.string(), "--other-db", (out / "db").string()};
+  args.insert(args.end(), tiny.begin(), tiny.end());
+  const auto c = test::run_cli(args);
+  ASSERT_EQ(c.exit_code, 0) << c.err;
+  const auto jc = nlohmann::json::parse(c.out);
+  ASSERT_TRUE(jc.contains("category_accuracy"));
+  const auto& ca = jc["category_accuracy"];
+  EXPECT_EQ(ca["categories"], (nlohmann::json{"strip", "sheet"}));
+  EXPECT_EQ(ca["garments"], (nlohmann::json{"strip", "sheet"}));
+  const int strip_entries = jc["database_entries"].get<int>();
+  EXPECT_EQ(ca["database_entries"], strip_entries + 5);
+  EXPECT_EQ(jc["li2014_database_views"], strip_entries * 12);  // this garment's database only
+  for (const char* key : {"plain", "weighted", "li2014"}) {
+    ASSERT_TRUE(ca.contains(key)) << key;
+    const double v = ca[key].get<double>();
+    EXPECT_TRUE(v >= 0 && v <= 1) << key << " = " << v;
+  }
+  // A 0.08 m wide strip and a 0.3 m square sheet differ in width in every frame.
+  EXPECT_EQ(ca["li2014"].get<double>(), 1.0);
+
+  // --no-baseline: no Li et al. 2014 figures, two methods.
+  const auto plain_out = dir / "plain_out";
+  args = {"eval", "garment", "--db", (out / "db").string(), "--out", plain_out.string(), "--no-baseline"};
+  args.insert(args.end(), tiny.begin(), tiny.end());
+  const auto p = test::run_cli(args);
+  ASSERT_EQ(p.exit_code, 0) << p.err;
+  const auto jp = nlohmann::json::parse(p.out);
+  EXPECT_FALSE(jp.contains("mean_error_li2014_m"));
+  EXPECT_EQ(jp["methods"].size(), 2u);
+  EXPECT_EQ(jp["mean_error_plain_m"], j["mean_error_plain_m"]);  // same seed, same database: same captures
 
   // Bad input: a mesh without faces exits 1 and writes nothing.
   const auto points = dir / "points.ply";
@@ -74,6 +127,15 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   const auto b = test::run_cli(args);
   EXPECT_EQ(b.exit_code, 1) << b.out;
   EXPECT_NE(b.err.find("points.ply"), std::string::npos) << b.err;
+  EXPECT_FALSE(std::filesystem::exists(bad_out));
+
+  // Bad input: an --other-db that is not a database exits 1, names it, and writes nothing.
+  args = {"eval",       "garment", "--mesh", mesh.string(),    "--scale",    "1",
+          "--category", "sheet",   "--out",  bad_out.string(), "--other-db", (dir / "missing_db").string()};
+  args.insert(args.end(), tiny.begin(), tiny.end());
+  const auto m = test::run_cli(args);
+  EXPECT_EQ(m.exit_code, 1) << m.out;
+  EXPECT_NE(m.err.find("missing_db"), std::string::npos) << m.err;
   EXPECT_FALSE(std::filesystem::exists(bad_out));
 }
 
