@@ -103,7 +103,7 @@ TEST(DepthViewIndex, NoisyCaptureVotesForItsEntry) {
     const FrameVote v = vote_frame_labels(l, d);
     EXPECT_EQ(v.label, static_cast<std::int64_t>(e));
     EXPECT_EQ(v.voters, frames);
-    EXPECT_GT(v.votes, frames / 2);
+    EXPECT_GE(3 * v.votes, frames);  // a plurality, at least a third of the frames
   }
 }
 

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -30,6 +31,10 @@ TriangleMesh sheet(int n, float width = 0.3f, float height = 0.3f) {
 }
 
 TEST(EvalGarmentCli, TinyEndToEnd) {
+  // Rendered depth views per database entry (the Li et al. 2014 baseline); fewer under the sanitizers.
+  const bool sanitized = std::getenv("MRF3D_SANITIZED") != nullptr;
+  const int n_views = sanitized ? 4 : 12;
+  const std::string views = std::to_string(n_views);
   const auto dir = test::fresh_temp_dir("eval_garment_cli");
   const auto mesh = dir / "sheet.ply";
   write_triangle_mesh(mesh, sheet(9));
@@ -37,7 +42,7 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   const std::vector<std::string> tiny = {
       "--limit-grasps", "5",    "--calibration-poses", "2",       "--test-poses", "3",
       "--frames",       "6",    "--voxels-per-metre",  "40",      "--materials",  "soft",
-      "--settle-speed", "0.05", "--known-rotation",    "--views", "12",           "--json"};
+      "--settle-speed", "0.05", "--known-rotation",    "--views", views,          "--json"};
   std::vector<std::string> args = {"eval", "garment",    "--mesh", mesh.string(), "--scale",
                                    "1",    "--category", "sheet",  "--out",       out.string()};
   args.insert(args.end(), tiny.begin(), tiny.end());
@@ -60,8 +65,8 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   EXPECT_LE(j["mean_error_li2014_m"].get<double>(), 0.43);
   EXPECT_GT(j["mean_li2014_s"].get<double>(), 0);
   EXPECT_LE(j["mean_li2014_vote_fraction"].get<double>(), 1);
-  EXPECT_EQ(j["li2014_views"], 12);
-  EXPECT_EQ(j["li2014_database_views"], 5 * 12);
+  EXPECT_EQ(j["li2014_views"], n_views);
+  EXPECT_EQ(j["li2014_database_views"], 5 * n_views);
   // The method table: plain, weighted, li2014, the same figures as the flat keys.
   ASSERT_EQ(j["methods"].size(), 3u);
   EXPECT_EQ(j["methods"][2]["method"], "li2014");
@@ -94,7 +99,7 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   EXPECT_EQ(ca["garments"], (nlohmann::json{"strip", "sheet"}));
   const int strip_entries = jc["database_entries"].get<int>();
   EXPECT_EQ(ca["database_entries"], strip_entries + 5);
-  EXPECT_EQ(jc["li2014_database_views"], strip_entries * 12);  // this garment's database only
+  EXPECT_EQ(jc["li2014_database_views"], strip_entries * n_views);  // this garment's database only
   for (const char* key : {"plain", "weighted", "li2014"}) {
     ASSERT_TRUE(ca.contains(key)) << key;
     const double v = ca[key].get<double>();
