@@ -439,7 +439,49 @@ int run_eval(const Args& a, const CommonOptions& common) {
       cal_codes.insert(cal_codes.end(), c.code.begin(), c.code.end());
       cal_labels.push_back(c.grasp_index);
     }
-  const LearnedWeights w = learn_hamming_weights(index, db_labels, cal_codes, cal_labels);
+  const GeodesicDistances geodesics(db.rest_mesh());
+  // Geodesic distance from each calibration capture's held point to every entry's grasp vertex (for the variant
+  // that counts near poses as right answers).
+  std::vector<float> cal_pose_distances;
+  for (const GapCapture& c : caps)
+    if (c.calibration) {
+      const std::vector<double> dist = geodesics.from(c.held_rest_vertex);
+      for (const GarmentDatabaseEntry& e : db.entries()) {
+        const double d = dist[static_cast<std::size_t>(e.grasp_vertex)];
+        cal_pose_distances.push_back(std::isfinite(d) ? static_cast<float>(d) : 1e3f);
+      }
+    }
+  // The domain-adaptation variants compared in the table; the first is the one reported as "weighted".
+  struct Variant {
+    std::string name;             // as printed
+    LearnWeightsOptions options;  // how the weights are learned
+    bool near_poses;              // positives: entries within 5 cm (geodesic) of the held point
+  };
+  std::vector<Variant> variants;
+  {
+    LearnWeightsOptions o;  // default: towards uniform, C by cross-validation, per (layer, ring)
+    variants.push_back({"cv-uniform-cell", o, false});
+    LearnWeightsOptions seed = o;
+    seed.c_grid.clear();
+    seed.C = 10;
+    seed.toward_uniform = false;
+    variants.push_back({"seed-C10-cell", seed, false});
+    LearnWeightsOptions layer = o;
+    layer.tying = WeightTying::layer;
+    variants.push_back({"cv-uniform-layer", layer, false});
+    LearnWeightsOptions ring = o;
+    ring.tying = WeightTying::ring;
+    variants.push_back({"cv-uniform-ring", ring, false});
+    LearnWeightsOptions near = o;
+    near.relevant_radius = 0.05;
+    variants.push_back({"cv-uniform-cell-near5cm", near, true});
+  }
+  std::vector<LearnedWeights> learned;
+  for (const Variant& v : variants)
+    learned.push_back(
+        learn_hamming_weights(index, db_labels, cal_codes, cal_labels, v.options,
+                              v.near_poses ? std::span<const float>(cal_pose_distances) : std::span<const float>()));
+  const LearnedWeights& w = learned.front();
   index.set_weights(w.weights);
   if (classify) {
     // Category: the nearest entry of the union (this garment's weights for the weighted distance).
@@ -458,7 +500,6 @@ int run_eval(const Args& a, const CommonOptions& common) {
   }
 
   // Recognise every test capture with both metrics; geodesic errors on the rest mesh.
-  const GeodesicDistances geodesics(db.rest_mesh());
   struct Row {
     std::size_t capture;
     int predicted_plain, predicted_weighted;  // predicted rest vertex
@@ -492,6 +533,47 @@ int run_eval(const Args& a, const CommonOptions& common) {
       (m ? row.search_weighted_ms : row.search_plain_ms) = ms;
     }
     rows.push_back(row);
+  }
+
+  // Domain-adaptation variants: the test captures' geodesic errors under each variant's weights; and the work of
+  // the pruned search on these real codes (share of entries that needed the full Φ-shift distance).
+  nlohmann::json da = nlohmann::json::array();
+  HammingSearchStats stats_plain, stats_weighted;
+  for (std::size_t v = 0; v < variants.size(); ++v) {
+    HammingIndex vi = index;
+    vi.set_weights(learned[v].weights);
+    std::vector<double> errors;
+    for (std::size_t i = 0; i < caps.size(); ++i) {
+      if (caps[i].calibration) continue;
+      float d = 0;
+      std::int64_t label = -1;
+      HammingSearchStats st;
+      vi.search(caps[i].code, 1, std::span(&d, 1), std::span(&label, 1), HammingMetric::weighted, {}, &st);
+      if (v == 0) {
+        stats_weighted.scanned += st.scanned;
+        stats_weighted.exact += st.exact;
+        vi.search(caps[i].code, 1, std::span(&d, 1), std::span(&label, 1), HammingMetric::plain, {}, &st);
+        stats_plain.scanned += st.scanned;
+        stats_plain.exact += st.exact;
+        vi.search(caps[i].code, 1, std::span(&d, 1), std::span(&label, 1), HammingMetric::weighted);
+      }
+      const int vertex = db.entries()[static_cast<std::size_t>(label)].grasp_vertex;
+      const std::vector<double> dist = geodesics.from(caps[i].held_rest_vertex);
+      double err = dist[static_cast<std::size_t>(vertex)];
+      if (!std::isfinite(err))
+        err = (db.rest_mesh().vertices().row(vertex) - db.rest_mesh().vertices().row(caps[i].held_rest_vertex)).norm();
+      errors.push_back(err);
+    }
+    const LearnedWeights& lw = learned[v];
+    da.push_back({{"variant", variants[v].name},
+                  {"mean_error_m", mean_of(errors)},
+                  {"median_error_m", median_of(errors)},
+                  {"svm_c", lw.C},
+                  {"cv_rank_plain", lw.cv_rank_plain},
+                  {"cv_rank_weighted", lw.cv_rank_weighted},
+                  {"calibration_top1_weighted", lw.top1_weighted},
+                  {"clipped_weights", lw.clipped},
+                  {"svm_pairs", lw.pairs}});
   }
 
   std::vector<double> ep, ew, el, li_s, li_votes, rec_s, feat_ms, search_ms, search_plain_ms;
@@ -609,6 +691,15 @@ int run_eval(const Args& a, const CommonOptions& common) {
     res["li2014_database_seconds"] = li_db_seconds;
   }
   res["methods"] = methods;
+  res["domain_adaptation"] = da;
+  res["svm_c"] = w.C;
+  res["cv_rank_plain"] = w.cv_rank_plain;
+  res["cv_rank_weighted"] = w.cv_rank_weighted;
+  // Pruned search on the real test codes: the share of database entries that got the full Φ-shift distance.
+  res["search_exact_fraction_plain"] =
+      static_cast<double>(stats_plain.exact) / static_cast<double>(std::max<std::int64_t>(stats_plain.scanned, 1));
+  res["search_exact_fraction_weighted"] = static_cast<double>(stats_weighted.exact) /
+                                          static_cast<double>(std::max<std::int64_t>(stats_weighted.scanned, 1));
   if (classify) {
     const double n = std::max<double>(1, static_cast<double>(rows.size()));
     nlohmann::json ca{{"plain", category_hits[0] / n},

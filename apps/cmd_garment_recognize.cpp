@@ -311,7 +311,7 @@ void register_garment_recognize(Registration r) {
           o.c_grid.clear();
         }
         o.toward_uniform = !a->plain_regulariser;
-        o.tie_sectors = !a->untied;
+        o.tying = a->untied ? WeightTying::per_bit : WeightTying::cell_column;
         o.max_negatives = a->max_negatives;
         const LearnedWeights w = learn_hamming_weights(index, db_labels, queries, labels, o);
         index.set_weights(w.weights);

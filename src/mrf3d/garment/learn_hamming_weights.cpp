@@ -19,9 +19,10 @@ namespace {
 
 void quiet(const char*) {}
 
-// Bits of (R_s a ⊕ b) as a dense 0/1 vector of length dims: per bit, or summed over sectors when tied.
+// Bits of (R_s a ⊕ b) as a dense count vector of length dims: per bit (group empty), or summed per group of the
+// cell columns (group[layer·R + ring], the same for every sector).
 void xor_features(const std::uint64_t* a, std::span<const std::uint64_t> b, const GarmentCodeLayout& l, int shift,
-                  bool tie, std::vector<float>& out) {
+                  const std::vector<int>& group, std::vector<float>& out) {
   const int words = l.words(), wps = l.words_per_sector(), off = shift * wps, per_sector = l.bits_per_sector();
   std::fill(out.begin(), out.end(), 0.0f);
   for (int w = 0; w < words; ++w) {
@@ -31,9 +32,28 @@ void xor_features(const std::uint64_t* a, std::span<const std::uint64_t> b, cons
       x &= x - 1;
       const int in_sector = (w % wps) * 64 + bit;  // layer·R + ring
       if (in_sector >= per_sector) continue;
-      out[tie ? static_cast<std::size_t>(in_sector) : static_cast<std::size_t>(w) * 64 + bit] += 1.0f;
+      out[group.empty() ? static_cast<std::size_t>(w) * 64 + bit
+                        : static_cast<std::size_t>(group[static_cast<std::size_t>(in_sector)])] += 1.0f;
     }
   }
+}
+
+// The weight group of each cell column (layer·R + ring) for a tying; empty for one weight per bit.
+std::vector<int> weight_groups(const GarmentCodeLayout& l, WeightTying tying, std::size_t* dims) {
+  std::vector<int> g;
+  if (tying == WeightTying::per_bit) {
+    *dims = static_cast<std::size_t>(l.words()) * 64;
+    return g;
+  }
+  for (int layer = 0; layer < l.layers; ++layer)
+    for (int ring = 0; ring < l.rings; ++ring)
+      g.push_back(tying == WeightTying::cell_column ? layer * l.rings + ring
+                  : tying == WeightTying::layer     ? layer
+                                                    : ring);
+  *dims = static_cast<std::size_t>(tying == WeightTying::cell_column ? l.layers * l.rings
+                                   : tying == WeightTying::layer     ? l.layers
+                                                                     : l.rings);
+  return g;
 }
 
 struct ModelDeleter {
@@ -55,9 +75,9 @@ double top1(const HammingIndex& db, std::span<const std::int64_t> db_labels, std
 // Per calibration query: the XOR features of every database code at its best shift (n × dims) and which codes
 // have the query's pose.
 struct QueryFeatures {
-  std::vector<float> features;  // n × dims
-  std::vector<char> positive;   // n
-  std::vector<int> plain;       // n: plain distance at the best shift
+  std::vector<float> features;        // n × dims
+  std::vector<signed char> positive;  // n: 1 relevant (same pose / near), 0 a negative, −1 neither (ignored)
+  std::vector<int> plain;             // n: plain distance at the best shift
 };
 
 // s of the towards-uniform feature: its value is s·Σ_j d_j, so a uniform part α·1 of w needs only the feature
@@ -76,7 +96,8 @@ std::vector<double> train_weights(const std::vector<QueryFeatures>& qs, const st
     const QueryFeatures& q = qs[j];
     const std::size_t n = q.positive.size();
     std::vector<std::size_t> positives, negatives;
-    for (std::size_t i = 0; i < n; ++i) (q.positive[i] ? positives : negatives).push_back(i);
+    for (std::size_t i = 0; i < n; ++i)
+      if (q.positive[i] >= 0) (q.positive[i] ? positives : negatives).push_back(i);
     if (o.max_negatives > 0 && negatives.size() > static_cast<std::size_t>(o.max_negatives)) {
       std::stable_sort(negatives.begin(), negatives.end(),
                        [&](std::size_t a, std::size_t b) { return q.plain[a] < q.plain[b]; });
@@ -150,10 +171,10 @@ double pose_rank(const QueryFeatures& q, const std::vector<double>& wd, std::siz
     double v = 0;
     for (std::size_t k = 0; k < dims; ++k) v += std::max(wd[k], 0.0) * f[k];  // the clipped weights, as used
     d[i] = v;
-    if (q.positive[i]) best_positive = std::min(best_positive, v);
+    if (q.positive[i] == 1) best_positive = std::min(best_positive, v);
   }
   int rank = 1;
-  for (std::size_t i = 0; i < n; ++i) rank += !q.positive[i] && d[i] < best_positive;
+  for (std::size_t i = 0; i < n; ++i) rank += q.positive[i] == 0 && d[i] < best_positive;
   return rank;
 }
 
@@ -161,7 +182,7 @@ double pose_rank(const QueryFeatures& q, const std::vector<double>& wd, std::siz
 
 LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<const std::int64_t> database_labels,
                                      std::span<const std::uint64_t> queries, std::span<const std::int64_t> query_labels,
-                                     const LearnWeightsOptions& options) {
+                                     const LearnWeightsOptions& options, std::span<const float> pose_distances) {
   const GarmentCodeLayout& l = database.layout();
   const std::size_t w = static_cast<std::size_t>(l.words()), n = static_cast<std::size_t>(database.ntotal());
   if (database_labels.size() != n)
@@ -175,8 +196,14 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
   for (const double c : options.c_grid)
     if (!(c > 0)) throw Error("learn weights: every C of the grid must be positive");
 
-  const bool tie = options.tie_sectors;
-  const std::size_t dims = tie ? static_cast<std::size_t>(l.bits_per_sector()) : w * 64;
+  std::size_t dims = 0;
+  const std::vector<int> group = weight_groups(l, options.tying, &dims);
+  const bool tie = options.tying != WeightTying::per_bit;
+  if (!pose_distances.empty() && pose_distances.size() != query_labels.size() * n)
+    throw Error("learn weights: pose_distances must hold queries × database = " +
+                std::to_string(query_labels.size() * n) + " values");
+  if (!pose_distances.empty() && !(options.relevant_radius > 0))
+    throw Error("learn weights: pose distances need a positive relevant_radius");
   // A search index over the database with ids = slots, for the top-1 figures.
   HammingIndex slots(l);
   {
@@ -201,14 +228,20 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
       const auto best = std::min_element(all_shifts.begin(), all_shifts.end());
       qf.plain[i] = *best;
       qf.positive[i] = database_labels[i] == query_labels[j];
-      xor_features(database.codes().data() + i * w, q, l, static_cast<int>(best - all_shifts.begin()), tie, f);
+      if (!pose_distances.empty()) {  // relevance by distance: near = positive, far = negative, between = ignored
+        const float dist = pose_distances[j * n + i];
+        const double far = options.negative_radius > 0 ? options.negative_radius : 2 * options.relevant_radius;
+        qf.positive[i] = qf.positive[i] || dist <= options.relevant_radius ? 1 : dist > far ? 0 : -1;
+      }
+      xor_features(database.codes().data() + i * w, q, l, static_cast<int>(best - all_shifts.begin()), group, f);
       std::copy(f.begin(), f.end(), qf.features.begin() + static_cast<std::ptrdiff_t>(i * dims));
     }
     const auto positives = std::count(qf.positive.begin(), qf.positive.end(), 1);
+    const auto negatives = std::count(qf.positive.begin(), qf.positive.end(), 0);
     if (positives == 0)
       throw Error("learn weights: calibration query " + std::to_string(j) + " has pose " +
                   std::to_string(query_labels[j]) + ", which no database code has");
-    if (static_cast<std::size_t>(positives) == n)
+    if (negatives == 0)
       throw Error("learn weights: every database code has the pose of calibration query " + std::to_string(j) +
                   "; nothing to rank against");
   }
@@ -258,7 +291,8 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
     for (int layer = 0; layer < l.layers; ++layer)
       for (int ring = 0; ring < l.rings; ++ring) {
         const std::size_t idx = l.weight_index(layer, ring, s);
-        const std::size_t src = tie ? static_cast<std::size_t>(layer * l.rings + ring) : idx;
+        const std::size_t src =
+            tie ? static_cast<std::size_t>(group[static_cast<std::size_t>(layer * l.rings + ring)]) : idx;
         result.weights[idx] = static_cast<float>(wd[src] * scale);
       }
   if (!tie) {  // mean over meaningful bits (padding weights are 0 in wd's sum only if never set)

@@ -19,8 +19,9 @@
 // with the smallest mean rank of the query's own pose wins (ties: the smaller C, closer to the plain distance).
 //
 // Tied sectors (default): the azimuth origin of a capture is arbitrary (where the turntable started), so a weight
-// per absolute sector has no meaning; with tie_sectors the SVM learns one weight per (layer, ring), shared by the
-// Φ sectors (features summed over the sectors), N·R unknowns instead of N·R·Φ.
+// per absolute sector has no meaning; with WeightTying::cell_column the SVM learns one weight per (layer, ring),
+// shared by the Φ sectors (features summed over the sectors), N·R unknowns instead of N·R·Φ; per layer or per ring
+// fewer still (N or R).
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -30,13 +31,23 @@
 
 namespace mrf3d {
 
+// Which bits share one weight (the azimuth origin is arbitrary, so tied modes share over the Φ sectors).
+enum class WeightTying {
+  per_bit,      // one weight per bit (seed)
+  cell_column,  // one per (layer, ring): N·R weights
+  layer,        // one per layer: N weights
+  ring,         // one per ring: R weights
+};
+
 struct LearnWeightsOptions {
   double C = 10;                                        // SVM penalty when c_grid is empty (seed §4.5.3: C = 10)
   std::vector<double> c_grid{0.001, 0.01, 0.1, 1, 10};  // C chosen by cross-validation over the queries (needs ≥ 2)
-  double eps = 1e-4;           // liblinear stopping tolerance (0.01 stops far from the optimum at small C, measured)
-  bool tie_sectors = true;     // one weight per (layer, ring); false: one per bit (seed)
+  double eps = 1e-4;  // liblinear stopping tolerance (0.01 stops far from the optimum at small C, measured)
+  WeightTying tying = WeightTying::cell_column;  // bits sharing a weight
   bool toward_uniform = true;  // regularise w − α·1 instead of w (α free): small C keeps the plain distance
   int max_negatives = 0;       // per query: keep only the hardest negatives under the plain distance (0 = all)
+  double relevant_radius = 0;  // with pose_distances: entries this near the query's pose are positives too
+  double negative_radius = 0;  // with pose_distances: only entries farther are negatives (0 = 2·relevant_radius)
 };
 
 struct LearnedWeights {
@@ -54,10 +65,14 @@ struct LearnedWeights {
 
 // Inputs: `database` (codes; its ids are ignored), `database_labels` (pose of each stored code, in insertion
 // order), `queries` (n × words() words of calibration captures), `query_labels` (their true poses), options.
+// `pose_distances` (optional, queries × database, row-major): distance between each query's true pose and each
+// entry's (e.g. geodesic between grasp points, metres); entries within options.relevant_radius count as right
+// answers too and entries between it and negative_radius are not ranked against (near misses are not errors).
 // Output: the weights and training figures. Throws mrf3d::Error on a size mismatch, an empty set, a query whose
 // pose has no database code or no other pose to rank against, or a liblinear failure.
 LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<const std::int64_t> database_labels,
                                      std::span<const std::uint64_t> queries, std::span<const std::int64_t> query_labels,
-                                     const LearnWeightsOptions& options = {});
+                                     const LearnWeightsOptions& options = {},
+                                     std::span<const float> pose_distances = {});
 
 }  // namespace mrf3d
