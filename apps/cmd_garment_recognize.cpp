@@ -13,6 +13,7 @@
 #include "cli_parse.h"
 #include "mrf3d/garment/compute_garment_feature.h"
 #include "mrf3d/garment/garment_database.h"
+#include "mrf3d/garment/hamming_distance.h"
 #include "mrf3d/garment/hamming_index.h"
 #include "mrf3d/garment/hanging_capture.h"
 #include "mrf3d/garment/learn_hamming_weights.h"
@@ -386,11 +387,33 @@ void register_garment_recognize(Registration r) {
         result["feature_ms"] = c.feature_ms;
         result["search_ms"] = search_ms;
         result["recognition_ms"] = c.feature_ms + search_ms;
+        auto cylinder = [](const GarmentFeature& f) {
+          return nlohmann::json{{"axis_m", {f.axis.x(), f.axis.y()}},
+                                {"top_m", f.top},
+                                {"bottom_m", f.bottom},
+                                {"radius_m", f.radius},
+                                {"inside_cells", f.inside_cells}};
+        };
+        result["query_cylinder"] = cylinder(c.feature);
+        result["matched_cylinder"] = cylinder(compute_mesh_feature(db.entries()[e].hanging_mesh, fo));
         const int predicted_vertex = db.entries()[e].grasp_vertex;
         int true_vertex = c.truth.grasp_vertex;
         if (c.truth.grasp_index >= 0) {
           result["true_grasp_index"] = c.truth.grasp_index;
           result["correct"] = c.truth.grasp_index == db.entries()[e].grasp_index;
+          // The true pose's entries: their distances to the query (why the right answer lost, when it did).
+          nlohmann::json truth_entries = nlohmann::json::array();
+          for (std::size_t t = 0; t < db.size(); ++t) {
+            if (db.entries()[t].grasp_index != c.truth.grasp_index) continue;
+            const GarmentFeature tf = compute_mesh_feature(db.entries()[t].hanging_mesh, fo);
+            const std::span<const std::uint64_t> tc(index.codes().data() + t * static_cast<std::size_t>(index.words()),
+                                                    static_cast<std::size_t>(index.words()));
+            truth_entries.push_back({{"entry", t},
+                                     {"material", db.entries()[t].material.name},
+                                     {"distance", rotation_invariant_hamming(tc, c.feature.code, fo.layout)},
+                                     {"cylinder", cylinder(tf)}});
+          }
+          result["true_entries"] = truth_entries;
           if (true_vertex < 0 && static_cast<std::size_t>(c.truth.grasp_index) < db.grasp_points().size())
             true_vertex = db.grasp_points()[static_cast<std::size_t>(c.truth.grasp_index)].vertex;
         }
