@@ -3,10 +3,12 @@
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 
+#include <algorithm>
+#include <bit>
 #include <chrono>
-#include <ctime>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <numbers>
@@ -153,14 +155,44 @@ int run_garment_bench(const GarmentBenchOptions& o) {
     rig.frames = o.frames;
     rig.known_rotation = o.known_rotation;
     rig.seed = 7;
+    rig.voxels_per_metre = o.voxels_per_metre;  // a 1 × 2 × 2 m volume, as the eval's default
+    const int x = std::max(8, static_cast<int>(std::lround(o.voxels_per_metre)));
+    rig.volume_dims = Eigen::Vector3i(x, 2 * x, 2 * x);
     const auto t0 = Clock::now();
     const double c0 = cpu_seconds();
     const HangingReconstruction r = reconstruct_hanging_garment(shape, rig);
     const double total = seconds_since(t0), total_cpu = cpu_seconds() - c0;
-    const auto t1 = Clock::now();
-    const double c1 = cpu_seconds();
-    const GarmentFeature f = compute_volume_feature(*r.volume, r.world_to_garment);
-    const double feature_ms = 1000 * seconds_since(t1), feature_cpu_ms = 1000 * (cpu_seconds() - c1);
+    // Volume feature: the median wall time and the mean CPU time of feature_reps calls, for the fast path and the
+    // plain reference definition, and whether both give the same feature.
+    auto time_feature = [&](auto&& fn, double& wall_ms, double& cpu_ms, double& min_ms) {
+      GarmentFeature g = fn();  // warm-up
+      std::vector<double> walls;
+      const double c = cpu_seconds();
+      for (int i = 0; i < o.feature_reps; ++i) {
+        const auto t = Clock::now();
+        g = fn();
+        walls.push_back(1000 * seconds_since(t));
+      }
+      cpu_ms = 1000 * (cpu_seconds() - c) / o.feature_reps;
+      std::nth_element(walls.begin(), walls.begin() + walls.size() / 2, walls.end());
+      wall_ms = walls[walls.size() / 2];
+      min_ms = *std::min_element(walls.begin(), walls.end());
+      return g;
+    };
+    double feature_ms = 0, feature_cpu_ms = 0, feature_min_ms = 0, reference_ms = 0, reference_cpu_ms = 0,
+           reference_min_ms = 0, one_ms = 0, one_cpu_ms = 0, one_min_ms = 0;
+    auto fast = [&] { return compute_volume_feature(*r.volume, r.world_to_garment); };
+    const GarmentFeature f = time_feature(fast, feature_ms, feature_cpu_ms, feature_min_ms);
+    {
+      const tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+      time_feature(fast, one_ms, one_cpu_ms, one_min_ms);
+    }
+    const GarmentFeature fr =
+        time_feature([&] { return compute_volume_feature_reference(*r.volume, r.world_to_garment); }, reference_ms,
+                     reference_cpu_ms, reference_min_ms);
+    int differing_bits = 0;
+    for (std::size_t w = 0; w < f.code.size(); ++w) differing_bits += std::popcount(f.code[w] ^ fr.code[w]);
+    const bool same_cylinder = f.axis == fr.axis && f.top == fr.top && f.bottom == fr.bottom && f.radius == fr.radius;
     // Search that code in a database of small_db random codes plus the shape's own direct code.
     HammingIndex index(layout);
     const std::vector<std::uint64_t> codes =
@@ -187,6 +219,15 @@ int run_garment_bench(const GarmentBenchOptions& o) {
                              {"total_seconds", total},
                              {"volume_feature_ms", feature_ms},
                              {"volume_feature_cpu_ms", feature_cpu_ms},
+                             {"volume_feature_min_ms", feature_min_ms},
+                             {"volume_feature_one_thread_ms", one_ms},
+                             {"volume_feature_one_thread_min_ms", one_min_ms},
+                             {"volume_feature_reference_ms", reference_ms},
+                             {"volume_feature_reference_min_ms", reference_min_ms},
+                             {"volume_feature_reference_cpu_ms", reference_cpu_ms},
+                             {"volume_feature_reps", o.feature_reps},
+                             {"fast_vs_reference_differing_bits", differing_bits},
+                             {"fast_vs_reference_same_cylinder", same_cylinder},
                              {"total_cpu_seconds", total_cpu},
                              {"search_ms", search_ms},
                              {"recognition_ms", feature_ms + search_ms},

@@ -11,7 +11,9 @@ struct GarmentBenchOptions {
   int queries = 16;             // queries per scan measurement
   int frames = 300;             // reconstruction frames (0 = skip the reconstruction)
   bool known_rotation = false;  // reconstruct with the turntable's rotation instead of ICP
-  bool json = false;            // print one JSON object
+  double voxels_per_metre = 384;  // TSDF resolution; the volume is 1 × 2 × 2 m (seed §4.5.3: 384; the eval: 128)
+  int feature_reps = 20;          // repetitions of the volume feature timing (median reported)
+  bool json = false;              // print one JSON object
 };
 
 // Runs the benchmark and prints its figures to stdout. Returns the process exit code.

@@ -43,4 +43,10 @@ GarmentFeature compute_mesh_feature(const TriangleMesh& mesh, const GarmentFeatu
 GarmentFeature compute_volume_feature(const TsdfVolume& volume, const Eigen::Matrix4d& world_to_garment,
                                       const GarmentFeatureOptions& options = {});
 
+// The definition compute_volume_feature implements, written the plain way: the cylinder from every point of
+// volume.extract_point_cloud() (all zero crossings, with normals), then the cells through the checked voxel
+// accessors. Same inputs, output (bit for bit) and errors; ~10× slower. For tests and the benchmark only.
+GarmentFeature compute_volume_feature_reference(const TsdfVolume& volume, const Eigen::Matrix4d& world_to_garment,
+                                                const GarmentFeatureOptions& options = {});
+
 }  // namespace mrf3d

@@ -16,6 +16,7 @@
 // carves away stale surfaces; both agree on the voxels near the observed surface.)
 #include <Eigen/Core>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "mrf3d/geometry/image.h"
@@ -74,6 +75,15 @@ class TsdfVolume {
   // mrf3d::Error outside the volume.
   float tsdf(int i, int j, int k) const;
   float weight(int i, int j, int k) const;
+
+  // Raw read-only storage for fast passes (no bounds checks; layout as above, flat index i + nx·(j + ny·k)):
+  // stored tsdf (value = tsdf_data()[n] / kTsdfScale), stored weight (0 = unobserved, weight = w / kWeightUnit),
+  // and the brick mask over brick_dims() bricks of kBrickSize³ voxels (x fastest; 0 = no voxel inside was ever
+  // updated, so every voxel there has weight 0).
+  std::span<const std::int16_t> tsdf_data() const noexcept { return tsdf_; }
+  std::span<const std::uint16_t> weight_data() const noexcept { return weight_; }
+  std::span<const std::uint8_t> brick_mask() const noexcept { return bricks_; }
+  const Eigen::Vector3i& brick_dims() const noexcept { return bricks_dims_; }
 
   static constexpr int kBrickSize = 8;           // edge of the update / skip blocks, in voxels
   static constexpr float kTsdfScale = 32767.0f;  // stored tsdf = round(tsdf · kTsdfScale)
