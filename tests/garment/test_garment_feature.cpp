@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cstdlib>
+#include <filesystem>
 #include <numbers>
 
 #include "garment_shapes.h"
@@ -8,6 +10,7 @@
 #include "mrf3d/garment/hamming_distance.h"
 #include "mrf3d/garment/hamming_index.h"
 #include "mrf3d/garment/hanging_capture.h"
+#include "mrf3d/garment/read_garment_mesh.h"
 #include "mrf3d/garment/reconstruct_hanging_garment.h"
 #include "mrf3d/util/error.h"
 #include "test_data.h"
@@ -77,6 +80,59 @@ TEST(GarmentFeature, ReconstructionAgreesWithTheMesh) {
   EXPECT_LT(d, 4096 / 10) << "volume " << fv.inside_cells << " vs mesh " << fm.inside_cells << " inside cells";
   EXPECT_GT(fv.inside_cells, 0);
   EXPECT_NEAR(fv.radius, fm.radius, 0.03f);
+}
+
+// The fast compute_volume_feature must give the reference definition's feature bit for bit: the same cylinder
+// (top, bottom, axis, radius compared as floats with ==) and the same code.
+void expect_same_as_reference(const TsdfVolume& volume, const Eigen::Matrix4d& world_to_garment, const char* what) {
+  const GarmentFeature fast = compute_volume_feature(volume, world_to_garment);
+  const GarmentFeature ref = compute_volume_feature_reference(volume, world_to_garment);
+  EXPECT_EQ(fast.top, ref.top) << what;
+  EXPECT_EQ(fast.bottom, ref.bottom) << what;
+  EXPECT_EQ(fast.axis.x(), ref.axis.x()) << what;
+  EXPECT_EQ(fast.axis.y(), ref.axis.y()) << what;
+  EXPECT_EQ(fast.radius, ref.radius) << what;
+  EXPECT_EQ(fast.inside_cells, ref.inside_cells) << what;
+  EXPECT_EQ(fast.code, ref.code) << what;
+  EXPECT_GT(ref.inside_cells, 0) << what;  // a real garment, not an empty code
+}
+
+TEST(GarmentFeature, FastVolumeFeatureEqualsTheReferenceDefinition) {
+  // A noisy capture fused with ICP (the eval's pipeline), read with the rig's world → garment map and with that map
+  // turned by an arbitrary tilt (a rotation that mixes every axis, so no shortcut along a volume axis holds).
+  const HangingReconstruction r = reconstruct_hanging_garment(test::synthetic_garments()[3], small_rig(true));
+  ASSERT_TRUE(r.volume);
+  expect_same_as_reference(*r.volume, r.world_to_garment, "synthetic, ICP");
+  Eigen::Matrix4d tilt = Eigen::Matrix4d::Identity();
+  tilt.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  tilt.topRightCorner<3, 1>() = Eigen::Vector3d(0.01, -0.02, 0.03);
+  expect_same_as_reference(*r.volume, tilt * r.world_to_garment, "synthetic, tilted frame");
+
+  // A real garment mesh (SNUG shorts, y up in the file) hung with z up below the origin, captured with noise.
+  const std::filesystem::path file = test::shared_data() / "garments/snug/assets/meshes/shorts.obj";
+  if (!std::filesystem::exists(file)) GTEST_SKIP() << "no " << file;
+  const GarmentMesh g = read_garment_mesh(file, GarmentMeshOptions{});
+  Points3f v(g.mesh.vertices().rows(), 3);
+  v.col(0) = g.mesh.vertices().col(0);
+  v.col(1) = -g.mesh.vertices().col(2);
+  v.col(2) = g.mesh.vertices().col(1);
+  const Eigen::RowVector3f centre = v.colwise().mean();
+  const float top = v.col(2).maxCoeff();
+  for (Eigen::Index i = 0; i < v.rows(); ++i) v.row(i) -= Eigen::RowVector3f(centre.x(), centre.y(), top);
+  HangingCaptureOptions rig = small_rig(true);
+  rig.volume_dims = {128, 128, 128};  // 1 m³: room for the shorts' width
+  const HangingReconstruction rs = reconstruct_hanging_garment(TriangleMesh(v, g.mesh.triangles()), rig);
+  ASSERT_TRUE(rs.volume);
+  expect_same_as_reference(*rs.volume, rs.world_to_garment, "SNUG shorts");
+  expect_same_as_reference(*rs.volume, tilt * rs.world_to_garment, "SNUG shorts, tilted frame");
+}
+
+TEST(GarmentFeature, FastAndReferenceRejectAnEmptyVolume) {
+  TsdfVolumeOptions o;
+  o.dims = {16, 16, 16};
+  const TsdfVolume empty(o);
+  EXPECT_THROW(compute_volume_feature(empty, Eigen::Matrix4d::Identity()), Error);
+  EXPECT_THROW(compute_volume_feature_reference(empty, Eigen::Matrix4d::Identity()), Error);
 }
 
 TEST(GarmentRecognition, NoiseFreeCaptureOfAnEntryFindsThatEntry) {
