@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -40,7 +41,17 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   std::vector<std::string> args = {"eval", "garment",    "--mesh", mesh.string(), "--scale",
                                    "1",    "--category", "sheet",  "--out",       out.string()};
   args.insert(args.end(), tiny.begin(), tiny.end());
+  // The CDF plot is drawn with cairo, whose fontconfig keeps caches that LeakSanitizer reports at exit: suppress
+  // exactly that library for the child process (as tests/restore/test_deblur_cli.cpp does).
+  std::ofstream(dir / "lsan.supp") << "leak:libfontconfig\n";
+  const char* old_lsan = std::getenv("LSAN_OPTIONS");
+  const std::string saved_lsan = old_lsan ? old_lsan : "";
+  setenv("LSAN_OPTIONS", ("suppressions=" + (dir / "lsan.supp").string()).c_str(), 1);
   const auto r = test::run_cli(args);
+  if (old_lsan)
+    setenv("LSAN_OPTIONS", saved_lsan.c_str(), 1);
+  else
+    unsetenv("LSAN_OPTIONS");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["test_captures"], 3);

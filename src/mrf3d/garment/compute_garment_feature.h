@@ -40,12 +40,15 @@ GarmentFeature compute_mesh_feature(const TriangleMesh& mesh, const GarmentFeatu
 
 // Inputs: `volume` a fused TSDF (world frame); `world_to_garment` the rigid map into the garment frame (z up).
 // Output: its feature. Throws mrf3d::Error if the volume holds no surface or an option is out of range.
+// Cost: the surface points (the volume's zero crossings, as extract_point_cloud() finds them) are found only in
+// updated bricks with a vectorised edge test and without normals; voxels are read from the raw arrays; rays skip
+// never-updated bricks. ~2 ms at 128 voxels/m (1 × 2 × 2 m), ~30 ms at the seed's 384 (see mrf3d-bench garment).
 GarmentFeature compute_volume_feature(const TsdfVolume& volume, const Eigen::Matrix4d& world_to_garment,
                                       const GarmentFeatureOptions& options = {});
 
 // The definition compute_volume_feature implements, written the plain way: the cylinder from every point of
 // volume.extract_point_cloud() (all zero crossings, with normals), then the cells through the checked voxel
-// accessors. Same inputs, output (bit for bit) and errors; ~10× slower. For tests and the benchmark only.
+// accessors. Same inputs, output (bit for bit) and errors; 5–10× slower. For tests and the benchmark only.
 GarmentFeature compute_volume_feature_reference(const TsdfVolume& volume, const Eigen::Matrix4d& world_to_garment,
                                                 const GarmentFeatureOptions& options = {});
 
