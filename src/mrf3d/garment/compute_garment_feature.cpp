@@ -123,12 +123,13 @@ namespace {
 // Algorithm 3, lines 6–14 on a TSDF: the bits of `f`'s cells. `observed(i, j, k)` is weight > 0 and `solid(i, j, k)`
 // is tsdf ≤ 0 at an in-volume voxel; the reference passes the checked accessors, the fast path raw array reads
 // (the same tests, so the same bits). A ray samples world + s[n]·dir for the steps s[n] = step, 2·step, … (summed
-// in float) up to `reach`; `skip(world, dir, s, n)` returns the first sample ≥ n that may be blocked, having
-// proven that samples n … (returned − 1) lie inside the volume and unobserved (the reference returns n).
-template <class Observed, class Solid, class Skip>
+// in float) up to `reach`; after sample n (inside the volume at voxel u, not blocking) it goes on at sample
+// `next(world, dir, s, n, u)`: n + 1 in the reference; the fast path jumps over samples it proves to lie inside the
+// volume and unobserved.
+template <class Observed, class Solid, class Next>
 void fill_volume_cells(const TsdfVolumeOptions& vo, const Eigen::Matrix3f& r, const Eigen::Vector3f& t,
                        const GarmentFeatureOptions& options, const Observed& observed, const Solid& solid,
-                       const Skip& skip, GarmentFeature& f) {
+                       const Next& next, GarmentFeature& f) {
   const Eigen::Matrix3f g2w_r = r.transpose();
   const Eigen::Vector3f g2w_t = -(g2w_r * t);
   const float inv_voxel = 1.0f / vo.voxel_size;
@@ -170,11 +171,12 @@ void fill_volume_cells(const TsdfVolumeOptions& vo, const Eigen::Matrix3f& r, co
           for (int kk = 0; kk < rays && inside; ++kk) {
             const Eigen::Vector3f dir = g2w_r * ray_direction(((k0 + kk) % rays + rays) % rays, rays);
             bool blocked = false;
-            for (std::size_t n = skip(world, dir, steps, 0); n < num_steps && !blocked;
-                 n = skip(world, dir, steps, n + 1)) {
+            for (std::size_t n = 0; n < num_steps;) {
               Eigen::Vector3i u;
               if (!voxel_of(world + steps[n] * dir, u)) break;  // left the volume: not blocked
               blocked = observed(u.x(), u.y(), u.z()) && solid(u.x(), u.y(), u.z());
+              if (blocked) break;
+              n = next(world, dir, steps, n, u);
             }
             inside = blocked;
           }
@@ -203,7 +205,9 @@ GarmentFeature compute_volume_feature_reference(const TsdfVolume& volume, const 
   fill_volume_cells(
       volume.options(), r, t, options, [&](int i, int j, int k) { return volume.weight(i, j, k) > 0; },
       [&](int i, int j, int k) { return volume.tsdf(i, j, k) <= 0; },
-      [](const Eigen::Vector3f&, const Eigen::Vector3f&, const std::vector<float>&, std::size_t n) { return n; }, f);
+      [](const Eigen::Vector3f&, const Eigen::Vector3f&, const std::vector<float>&, std::size_t n,
+         const Eigen::Vector3i&) { return n + 1; },
+      f);
   return f;
 }
 
@@ -370,38 +374,31 @@ GarmentFeature compute_volume_feature(const TsdfVolume& volume, const Eigen::Mat
   static_assert(TsdfVolume::kBrickSize == 1 << kShift);
   const std::size_t bx = static_cast<std::size_t>(volume.brick_dims().x());
   const std::size_t bxy = bx * static_cast<std::size_t>(volume.brick_dims().y());
-  // Skips the samples of a ray that stay inside one never-updated brick (all unobserved, so none blocks): from
-  // sample n in such a brick, the ray's exit from the brick shrunk by kMargin voxels bounds the samples that lie in
-  // it (the brick is convex; float rounding of a sample's grid position is below 1e-3 voxels up to 4096 voxels, far
-  // under the margin). Repeats over consecutive free bricks.
+  // After sample n at voxel u in a never-updated brick (every voxel unobserved, so no sample there blocks), the
+  // ray's exit from that brick shrunk by kMargin voxels bounds the following samples that lie in it too (the brick
+  // is convex; float rounding of a sample's grid position stays below 1e-3 voxels up to 4096 voxels, far under the
+  // margin): those are skipped.
   const Eigen::Vector3f hi_grid = vo.dims.cast<float>();
   const float inv_voxel = 1.0f / vo.voxel_size;
   constexpr float kMargin = 1.0f / 32;
-  auto skip_free_bricks = [&](const Eigen::Vector3f& world, const Eigen::Vector3f& dir, const std::vector<float>& s,
-                              std::size_t n) {
-    const Eigen::Vector3f dg = dir * inv_voxel;  // grid units per metre along the ray
-    while (n < s.size()) {
-      const Eigen::Vector3f g = (world + s[n] * dir - vo.origin) * inv_voxel;
-      float exit = std::numeric_limits<float>::infinity();  // ray parameter where it leaves the shrunk brick
-      std::size_t brick = 0, scale = 1;
-      for (int a = 0; a < 3; ++a) {
-        if (!(g[a] >= 0) || g[a] >= hi_grid[a]) return n;  // outside: the caller's test ends the ray
-        const int b = static_cast<int>(g[a]) >> kShift;
-        const float lo = std::max(0.0f, static_cast<float>(b << kShift)) + kMargin;
-        const float hi = std::min(hi_grid[a], static_cast<float>((b + 1) << kShift)) - kMargin;
-        if (!(g[a] >= lo && g[a] <= hi)) return n;  // too near a brick face to be sure
-        if (dg[a] > 0) exit = std::min(exit, s[n] + (hi - g[a]) / dg[a]);
-        if (dg[a] < 0) exit = std::min(exit, s[n] + (lo - g[a]) / dg[a]);
-        brick += scale * static_cast<std::size_t>(b);
-        scale = a == 0 ? bx : bxy;
-      }
-      if (mask[brick] != 0) return n;
-      // Samples n … m − 1 have s < exit (the margin absorbs the rounding of exit itself).
-      std::size_t m = n + 1;
-      while (m < s.size() && s[m] < exit) ++m;
-      n = m;
+  auto next_free_brick = [&](const Eigen::Vector3f& world, const Eigen::Vector3f& dir, const std::vector<float>& s,
+                             std::size_t n, const Eigen::Vector3i& u) {
+    if (mask[static_cast<std::size_t>(u.x() >> kShift) + bx * (u.y() >> kShift) + bxy * (u.z() >> kShift)] != 0)
+      return n + 1;
+    const Eigen::Vector3f g = (world + s[n] * dir - vo.origin) * inv_voxel;  // as the sample's voxel lookup
+    float exit = std::numeric_limits<float>::infinity();  // ray parameter where it leaves the shrunk brick
+    for (int a = 0; a < 3; ++a) {
+      const int b = u[a] >> kShift;
+      const float lo = static_cast<float>(b << kShift) + kMargin;
+      const float hi = std::min(hi_grid[a], static_cast<float>((b + 1) << kShift)) - kMargin;
+      if (!(g[a] >= lo && g[a] <= hi)) return n + 1;  // too near a brick face to be sure
+      const float dg = dir[a] * inv_voxel;            // grid units per metre along the ray
+      if (dg > 0) exit = std::min(exit, s[n] + (hi - g[a]) / dg);
+      if (dg < 0) exit = std::min(exit, s[n] + (lo - g[a]) / dg);
     }
-    return n;
+    std::size_t m = n + 1;  // samples before `exit` lie in the shrunk brick (the margin absorbs exit's rounding)
+    while (m < s.size() && s[m] < exit) ++m;
+    return m;
   };
   fill_volume_cells(
       vo, r, t, options,
@@ -409,7 +406,7 @@ GarmentFeature compute_volume_feature(const TsdfVolume& volume, const Eigen::Mat
         return mask[static_cast<std::size_t>(i >> kShift) + bx * (j >> kShift) + bxy * (k >> kShift)] != 0 &&
                weight[at(i, j, k)] != 0;
       },
-      [&](int i, int j, int k) { return tsdf[at(i, j, k)] <= 0; }, skip_free_bricks, f);
+      [&](int i, int j, int k) { return tsdf[at(i, j, k)] <= 0; }, next_free_brick, f);
   return f;
 }
 
