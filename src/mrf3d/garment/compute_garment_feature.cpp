@@ -286,6 +286,13 @@ GarmentFeature cylinder_of_volume(const TsdfVolume& volume, const Eigen::Matrix3
       for (int k = k0; k < k1; ++k)
         for (int j = j0; j < j1; ++j) {
           const std::size_t row = static_cast<std::size_t>(nx) * (j + static_cast<std::size_t>(ny) * k) + i0;
+          // The rows two slices up are read soon (as +z neighbours, then as rows): ask for them now, since at
+          // fine resolutions the volume is far larger than the caches and slices lie nx·ny voxels apart.
+          if (k + 2 < nz)
+            for (int ii = 0; ii < len; ii += 32) {
+              __builtin_prefetch(tsdf + row + 2 * stride[2] + ii);
+              __builtin_prefetch(weight + row + 2 * stride[2] + ii);
+            }
           // Per voxel of the row, a bit per axis whose edge joins two observed voxels of opposite sign (value < 0
           // versus ≥ 0; the sign of the stored int16 is the sign of the value). Branch-free, so it vectorises.
           edge_bits(tsdf + row, weight + row, len, i1 < nx, j + 1 < ny ? stride[1] : 0, k + 1 < nz ? stride[2] : 0,
