@@ -3,8 +3,10 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "mrf3d/geometry/triangle_mesh.h"
 #include "mrf3d/io/write_triangle_mesh.h"
@@ -30,6 +32,26 @@ TriangleMesh sheet(int n, float width = 0.3f, float height = 0.3f) {
   return TriangleMesh(std::move(v), std::move(t));
 }
 
+// The CDF plot is drawn with cairo, whose fontconfig keeps caches that LeakSanitizer reports at exit: while alive,
+// suppresses exactly that library for the child processes (as tests/restore/test_deblur_cli.cpp does).
+struct LsanFontconfigSuppression {
+  explicit LsanFontconfigSuppression(const std::filesystem::path& dir) {
+    std::ofstream(dir / "lsan.supp") << "leak:libfontconfig\n";
+    const char* old = std::getenv("LSAN_OPTIONS");
+    had = old != nullptr;
+    saved = had ? old : "";
+    setenv("LSAN_OPTIONS", ("suppressions=" + (dir / "lsan.supp").string()).c_str(), 1);
+  }
+  ~LsanFontconfigSuppression() {
+    if (had)
+      setenv("LSAN_OPTIONS", saved.c_str(), 1);
+    else
+      unsetenv("LSAN_OPTIONS");
+  }
+  bool had = false;   // LSAN_OPTIONS was set before
+  std::string saved;  // its value then
+};
+
 TEST(EvalGarmentCli, TinyEndToEnd) {
   // Rendered depth views per database entry (the Li et al. 2014 baseline); fewer under the sanitizers.
   const bool sanitized = std::getenv("MRF3D_SANITIZED") != nullptr;
@@ -46,17 +68,8 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   std::vector<std::string> args = {"eval", "garment",    "--mesh", mesh.string(), "--scale",
                                    "1",    "--category", "sheet",  "--out",       out.string()};
   args.insert(args.end(), tiny.begin(), tiny.end());
-  // The CDF plot is drawn with cairo, whose fontconfig keeps caches that LeakSanitizer reports at exit: suppress
-  // exactly that library for the child process (as tests/restore/test_deblur_cli.cpp does).
-  std::ofstream(dir / "lsan.supp") << "leak:libfontconfig\n";
-  const char* old_lsan = std::getenv("LSAN_OPTIONS");
-  const std::string saved_lsan = old_lsan ? old_lsan : "";
-  setenv("LSAN_OPTIONS", ("suppressions=" + (dir / "lsan.supp").string()).c_str(), 1);
+  const LsanFontconfigSuppression suppress(dir);
   const auto r = test::run_cli(args);
-  if (old_lsan)
-    setenv("LSAN_OPTIONS", saved_lsan.c_str(), 1);
-  else
-    unsetenv("LSAN_OPTIONS");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["test_captures"], 3);
