@@ -49,6 +49,8 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 
 struct Args {
   std::string mesh, category, out, db, garment, materials = "default", volume_dims, other_db;
+  std::string db_codes = "capture", code_cache;  // how database codes are made; where they are kept between runs
+  int db_frames = 30;                            // frames of a database entry's virtual capture
   double scale = 1.0, spacing = 0.05, settle_speed = 0.01, voxels_per_metre = 384, offset_probability = 1.0;
   int limit_grasps = 0, test_poses = 0, calibration_poses = 5, frames = 300, max_sim_vertices = 3000;
   int max_steps = 20000, views = 36;
@@ -148,6 +150,69 @@ void write_text(const fs::path& path, const std::string& text) {
   });
 }
 
+// The codes of every entry of `db`: the direct inside test on the mesh, or (db_codes = capture) through a noise-free
+// virtual capture of the rig with the turntable's known rotation and db_frames frames, fused into the same TSDF as
+// the test captures (the simulated-to-reconstructed gap then holds only the material, the grasp offset, the
+// sensor noise and the rotation compensation). With a code cache folder the codes are kept in a HammingIndex file
+// named by the garment and a hash of what made them, and reused when that file's metadata matches.
+std::vector<GarmentCode> database_codes(const GarmentDatabase& db, const fs::path& db_path, const Args& a,
+                                        const HangingCaptureOptions& rig, const GarmentFeatureOptions& fo,
+                                        std::uint64_t seed) {
+  HangingCaptureOptions vr = rig;
+  vr.frames = a.db_frames;
+  vr.noise = false;
+  vr.known_rotation = true;
+  const bool capture = a.db_codes == "capture";
+  const nlohmann::json key{{"database", fs::weakly_canonical(db_path).string()},
+                           {"garment", db.garment()},
+                           {"entries", db.size()},
+                           {"codes", a.db_codes},
+                           {"rig", capture ? hanging_capture_to_json(vr) : nlohmann::json()},
+                           {"inside_rays", fo.inside_rays},
+                           {"seed", seed}};
+  const std::string meta = key.dump();
+  fs::path cache;
+  if (!a.code_cache.empty()) {
+    cache = fs::path(a.code_cache) / (db.garment() + "-" + std::to_string(std::hash<std::string>{}(meta)) + ".idx");
+    if (fs::exists(cache)) {
+      const HammingIndex cached = naming_input(cache.string(), [&] { return HammingIndex::load(cache); });
+      if (cached.metadata == meta && cached.ntotal() == static_cast<std::int64_t>(db.size())) {
+        std::vector<GarmentCode> codes(db.size());
+        const std::size_t w = static_cast<std::size_t>(cached.words());
+        for (std::size_t e = 0; e < db.size(); ++e)
+          codes[e].assign(cached.codes().begin() + static_cast<std::ptrdiff_t>(e * w),
+                          cached.codes().begin() + static_cast<std::ptrdiff_t>((e + 1) * w));
+        return codes;
+      }
+    }
+  }
+  std::vector<GarmentCode> codes(db.size());
+  ProgressBar bar("index " + db.garment(), db.size());
+  tbb::parallel_for(std::size_t{0}, db.size(), std::size_t{1}, [&](std::size_t e) {
+    const TriangleMesh& mesh = db.entries()[e].hanging_mesh;
+    if (capture) {
+      HangingCaptureOptions r = vr;
+      r.seed = derive_rng(seed, 300000 + e)();
+      const HangingReconstruction rec = reconstruct_hanging_garment(mesh, r);
+      codes[e] = compute_volume_feature(*rec.volume, rec.world_to_garment, fo).code;
+    } else {
+      codes[e] = compute_mesh_feature(mesh, fo).code;
+    }
+    bar.advance();
+  });
+  if (!cache.empty()) {
+    HammingIndex out(fo.layout);
+    for (std::size_t e = 0; e < db.size(); ++e) {
+      const std::int64_t id = static_cast<std::int64_t>(e);
+      out.add(codes[e], std::span(&id, 1));
+    }
+    out.metadata = meta;
+    fs::create_directories(cache.parent_path());
+    out.save(cache);
+  }
+  return codes;
+}
+
 int run_eval(const Args& a, const CommonOptions& common) {
   // Inputs first: a bad mesh or option fails before anything is written.
   HangingCaptureOptions rig;
@@ -240,13 +305,11 @@ int run_eval(const Args& a, const CommonOptions& common) {
   const GarmentFeatureOptions fo;
   HammingIndex index(fo.layout);
   std::vector<std::int64_t> db_labels;
-  std::vector<GarmentCode> codes(db.size());
+  const double t_codes = seconds_since(t_total);
+  const std::vector<GarmentCode> codes =
+      database_codes(db, a.db.empty() ? out / "db" : fs::path(a.db), a, rig, fo, common.seed);
+  const double db_code_seconds = seconds_since(t_total) - t_codes;
   {
-    ProgressBar bar("index", db.size());
-    tbb::parallel_for(std::size_t{0}, db.size(), [&](std::size_t e) {
-      codes[e] = compute_mesh_feature(db.entries()[e].hanging_mesh, fo).code;
-      bar.advance();
-    });
     for (std::size_t e = 0; e < db.size(); ++e) {
       const std::int64_t id = static_cast<std::int64_t>(e);
       index.add(codes[e], std::span(&id, 1));
@@ -284,14 +347,7 @@ int run_eval(const Args& a, const CommonOptions& common) {
   // --other-db: the other garments' databases (codes and views made the same way), for category classification.
   std::vector<CategoryDatabase> others;
   for (const auto& [path, o] : other_dbs) {
-    CategoryDatabase c{path, o.garment(), o.category(), std::vector<GarmentCode>(o.size()), {}};
-    {
-      ProgressBar bar("index " + o.garment(), o.size());
-      tbb::parallel_for(std::size_t{0}, o.size(), [&](std::size_t e) {
-        c.codes[e] = compute_mesh_feature(o.entries()[e].hanging_mesh, fo).code;
-        bar.advance();
-      });
-    }
+    CategoryDatabase c{path, o.garment(), o.category(), database_codes(o, path, a, rig, fo, common.seed), {}};
     if (li) c.views = naming_input(path, [&, &o = o] { return render_views(o, "render views " + o.garment()); });
     others.push_back(std::move(c));
   }
@@ -648,6 +704,8 @@ int run_eval(const Args& a, const CommonOptions& common) {
                      {"database_entries", db.size()},
                      {"database_materials", db_materials.size()},
                      {"database_seconds", db_seconds},
+                     {"database_codes", a.db_codes},
+                     {"database_code_seconds", db_code_seconds},
                      {"calibration_captures", n_cal},
                      {"test_captures", rows.size()},
                      {"frames", rig.frames},
@@ -756,6 +814,12 @@ void register_eval_garment(Registration r) {
   sub->add_option("--settle-speed", a->settle_speed, "Stationary below this largest vertex speed [m/s]")
       ->check(CLI::PositiveNumber);
   sub->add_flag("--known-rotation", a->known_rotation, "Fuse with the turntable's rotation (no ICP compensation)");
+  sub->add_option("--db-codes", a->db_codes,
+                  "Database codes: capture (noise-free virtual capture + fusion, known rotation) or direct (mesh)")
+      ->check(CLI::IsMember({"capture", "direct"}));
+  sub->add_option("--db-frames", a->db_frames, "Frames of a database entry's virtual capture")
+      ->check(CLI::Range(1, 100000));
+  sub->add_option("--code-cache", a->code_cache, "Keep database codes here and reuse them across runs");
   sub->add_option("--views", a->views, "Li et al. 2014 baseline: rendered depth views per database entry")
       ->check(CLI::Range(1, 3600));
   sub->add_flag("--no-baseline", a->no_baseline, "Skip the Li et al. 2014 per-frame baseline");
