@@ -24,7 +24,7 @@ void register_deblur(Registration r) {
   struct Args {
     std::string in, out, kernel, prior, method = "exact";
     double noise = 0, lambda_factor = 0;
-    int cg_iterations = 20;
+    int cg_iterations = 20, shortlist = 4;
     bool add_blur = false;
   };
   auto args = std::make_shared<Args>();
@@ -46,6 +46,9 @@ void register_deblur(Registration r) {
          "--cg-iterations", args->cg_iterations,
          "Conjugate-gradient iterations after each FFT x-step on the exact border model (default 20; 0 = FFT only)")
       ->check(CLI::Range(0, 10000));
+  sub->add_option("--shortlist", args->shortlist,
+                  "indexed-shortlist: index candidates per patch scored exactly, the best kept (default 4)")
+      ->check(CLI::Range(1, 100000));
   sub->add_flag("--add-blur", args->add_blur,
                 "Blur the input with the kernel and add N(0, noise²) (--seed) first; report PSNR/SSIM");
   add_common_options(*sub, r.common);
@@ -68,8 +71,12 @@ void register_deblur(Registration r) {
                          "the " + std::to_string(kernel.weights.cols()) + "x" + std::to_string(kernel.weights.rows()) +
                              " kernel is larger than the " + std::to_string(image.width()) + "x" +
                              std::to_string(image.height()) + " image " + args->in);
-      const EpllComponentSelector selector =
-          make_epll_selector(args->method, {.prior = &prior, .prior_path = args->prior, .task = EpllTask::kDeblur});
+      const EpllComponentSelector selector = make_epll_selector(args->method, {.prior = &prior,
+                                                                               .prior_path = args->prior,
+                                                                               .task = EpllTask::kDeblur,
+                                                                               .index_path = {},
+                                                                               .search = {},
+                                                                               .shortlist = args->shortlist});
       const std::vector<Eigen::MatrixXf> clean = image_planes(image);
       const int channels = static_cast<int>(clean.size());
       const float sigma = static_cast<float>(args->noise / 255.0);

@@ -48,6 +48,7 @@ void register_denoise(Registration r) {
   struct Args {
     std::string in, out, prior, method = "exact", index;
     double sigma = 0, lambda_factor = 0;
+    int shortlist = 4;
     bool add_noise = false, no_pairwise = false;
   };
   auto args = std::make_shared<Args>();
@@ -60,6 +61,9 @@ void register_denoise(Registration r) {
   sub->add_option("--index", args->index,
                   "EPLL index for the indexed methods (default: beside the prior, .epll-index)");
   sub->add_flag("--no-pairwise", args->no_pairwise, "Indexed: unary term only (same as --method indexed-unary)");
+  sub->add_option("--shortlist", args->shortlist,
+                  "indexed-shortlist: index candidates per patch scored exactly, the best kept (default 4)")
+      ->check(CLI::Range(1, 100000));
   sub->add_option("--lambda-factor", args->lambda_factor,
                   "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")
       ->check(CLI::NonNegativeNumber);
@@ -72,8 +76,12 @@ void register_denoise(Registration r) {
       const std::string method = args->method == "indexed" && args->no_pairwise ? "indexed-unary" : args->method;
       find_epll_method(method);  // unknown name: usage error before any work
       const GaussianMixture prior = read_gaussian_mixture(args->prior);
-      const EpllDenoiser denoiser = make_epll_denoiser(
-          method, {.prior = &prior, .prior_path = args->prior, .task = EpllTask::kDenoise, .index_path = args->index});
+      const EpllDenoiser denoiser = make_epll_denoiser(method, {.prior = &prior,
+                                                                .prior_path = args->prior,
+                                                                .task = EpllTask::kDenoise,
+                                                                .index_path = args->index,
+                                                                .search = {},
+                                                                .shortlist = args->shortlist});
       const ColorImage image = read_color_image(args->in);
       const int p = static_cast<int>(std::lround(std::sqrt(double(prior.dim()))));
       if (image.empty()) throw InputError(args->in, "", "image is empty");

@@ -8,13 +8,15 @@
 // (image, σ, kernel, in that nesting) is drawn from derive_rng(--seed, c), so every method sees the same input and
 // a case does not depend on --limit. PSNR / SSIM (peak 1) are of the result clamped to [0, 1] against the clean image;
 // seconds is the wall time of the restoration call. With "exact" among the methods, each other method's mean gets
-// its speed-up over exact and its PSNR loss against exact.
+// its speed-up over exact and its PSNR loss against exact. "indexed-shortlist" runs once per --shortlist m (default
+// 4; several m give columns "indexed-shortlist-m<M>").
 // --out DIR writes DIR/restore.csv (one row per case and method, the degraded input as method "input") and
 // DIR/restore_psnr.png (PSNR per image per method and σ; deblurring: mean over kernels).
 // --diagnose instead runs diagnose_epll_index at the first --sigma (default 25): index trees trained on
 // --train-images (default $MRF3D_DATA/images/train400, first --train-limit = 10), tested on the first --limit (default
 // 3) of --images, every image centre-cropped to --crop (default 96); rows per --depths (8..16) and per --sizes
-// (training patches per β at depth 12), accuracy with the unary term alone and with the Potts term; --out writes
+// (training patches per β at depth 12), accuracy with the unary term alone and with the Potts term, and the top-m
+// coverage for each --shortlist m (default 2, 4, 8: how often exact k* is among the m candidates); --out writes
 // diagnose.csv, diagnose_depth.png (Fig. 5.5) and diagnose_training_size.png (Fig. 5.6).
 #include <algorithm>
 #include <chrono>
@@ -124,17 +126,26 @@ int run_diagnose(const Args& a, const CommonOptions& common) {
   opt.patches_per_tree = a.patches_per_tree;
   opt.training.tree.optimize_threshold = a.optimize_threshold;
   opt.search = a.search;
+  opt.shortlist_sizes = a.shortlists;
   opt.seed = common.seed;
   const auto t0 = std::chrono::steady_clock::now();
   const EpllIndexDiagnosisTable table =
       naming_input(a.prior, [&] { return diagnose_epll_index(prior, train, test, opt); });
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   nlohmann::json rows = nlohmann::json::array();
-  for (const auto& row : table.rows)
+  for (const auto& row : table.rows) {
+    nlohmann::json cu, cp;
+    for (std::size_t c = 0; c < a.shortlists.size(); ++c) {
+      cu[std::to_string(a.shortlists[c])] = row.coverage_unary[c];
+      cp[std::to_string(a.shortlists[c])] = row.coverage_pairwise[c];
+    }
     rows.push_back({{"depth", row.depth},
                     {"training_patches_per_beta", row.training_patches},
                     {"accuracy_unary", row.accuracy_unary},
-                    {"accuracy_pairwise", row.accuracy_pairwise}});
+                    {"accuracy_pairwise", row.accuracy_pairwise},
+                    {"coverage_unary_top_m", cu},
+                    {"coverage_pairwise_top_m", cp}});
+  }
   nlohmann::json json{{"diagnose", true},
                       {"prior", a.prior},
                       {"components", prior.size()},
@@ -146,6 +157,7 @@ int run_diagnose(const Args& a, const CommonOptions& common) {
                       {"crop", crop},
                       {"optimize_threshold", a.optimize_threshold},
                       {"test_patches", table.test_patches},
+                      {"shortlist_sizes", a.shortlists},
                       {"seconds", secs},
                       {"rows", rows}};
   if (!a.out.empty()) {
@@ -155,11 +167,16 @@ int run_diagnose(const Args& a, const CommonOptions& common) {
     if (!fs::is_directory(out)) throw InputError(out.string(), "", "cannot create the output folder");
     std::ostringstream csv;
     csv.precision(6);
-    csv << "row,depth,training_patches_per_beta,accuracy_unary,accuracy_pairwise\n";
+    csv << "row,depth,training_patches_per_beta,accuracy_unary,accuracy_pairwise";
+    for (int m : a.shortlists) csv << ",coverage_unary_top" << m << ",coverage_pairwise_top" << m;
+    csv << "\n";
     for (std::size_t i = 0; i < table.rows.size(); ++i) {
       const auto& row = table.rows[i];
       csv << (i < a.depths.size() ? "depth" : "size") << "," << row.depth << "," << row.training_patches << ","
-          << row.accuracy_unary << "," << row.accuracy_pairwise << "\n";
+          << row.accuracy_unary << "," << row.accuracy_pairwise;
+      for (std::size_t c = 0; c < a.shortlists.size(); ++c)
+        csv << "," << row.coverage_unary[c] << "," << row.coverage_pairwise[c];
+      csv << "\n";
     }
     write_file_atomically(out / "diagnose.csv", [&](const fs::path& tmp) {
       std::ofstream f(tmp, std::ios::binary);
@@ -169,25 +186,35 @@ int run_diagnose(const Args& a, const CommonOptions& common) {
     json["csv"] = (out / "diagnose.csv").string();
     // Depth rows (Fig. 5.5) and size rows (Fig. 5.6), unary and pairwise each.
     const auto plot = [&](std::size_t begin, std::size_t end, bool by_size, const fs::path& file) {
-      PlotSeries unary{"unary (leaf top-1)", {}, {}}, pairwise{"unary + Potts pairwise", {}, {}};
+      // Top-1 (unary, pairwise), then per shortlist size m the top-m coverage (unary, pairwise).
+      std::vector<PlotSeries> series{{"unary (leaf top-1)", {}, {}}, {"unary + Potts pairwise (top-1)", {}, {}}};
+      for (int m : a.shortlists) {
+        series.push_back({"unary top-" + std::to_string(m), {}, {}});
+        series.push_back({"unary + Potts top-" + std::to_string(m), {}, {}});
+      }
       for (std::size_t i = begin; i < end; ++i) {
         const auto& row = table.rows[i];
         const double x = by_size ? double(row.training_patches) : double(row.depth);
-        unary.x.push_back(x);
-        unary.y.push_back(100 * row.accuracy_unary);
-        pairwise.x.push_back(x);
-        pairwise.y.push_back(100 * row.accuracy_pairwise);
+        std::vector<double> y{row.accuracy_unary, row.accuracy_pairwise};
+        for (std::size_t c = 0; c < a.shortlists.size(); ++c) {
+          y.push_back(row.coverage_unary[c]);
+          y.push_back(row.coverage_pairwise[c]);
+        }
+        for (std::size_t j = 0; j < series.size(); ++j) {
+          series[j].x.push_back(x);
+          series[j].y.push_back(100 * y[j]);
+        }
       }
       PlotOptions po;
       std::ostringstream title;
       title << "Index vs brute force, K = " << prior.size() << ", sigma = " << sigma;
       po.title = title.str();
       po.x_label = by_size ? "training patches per beta" : "tree depth";
-      po.y_label = "dominant Gaussian identified (%)";
+      po.y_label = "exact k* identified / among the top m (%)";
       po.y_min = 0;
       po.y_max = 100;
       po.markers = true;
-      write_line_plot(file, {unary, pairwise}, po);
+      write_line_plot(file, series, po);
     };
     if (!a.depths.empty()) {
       plot(0, a.depths.size(), false, out / "diagnose_depth.png");
@@ -217,7 +244,8 @@ void register_eval_restore(Registration r) {
     std::vector<std::size_t> sizes{5000, 20000, 50000};
     std::size_t patches_per_tree = 50000;
     int train_limit = 10;
-    EpllIndexSearch search;  // indexed methods
+    EpllIndexSearch search;          // indexed methods
+    std::vector<int> shortlists{4};  // indexed-shortlist: m per run; --diagnose: the top-m coverage columns
   };
   auto args = std::make_shared<Args>();
   CLI::App& eval = command_group(r.root, "eval", "Measured evaluations on public data");
@@ -250,6 +278,12 @@ void register_eval_restore(Registration r) {
   sub->add_option("--index-tile-labels", args->search.tile_labels,
                   "Indexed: labels filtered per tile, the most frequent (0 = all)")
       ->check(CLI::NonNegativeNumber);
+  auto* shortlist_opt =
+      sub->add_option("--shortlist", args->shortlists,
+                      "indexed-shortlist: candidates m per patch rescored exactly, comma-separated for one run each "
+                      "(default 4); --diagnose: the m of the top-m coverage columns (default 2,4,8)")
+          ->delimiter(',')
+          ->check(CLI::Range(1, 100000));
   sub->add_flag("--diagnose", args->diagnose,
                 "Instead: index accuracy vs brute force per tree depth and training size (seed Figs. 5.5, 5.6) at the "
                 "first --sigma (default 25); --images are the test images");
@@ -267,9 +301,12 @@ void register_eval_restore(Registration r) {
   sub->add_option("--optimize-threshold", args->optimize_threshold,
                   "--diagnose: exact offset sweep per split direction (default true)");
   add_common_options(*sub, r.common);
-  sub->callback([args, &run = r.run, &common = r.common] {
-    run = [args, &common] {
-      if (args->diagnose) return run_diagnose(*args, common);
+  sub->callback([args, shortlist_opt, &run = r.run, &common = r.common] {
+    run = [args, shortlist_opt, &common] {
+      if (args->diagnose) {
+        if (shortlist_opt->count() == 0) args->shortlists = {2, 4, 8};
+        return run_diagnose(*args, common);
+      }
       const bool deblur = args->task == "deblur";
       std::vector<double> sigmas = args->sigmas;
       if (sigmas.empty()) sigmas = deblur ? std::vector<double>{2.55} : std::vector<double>{15, 25, 50};
@@ -285,16 +322,24 @@ void register_eval_restore(Registration r) {
       // One path per method: its selector in the deblurring loop, its denoiser for denoising.
       std::vector<EpllComponentSelector> selectors;
       std::vector<EpllDenoiser> denoisers;
+      // "indexed-shortlist" runs once per --shortlist m (labelled "indexed-shortlist-m<M>" when several).
+      if (args->shortlists.empty()) throw UsageError("--shortlist: no size given");
+      std::vector<std::string> labels;
       for (const std::string& m : args->methods) {
-        const EpllMethodContext context{.prior = &prior,
-                                        .prior_path = args->prior,
-                                        .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise,
-                                        .index_path = args->index,
-                                        .search = args->search};
-        if (deblur)
-          selectors.push_back(make_epll_selector(m, context));
-        else
-          denoisers.push_back(make_epll_denoiser(m, context));
+        const bool per_m = m == "indexed-shortlist";
+        for (std::size_t si = 0; si < (per_m ? args->shortlists.size() : 1); ++si) {
+          const EpllMethodContext context{.prior = &prior,
+                                          .prior_path = args->prior,
+                                          .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise,
+                                          .index_path = args->index,
+                                          .search = args->search,
+                                          .shortlist = args->shortlists[si]};
+          labels.push_back(per_m && args->shortlists.size() > 1 ? m + "-m" + std::to_string(args->shortlists[si]) : m);
+          if (deblur)
+            selectors.push_back(make_epll_selector(m, context));
+          else
+            denoisers.push_back(make_epll_denoiser(m, context));
+        }
       }
 
       // Ground truth.
@@ -344,7 +389,7 @@ void register_eval_restore(Registration r) {
       for (std::size_t i = 0; i < clean.size(); ++i)
         for (double s : sigmas)
           for (int k = 0; k < n_kernels; ++k) cases.push_back({i, s, deblur ? k : -1, {}, {}});
-      const std::size_t n_methods = args->methods.size();
+      const std::size_t n_methods = labels.size();
       {
         ProgressBar bar("eval restore", cases.size() * n_methods);
         for (std::size_t c = 0; c < cases.size(); ++c) {
@@ -386,7 +431,7 @@ void register_eval_restore(Registration r) {
       for (const Case& cs : cases) {
         nlohmann::json res;
         for (std::size_t m = 0; m < n_methods; ++m)
-          res[args->methods[m]] = {
+          res[labels[m]] = {
               {"psnr", cs.by_method[m].psnr}, {"ssim", cs.by_method[m].ssim}, {"seconds", cs.by_method[m].seconds}};
         jcases.push_back({{"image", files[cs.image].filename().string()},
                           {"sigma", cs.sigma},
@@ -396,7 +441,7 @@ void register_eval_restore(Registration r) {
                           {"ssim_input", cs.input.ssim},
                           {"methods", res}});
       }
-      const auto exact_it = std::find(args->methods.begin(), args->methods.end(), "exact");
+      const auto exact_it = std::find(labels.begin(), labels.end(), "exact");
       nlohmann::json means = nlohmann::json::array();
       for (double s : sigmas) {
         std::vector<Figure> sum(n_methods);
@@ -416,12 +461,12 @@ void register_eval_restore(Registration r) {
         nlohmann::json per_method;
         for (std::size_t m = 0; m < n_methods; ++m) {
           nlohmann::json j{{"psnr", sum[m].psnr / n}, {"ssim", sum[m].ssim / n}, {"seconds", sum[m].seconds / n}};
-          if (exact_it != args->methods.end() && args->methods[m] != "exact") {
-            const std::size_t e = std::size_t(exact_it - args->methods.begin());
+          if (exact_it != labels.end() && labels[m] != "exact") {
+            const std::size_t e = std::size_t(exact_it - labels.begin());
             j["speedup_vs_exact"] = sum[e].seconds / std::max(sum[m].seconds, 1e-12);
             j["psnr_loss_vs_exact_db"] = (sum[e].psnr - sum[m].psnr) / n;
           }
-          per_method[args->methods[m]] = j;
+          per_method[labels[m]] = j;
         }
         means.push_back({{"sigma", s},
                          {"cases", n},
@@ -432,7 +477,7 @@ void register_eval_restore(Registration r) {
       nlohmann::json json{{"task", args->task},     {"images_dir", args->images},
                           {"images", files.size()}, {"crop", args->crop},
                           {"prior", args->prior},   {"components", prior.size()},
-                          {"sigmas", sigmas},       {"methods", args->methods},
+                          {"sigmas", sigmas},       {"methods", labels},
                           {"seed", common.seed},    {"mean", means},
                           {"cases", jcases}};
       if (deblur) {
@@ -455,7 +500,7 @@ void register_eval_restore(Registration r) {
           const std::string prefix = pre.str();
           csv << prefix << "input," << cs.input.psnr << "," << cs.input.ssim << ",0\n";
           for (std::size_t m = 0; m < n_methods; ++m)
-            csv << prefix << args->methods[m] << "," << cs.by_method[m].psnr << "," << cs.by_method[m].ssim << ","
+            csv << prefix << labels[m] << "," << cs.by_method[m].psnr << "," << cs.by_method[m].ssim << ","
                 << cs.by_method[m].seconds << "\n";
         }
         write_file_atomically(out / "restore.csv", [&](const fs::path& tmp) {
@@ -469,7 +514,7 @@ void register_eval_restore(Registration r) {
           for (std::size_t m = 0; m <= n_methods; ++m) {
             PlotSeries ps;
             std::ostringstream label;
-            label << (m == n_methods ? std::string(deblur ? "blurred" : "noisy") : args->methods[m]) << " sigma=" << s;
+            label << (m == n_methods ? std::string(deblur ? "blurred" : "noisy") : labels[m]) << " sigma=" << s;
             ps.label = label.str();
             for (std::size_t i = 0; i < clean.size(); ++i) {
               double acc = 0;

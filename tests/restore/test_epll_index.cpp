@@ -2,8 +2,10 @@
 // indexed denoising of a real image.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <fstream>
+#include <numeric>
 #include <random>
 #include <set>
 
@@ -21,6 +23,7 @@
 #include "mrf3d/restore/gmm_split_proposer.h"
 #include "mrf3d/restore/grey_image.h"
 #include "mrf3d/restore/image_metrics.h"
+#include "mrf3d/restore/rescore_epll_shortlist.h"
 #include "mrf3d/util/error.h"
 #include "test_data.h"
 
@@ -330,6 +333,31 @@ TEST_F(EpllIndexFixture, MethodTableLoadsTheIndexBesideThePrior) {
   const EpllMethodContext context{.prior = prior_, .prior_path = prior_path};
   EXPECT_THROW(make_epll_denoiser("indexed", context), InputError);  // no index file yet
   index_->save(default_epll_index_path(prior_path));
+  // indexed-shortlist with m = 1 is the indexed method; with m = K it selects as exact EPLL does.
+  {
+    EpllMethodContext one = context;
+    one.shortlist = 1;
+    const Eigen::MatrixXf a = make_epll_denoiser("indexed-shortlist", one)(noisy, sigma, {}, nullptr);
+    const Eigen::MatrixXf b = make_epll_denoiser("indexed", context)(noisy, sigma, {}, nullptr);
+    EXPECT_EQ((a - b).cwiseAbs().maxCoeff(), 0.0f);
+    IndexedEpllOptions o;
+    o.shortlist = 3;
+    const Eigen::MatrixXf direct = epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, o);
+    EpllMethodContext three = context;
+    three.shortlist = 3;
+    EXPECT_EQ(
+        (direct - make_epll_denoiser("indexed-shortlist", three)(noisy, sigma, {}, nullptr)).cwiseAbs().maxCoeff(),
+        0.0f);
+    EXPECT_TRUE(make_epll_selector("indexed-shortlist", three));
+    three.shortlist = prior_->size() + 1;
+    EXPECT_THROW(make_epll_denoiser("indexed-shortlist", three), UsageError);
+    three.shortlist = 0;
+    EXPECT_THROW(make_epll_selector("indexed-shortlist", three), UsageError);
+  }
+  bool listed = false;
+  for (const EpllMethod& m : epll_methods()) listed |= m.name == "indexed-shortlist";
+  EXPECT_TRUE(listed);
+  EXPECT_NE(describe_epll_methods().find("indexed-shortlist"), std::string::npos);
   for (const char* name : {"indexed", "indexed-unary"}) {
     // The table's denoiser is epll_denoise_indexed with the method's pairwise flag.
     IndexedEpllOptions o;
@@ -351,12 +379,207 @@ TEST_F(EpllIndexFixture, DiagnosisBeatsChanceAndGrowsWithDepth) {
   o.training_sizes = {500};
   o.patches_per_tree = 10000;  // with 3000 (tried for the sanitizer run) depth 8 overfits and loses to depth 2
   o.training.tree.max_depth = 8;
+  o.shortlist_sizes = {2, 3, prior_->size()};
   const std::vector<Eigen::MatrixXf> test{test_crop(32)};
   const std::vector<Eigen::MatrixXf> train(train_->begin(), train_->begin() + 3);
   const EpllIndexDiagnosisTable t = diagnose_epll_index(*prior_, train, test, o);
   ASSERT_EQ(t.rows.size(), 3u);
   EXPECT_EQ(t.test_patches, 25 * 25 * 5);
+  // Top-m coverage: at least the top-1 accuracy, growing with m, complete at m = K.
+  for (const auto& row : t.rows) {
+    ASSERT_EQ(row.coverage_pairwise.size(), 3u);
+    ASSERT_EQ(row.coverage_unary.size(), 3u);
+    EXPECT_GE(row.coverage_pairwise[0], row.accuracy_pairwise);
+    EXPECT_GE(row.coverage_unary[0], row.accuracy_unary);
+    EXPECT_GE(row.coverage_pairwise[1], row.coverage_pairwise[0]);
+    EXPECT_DOUBLE_EQ(row.coverage_pairwise[2], 1.0);
+    EXPECT_DOUBLE_EQ(row.coverage_unary[2], 1.0);
+  }
+  EXPECT_GT(t.rows[1].coverage_pairwise[1], t.rows[1].accuracy_pairwise + 0.05);
   EXPECT_GT(t.rows[1].accuracy_unary, t.rows[0].accuracy_unary);
   EXPECT_GT(t.rows[1].accuracy_unary, 0.4);  // ≤ 10 components: chance ≤ 0.2 by the largest class
   EXPECT_EQ(t.rows[2].training_patches, 500u);
+}
+
+// Top-m search: m = 1 is search(); the first of m candidates is search()'s choice; m = K lists every component.
+TEST_F(EpllIndexFixture, TopMSearchExtendsTheTopChoice) {
+  RowMatrixXf patches;
+  Eigen::VectorXf means;
+  extract_grid_patches(test_crop(40), 8, patches, means);
+  const int ny = 33, k_count = prior_->size();
+  const auto n = static_cast<std::size_t>(patches.rows());
+  for (bool pw : {false, true}) {
+    EpllIndexSearch s;
+    s.pairwise = pw;
+    std::vector<std::int32_t> top1, one, four, all;
+    index_->search(patches, means, ny, 300.0, s, top1);
+    index_->search(patches, means, ny, 300.0, s, 1, one);
+    index_->search(patches, means, ny, 300.0, s, 4, four);
+    index_->search(patches, means, ny, 300.0, s, k_count, all);
+    EXPECT_EQ(one, top1) << "pairwise " << pw;
+    ASSERT_EQ(four.size(), 4 * n);
+    ASSERT_EQ(all.size(), n * static_cast<std::size_t>(k_count));
+    std::size_t differs = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      EXPECT_EQ(four[4 * i], top1[i]);
+      // The top-4 list is the prefix of the top-K list; the top-K list is a permutation of 0..K-1.
+      for (int j = 0; j < 4; ++j) EXPECT_EQ(four[4 * i + j], all[i * k_count + j]);
+      std::set<int> seen(all.begin() + static_cast<std::ptrdiff_t>(i * k_count),
+                         all.begin() + static_cast<std::ptrdiff_t>((i + 1) * k_count));
+      EXPECT_EQ(seen.size(), static_cast<std::size_t>(k_count));
+      EXPECT_EQ(*seen.begin(), 0);
+      EXPECT_EQ(*seen.rbegin(), k_count - 1);
+      differs += four[4 * i + 1] != four[4 * i];
+    }
+    EXPECT_EQ(differs, n);  // candidates are distinct
+  }
+  std::vector<std::int32_t> c;
+  EXPECT_THROW(index_->search(patches, means, ny, 300.0, {}, 0, c), Error);
+  EXPECT_THROW(index_->search(patches, means, ny, 300.0, {}, k_count + 1, c), Error);
+}
+
+// Rescoring: the exact argmax among the candidates; all K candidates (any order) give exact EPLL's k*; one
+// candidate is kept as it is.
+TEST_F(EpllIndexFixture, ShortlistRescoringMatchesExactSelection) {
+  const Eigen::MatrixXf clean = test_crop(sanitized() ? 24 : 40);
+  const float sigma = 25.0f / 255;
+  const Eigen::MatrixXf noisy = with_noise(clean, sigma, 11);
+  const int k_count = prior_->size();
+  // Every z-step of exact EPLL: its input and the brute-force k*.
+  std::vector<Eigen::MatrixXf> inputs;
+  std::vector<std::vector<std::int32_t>> exact;
+  std::vector<double> betas;
+  EpllOptions eo;
+  eo.on_z_step = [&](const Eigen::MatrixXf& x, const EpllStage& st, const std::vector<std::int32_t>& k) {
+    inputs.push_back(x);
+    exact.push_back(k);
+    betas.push_back(st.beta);
+  };
+  const Eigen::MatrixXf exact_out = epll_denoise(noisy, sigma, *prior_, eo);
+  ASSERT_EQ(inputs.size(), 5u);
+  Rng rng(4);
+  for (std::size_t st = 0; st < inputs.size(); ++st) {
+    RowMatrixXf patches;
+    Eigen::VectorXf means;
+    extract_grid_patches(inputs[st], 8, patches, means);
+    const auto n = static_cast<std::size_t>(patches.rows());
+    const EpllStage stage = prepare_epll_stage(*prior_, betas[st], false);
+    EXPECT_TRUE(stage.wiener.empty());
+    // All K components, in a shuffled order per patch.
+    std::vector<std::int32_t> cand(n * static_cast<std::size_t>(k_count)), chosen;
+    for (std::size_t i = 0; i < n; ++i) {
+      auto* row = cand.data() + i * static_cast<std::size_t>(k_count);
+      std::iota(row, row + k_count, 0);
+      std::shuffle(row, row + k_count, rng);
+    }
+    rescore_epll_shortlist(patches, cand, k_count, stage, chosen);
+    EXPECT_EQ(chosen, exact[st]) << "stage " << st;
+    // The index's all-K shortlist, pairwise: the same.
+    const int ny = static_cast<int>(inputs[st].rows()) - 7;
+    index_->search(patches, means, ny, betas[st], {}, k_count, cand);
+    rescore_epll_shortlist(patches, cand, k_count, stage, chosen);
+    EXPECT_EQ(chosen, exact[st]) << "stage " << st;
+    // One candidate: unchanged (−1 entries are skipped).
+    std::vector<std::int32_t> one(n), pair(2 * n);
+    for (std::size_t i = 0; i < n; ++i) {
+      one[i] = static_cast<std::int32_t>((i * 7) % static_cast<std::size_t>(k_count));
+      pair[2 * i] = -1;
+      pair[2 * i + 1] = one[i];
+    }
+    rescore_epll_shortlist(patches, one, 1, stage, chosen);
+    EXPECT_EQ(chosen, one);
+    rescore_epll_shortlist(patches, pair, 2, stage, chosen);
+    EXPECT_EQ(chosen, one);
+    // Two candidates {exact k*, another}: k* wins.
+    for (std::size_t i = 0; i < n; ++i) {
+      pair[2 * i] = (exact[st][i] + 1) % k_count;
+      pair[2 * i + 1] = exact[st][i];
+    }
+    rescore_epll_shortlist(patches, pair, 2, stage, chosen);
+    EXPECT_EQ(chosen, exact[st]);
+  }
+  // Whole runs: shortlist K selects exactly what exact EPLL selects, at every iteration.
+  EpllOptions keep;
+  keep.keep_components = true;
+  EpllDiagnostics de, di;
+  epll_denoise(noisy, sigma, *prior_, keep, &de);
+  IndexedEpllOptions io;
+  io.shortlist = k_count;
+  io.wiener_tolerance = 0;
+  const Eigen::MatrixXf all_out = epll_denoise_indexed(noisy, sigma, *prior_, *index_, keep, io, &di);
+  EXPECT_EQ(di.components, de.components);
+  EXPECT_LT((all_out - exact_out).cwiseAbs().maxCoeff(), 1e-4f);
+  // Errors: bad sizes and ids.
+  RowMatrixXf patches;
+  Eigen::VectorXf means;
+  extract_grid_patches(inputs[0], 8, patches, means);
+  const EpllStage stage = prepare_epll_stage(*prior_, betas[0], false);
+  std::vector<std::int32_t> chosen, bad(static_cast<std::size_t>(patches.rows()), 0);
+  EXPECT_THROW(rescore_epll_shortlist(patches, bad, 2, stage, chosen), Error);
+  bad[3] = k_count;
+  EXPECT_THROW(rescore_epll_shortlist(patches, bad, 1, stage, chosen), Error);
+  bad[3] = -1;
+  EXPECT_THROW(rescore_epll_shortlist(patches, bad, 1, stage, chosen), Error);
+  EXPECT_THROW(rescore_epll_shortlist(patches, bad, 0, stage, chosen), Error);
+  io.shortlist = k_count + 1;
+  EXPECT_THROW(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, io), Error);
+  // The exact z-step refuses a stage without Wiener filters.
+  Eigen::MatrixXf sum;
+  EXPECT_THROW(epll_z_step(inputs[0], stage, sum), Error);
+}
+
+// The sparse filter's top-m: m = 1 equals the winner-take-all filter; m = L lists every label, costs ascending,
+// and its order agrees with the dense filtered volume.
+TEST(SparseCostVolume, TopLabelsExtendTheWinner) {
+  Rng rng(13);
+  std::uniform_real_distribution<float> u(0, 1);
+  const int h = 19, w = 23, labels = 9;
+  RowMatrixXf guide(h, w);
+  for (int i = 0; i < guide.size(); ++i) guide(i) = u(rng);
+  SparseCostVolume sparse;
+  sparse.num_labels = labels;
+  sparse.offsets.push_back(0);
+  std::uniform_int_distribution<int> pick(0, labels - 1);
+  for (int i = 0; i < h * w; ++i) {
+    const int a = ((i / w) / 6 + (i % w) / 6) % (labels - 2), b = pick(rng);  // labels L−2, L−1 mostly unlisted
+    sparse.labels.push_back(a);
+    sparse.costs.push_back(-u(rng) - 0.01f);
+    if (b != a) {
+      sparse.labels.push_back(b);
+      sparse.costs.push_back(-u(rng) - 0.01f);
+    }
+    sparse.offsets.push_back(static_cast<std::int32_t>(sparse.labels.size()));
+  }
+  const CostVolumeFilterOptions opt{1, 1e-2f};
+  for (int tile : {5, 32}) {
+    const CostVolumeLabels win = filter_sparse_cost_volume(guide, sparse, opt, tile);
+    const CostVolumeTopLabels one = filter_sparse_cost_volume_top(guide, sparse, opt, tile, 0, 1);
+    const CostVolumeTopLabels all = filter_sparse_cost_volume_top(guide, sparse, opt, tile, 0, labels);
+    ASSERT_EQ(all.labels.size(), static_cast<std::size_t>(h * w * labels));
+    for (int i = 0; i < h * w; ++i) {
+      EXPECT_EQ(one.labels[static_cast<std::size_t>(i)], win.labels(i / w, i % w));
+      EXPECT_EQ(one.costs[static_cast<std::size_t>(i)], win.cost(i / w, i % w));
+      EXPECT_EQ(all.labels[static_cast<std::size_t>(i) * labels], win.labels(i / w, i % w));
+      std::set<int> seen;
+      for (int j = 0; j < labels; ++j) {
+        const std::size_t e = static_cast<std::size_t>(i) * labels + static_cast<std::size_t>(j);
+        seen.insert(all.labels[e]);
+        if (j > 0) {
+          EXPECT_LE(all.costs[e - 1], all.costs[e]);
+        }
+      }
+      EXPECT_EQ(seen.size(), static_cast<std::size_t>(labels));
+    }
+  }
+  EXPECT_THROW(filter_sparse_cost_volume_top(guide, sparse, opt, 32, 0, 0), Error);
+  EXPECT_THROW(filter_sparse_cost_volume_top(guide, sparse, opt, 32, 0, labels + 1), Error);
+  // A per-tile cap: fewer candidates than m end in −1 / +inf.
+  const CostVolumeTopLabels capped = filter_sparse_cost_volume_top(guide, sparse, opt, 32, 1, labels);
+  bool padded = false;
+  for (std::size_t e = 0; e < capped.labels.size(); ++e)
+    if (capped.labels[e] < 0) {
+      padded = true;
+      EXPECT_TRUE(std::isinf(capped.costs[e]));
+    }
+  EXPECT_TRUE(padded);
 }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numeric>
 #include <random>
+#include <string>
 
 #include "mrf3d/restore/epll_z_step_by_component.h"
 #include "mrf3d/util/error.h"
@@ -26,6 +27,13 @@ EpllIndexDiagnosisTable diagnose_epll_index(const GaussianMixture& gmm, const st
                                             const EpllIndexDiagnosis& options) {
   if (train.empty() || test.empty()) throw Error("EPLL index diagnosis: needs training and test images");
   if (options.depths.empty() && options.training_sizes.empty()) throw Error("EPLL index diagnosis: no rows asked");
+  int top = 1;
+  for (int m : options.shortlist_sizes) {
+    if (m < 1 || m > gmm.size())
+      throw Error("EPLL index diagnosis: shortlist size " + std::to_string(m) + " is not in 1.." +
+                  std::to_string(gmm.size()));
+    top = std::max(top, m);
+  }
   std::size_t max_size = options.depths.empty() ? 0 : options.patches_per_tree;
   for (std::size_t s : options.training_sizes) max_size = std::max(max_size, s);
   EpllIndexCollection col;
@@ -89,20 +97,38 @@ EpllIndexDiagnosisTable diagnose_epll_index(const GaussianMixture& gmm, const st
     tr.on_tree = nullptr;
     EpllComponentIndex index;
     index.train(gmm, subset(n, 7), tr);
-    EpllIndexDiagnosisRow row{depth, n, 0, 0};
+    EpllIndexDiagnosisRow row{depth, n, 0, 0, {}, {}};
+    const std::size_t n_sizes = options.shortlist_sizes.size();
     std::int64_t hit_u = 0, hit_p = 0;
+    std::vector<std::int64_t> cover_u(n_sizes, 0), cover_p(n_sizes, 0);
     std::vector<std::int32_t> got;
+    // Rank of k* among the top candidates (top = k* not among them); the top-m lists are prefixes of the top list.
+    const auto count = [&](const TestStep& s, std::int64_t& hit, std::vector<std::int64_t>& cover) {
+      const auto m = static_cast<std::size_t>(top);
+      for (std::size_t i = 0; i < s.labels.size(); ++i) {
+        std::size_t rank = 0;
+        while (rank < m && got[i * m + rank] != s.labels[i]) ++rank;
+        hit += rank == 0;
+        for (std::size_t c = 0; c < n_sizes; ++c)
+          cover[c] += rank < static_cast<std::size_t>(options.shortlist_sizes[c]);
+      }
+    };
     for (const TestStep& s : steps) {
       EpllIndexSearch search = options.search;
       search.pairwise = false;
-      index.search(s.patches, s.means, s.ny, s.beta, search, got);
-      for (std::size_t i = 0; i < got.size(); ++i) hit_u += got[i] == s.labels[i];
+      index.search(s.patches, s.means, s.ny, s.beta, search, top, got);
+      count(s, hit_u, cover_u);
       search.pairwise = true;
-      index.search(s.patches, s.means, s.ny, s.beta, search, got);
-      for (std::size_t i = 0; i < got.size(); ++i) hit_p += got[i] == s.labels[i];
+      index.search(s.patches, s.means, s.ny, s.beta, search, top, got);
+      count(s, hit_p, cover_p);
     }
-    row.accuracy_unary = double(hit_u) / double(std::max<std::int64_t>(1, table.test_patches));
-    row.accuracy_pairwise = double(hit_p) / double(std::max<std::int64_t>(1, table.test_patches));
+    const double total = double(std::max<std::int64_t>(1, table.test_patches));
+    row.accuracy_unary = double(hit_u) / total;
+    row.accuracy_pairwise = double(hit_p) / total;
+    for (std::size_t c = 0; c < n_sizes; ++c) {
+      row.coverage_unary.push_back(double(cover_u[c]) / total);
+      row.coverage_pairwise.push_back(double(cover_p[c]) / total);
+    }
     table.rows.push_back(row);
   };
   for (int depth : options.depths) score(depth, options.patches_per_tree);

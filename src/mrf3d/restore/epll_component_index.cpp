@@ -179,38 +179,56 @@ int EpllComponentIndex::nearest_tree(double beta) const {
 
 void EpllComponentIndex::search(const RowMatrixXf& patches, const Eigen::VectorXf& means, int ny, double beta,
                                 const EpllIndexSearch& options, std::vector<std::int32_t>& components) const {
+  search(patches, means, ny, beta, options, 1, components);
+}
+
+void EpllComponentIndex::search(const RowMatrixXf& patches, const Eigen::VectorXf& means, int ny, double beta,
+                                const EpllIndexSearch& options, int top, std::vector<std::int32_t>& candidates) const {
   const LinearSplitTree& t = trees_[static_cast<std::size_t>(nearest_tree(beta))];
   const Eigen::Index n = patches.rows();
   if (patches.cols() != dim_) throw Error("EPLL index: patches have the wrong dimension");
   if (means.size() != n || ny < 1 || n % ny != 0) throw Error("EPLL index: patch grid size mismatch");
+  if (top < 1 || top > components_)
+    throw Error("EPLL index: shortlist size " + std::to_string(top) + " is not in 1.." + std::to_string(components_));
+  const auto m = static_cast<std::size_t>(top);
   std::vector<std::int32_t> leaf(static_cast<std::size_t>(n));
   t.leaf_indices(patches, leaf);
-  components.resize(static_cast<std::size_t>(n));
+  candidates.resize(static_cast<std::size_t>(n) * m);
   if (!options.pairwise) {
-    for (Eigen::Index i = 0; i < n; ++i)
-      components[static_cast<std::size_t>(i)] = t.leaf_distribution(leaf[static_cast<std::size_t>(i)]).classes[0];
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 1024), [&](const tbb::blocked_range<Eigen::Index>& r) {
+      for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
+        const LeafDistribution dist = t.leaf_distribution(leaf[static_cast<std::size_t>(i)]);
+        std::int32_t* out = candidates.data() + static_cast<std::size_t>(i) * m;
+        const std::size_t listed = std::min(dist.classes.size(), m);
+        std::copy(dist.classes.begin(), dist.classes.begin() + static_cast<std::ptrdiff_t>(listed), out);
+        // Fewer classes than m: the lowest component ids the leaf does not list (their φ is 0).
+        std::size_t filled = listed;
+        for (std::int32_t k = 0; filled < m && k < components_; ++k)
+          if (std::find(dist.classes.begin(), dist.classes.end(), k) == dist.classes.end()) out[filled++] = k;
+      }
+    });
     return;
   }
   // Sparse unary volume −φ over the patch grid, seen as an nx × ny row-major image (row x0, column y0).
   const int nx = static_cast<int>(n / ny);
-  const int top = std::max(1, options.leaf_classes);
+  const int per_leaf = std::max(1, options.leaf_classes);
   SparseCostVolume volume;
   volume.num_labels = components_;
   volume.offsets.resize(static_cast<std::size_t>(n) + 1);
   volume.offsets[0] = 0;
   for (Eigen::Index i = 0; i < n; ++i) {
     const LeafDistribution dist = t.leaf_distribution(leaf[static_cast<std::size_t>(i)]);
-    const std::size_t m = std::min<std::size_t>(dist.classes.size(), static_cast<std::size_t>(top));
-    for (std::size_t j = 0; j < m; ++j) {
+    const std::size_t listed = std::min<std::size_t>(dist.classes.size(), static_cast<std::size_t>(per_leaf));
+    for (std::size_t j = 0; j < listed; ++j) {
       volume.labels.push_back(dist.classes[j]);
       volume.costs.push_back(-dist.probabilities[j]);
     }
     volume.offsets[static_cast<std::size_t>(i) + 1] = static_cast<std::int32_t>(volume.labels.size());
   }
   const Eigen::Map<const RowMatrixXf> guide(means.data(), nx, ny);
-  const CostVolumeLabels result =
-      filter_sparse_cost_volume(guide, volume, {options.radius, options.epsilon}, options.tile, options.tile_labels);
-  std::copy(result.labels.data(), result.labels.data() + n, components.begin());
+  const CostVolumeTopLabels result = filter_sparse_cost_volume_top(guide, volume, {options.radius, options.epsilon},
+                                                                   options.tile, options.tile_labels, top);
+  std::copy(result.labels.begin(), result.labels.end(), candidates.begin());
 }
 
 void EpllComponentIndex::save(const std::filesystem::path& path) const {

@@ -92,6 +92,17 @@ class EpllComponentIndex {
   void search(const RowMatrixXf& patches, const Eigen::VectorXf& means, int ny, double beta,
               const EpllIndexSearch& options, std::vector<std::int32_t>& components) const;
 
+  // The m best components per patch (the shortlist of indexed EPLL, rescored by rescore_epll_shortlist.h).
+  // With the pairwise term: the m best labels of the filtered cost volume (filter_sparse_cost_volume_top; labels
+  // listed nowhere near a patch count at cost 0). Unary only: the leaf's m most probable classes, then, where a
+  // leaf holds fewer, the lowest other component ids (cost 0). Either way m = K lists every component once (with
+  // tile_labels = 0) and m = 1 gives search()'s components.
+  // Inputs: as search, plus top = m in [1, K]. Output: candidates, N·m values patch-major (patch i owns
+  // [i·m, i·m + m)), best first; −1 only where tile_labels > 0 leaves a patch fewer than m candidates.
+  // Throws as search, and on m outside [1, K].
+  void search(const RowMatrixXf& patches, const Eigen::VectorXf& means, int ny, double beta,
+              const EpllIndexSearch& options, int top, std::vector<std::int32_t>& candidates) const;
+
   // The tree used for β: nearest tree β on a log scale. Throws on an empty index.
   int nearest_tree(double beta) const;
 

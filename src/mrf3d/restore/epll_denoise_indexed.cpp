@@ -6,6 +6,7 @@
 
 #include "mrf3d/restore/epll_steps.h"
 #include "mrf3d/restore/epll_z_step_by_component.h"
+#include "mrf3d/restore/rescore_epll_shortlist.h"
 #include "mrf3d/util/error.h"
 
 namespace mrf3d {
@@ -26,6 +27,9 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
   if (index.components() != gmm.size() || index.dim() != gmm.dim())
     throw Error("indexed EPLL: the index was built for another prior (K = " + std::to_string(index.components()) +
                 ", d = " + std::to_string(index.dim()) + ")");
+  if (indexed.shortlist < 1 || indexed.shortlist > gmm.size())
+    throw Error("indexed EPLL: shortlist " + std::to_string(indexed.shortlist) + " is not in 1.." +
+                std::to_string(gmm.size()));
   if (!noisy.allFinite()) throw Error("EPLL: the image holds NaN or infinity");
   if (options.iterations_per_beta < 1) throw Error("EPLL: iterations_per_beta must be >= 1");
   const int d = gmm.dim(), p = static_cast<int>(std::lround(std::sqrt(double(d))));
@@ -41,18 +45,31 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
   Eigen::MatrixXf x = noisy, patch_sum;
   RowMatrixXf patches;
   Eigen::VectorXf means;
-  std::vector<std::int32_t> chosen;
+  std::vector<std::int32_t> chosen, candidates;
+  const int top = indexed.shortlist;
   std::vector<std::uint8_t> used(static_cast<std::size_t>(gmm.size()));
   for (double factor : options.beta_factors) {
     const double beta = factor / var;
-    EpllStage stage;  // only β and p: the indexed path needs no per-component whitening
+    // Only β and p, unless a shortlist is rescored (whitening and log-normalisers; the Wiener filters come from
+    // the bank of the components in use).
+    EpllStage stage;
+    if (top > 1) {
+      const auto t0 = std::chrono::steady_clock::now();
+      stage = prepare_epll_stage(gmm, beta, /*with_wiener=*/false);
+      diag.precompute_seconds += since(t0);
+    }
     stage.beta = beta;
     stage.patch_size = p;
     for (int it = 0; it < options.iterations_per_beta; ++it) {
       auto t0 = std::chrono::steady_clock::now();
       extract_grid_patches(x, p, patches, means);
       const auto t1 = std::chrono::steady_clock::now();
-      index.search(patches, means, h - p + 1, beta, indexed.search, chosen);
+      if (top == 1) {
+        index.search(patches, means, h - p + 1, beta, indexed.search, chosen);
+      } else {
+        index.search(patches, means, h - p + 1, beta, indexed.search, top, candidates);
+        rescore_epll_shortlist(patches, candidates, top, stage, chosen);
+      }
       diag.selection_seconds += since(t1);
       const auto t2 = std::chrono::steady_clock::now();
       std::fill(used.begin(), used.end(), 0);

@@ -2,7 +2,8 @@
 // Indexed EPLL denoising (seed ch. 5): the half-quadratic loop of epll_denoise.h with the brute-force dominant-
 // Gaussian search (eq. 5.9, K Mahalanobis products per patch) replaced by an EpllComponentIndex search (tree
 // routing + Potts cost-volume filtering), and the z-step organised by component over the whole image
-// (epll_z_step_by_component.h). Same β schedule, λ and x-step as exact EPLL.
+// (epll_z_step_by_component.h). Same β schedule, λ and x-step as exact EPLL. With a shortlist (m > 1) the index
+// proposes m components per patch and the exact score of eq. 5.9 picks among them (cost ≈ m/K of the exact scan).
 #include <Eigen/Core>
 
 #include "mrf3d/restore/epll_component_index.h"
@@ -14,13 +15,16 @@ namespace mrf3d {
 struct IndexedEpllOptions {
   EpllIndexSearch search;          // index search (pairwise term on/off, filter radius, …)
   double wiener_tolerance = 1e-3;  // Wiener directions with gain λ/(λ + 1/β) below this are dropped (0 = none)
+  int shortlist = 1;               // m: the index's m best components per patch are scored exactly (eq. 5.9) and
+                                   // the best kept (rescore_epll_shortlist.h); 1 = the index's top choice alone
 };
 
 // Inputs: as epll_denoise, plus the index (bound to gmm) and its options. options.select_components is ignored
 // (the index selects); on_z_step, keep_components and on_iteration work as in epll_denoise.
 // Outputs: the denoised image; diagnostics (selection_seconds = index search alone; precompute_seconds = Wiener
 // factors).
-// Throws mrf3d::Error as epll_denoise, or if the index is empty or was built for another K / d.
+// Throws mrf3d::Error as epll_denoise, or if the index is empty or was built for another K / d, or if the shortlist
+// is not in [1, K].
 Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, const GaussianMixture& gmm,
                                      const EpllComponentIndex& index, const EpllOptions& options = {},
                                      const IndexedEpllOptions& indexed = {}, EpllDiagnostics* diagnostics = nullptr);

@@ -1,10 +1,12 @@
 #include "mrf3d/restore/epll_methods.h"
 
 #include <memory>
+#include <string>
 
 #include "mrf3d/restore/epll_component_index.h"
 #include "mrf3d/restore/epll_denoise_indexed.h"
 #include "mrf3d/restore/epll_z_step_by_component.h"
+#include "mrf3d/restore/rescore_epll_shortlist.h"
 #include "mrf3d/util/error.h"
 
 namespace mrf3d {
@@ -16,23 +18,39 @@ std::shared_ptr<const EpllComponentIndex> load_index(const EpllMethodContext& c)
   return std::make_shared<const EpllComponentIndex>(EpllComponentIndex::load(path, *c.prior));
 }
 
-EpllComponentSelector indexed_selector(const EpllMethodContext& c, bool pairwise) {
+// shortlist = 1: the index's top choice; m > 1: its m best rescored exactly.
+EpllComponentSelector indexed_selector(const EpllMethodContext& c, bool pairwise, int shortlist) {
+  if (shortlist < 1 || shortlist > c.prior->size())
+    throw UsageError("EPLL shortlist " + std::to_string(shortlist) + " is not in 1.." +
+                     std::to_string(c.prior->size()));
   auto index = load_index(c);
   EpllIndexSearch search = c.search;
   search.pairwise = pairwise;
-  return [index, search](const Eigen::MatrixXf& x, const EpllStage& stage, std::vector<std::int32_t>& components) {
+  return [index, search, shortlist](const Eigen::MatrixXf& x, const EpllStage& stage,
+                                    std::vector<std::int32_t>& components) {
     RowMatrixXf patches;
     Eigen::VectorXf means;
     extract_grid_patches(x, stage.patch_size, patches, means);
-    index->search(patches, means, static_cast<int>(x.rows()) - stage.patch_size + 1, stage.beta, search, components);
+    const int ny = static_cast<int>(x.rows()) - stage.patch_size + 1;
+    if (shortlist == 1) {
+      index->search(patches, means, ny, stage.beta, search, components);
+    } else {
+      std::vector<std::int32_t> candidates;
+      index->search(patches, means, ny, stage.beta, search, shortlist, candidates);
+      rescore_epll_shortlist(patches, candidates, shortlist, stage, components);
+    }
   };
 }
 
-EpllDenoiser indexed_denoiser(const EpllMethodContext& c, bool pairwise) {
+EpllDenoiser indexed_denoiser(const EpllMethodContext& c, bool pairwise, int shortlist) {
+  if (shortlist < 1 || shortlist > c.prior->size())
+    throw UsageError("EPLL shortlist " + std::to_string(shortlist) + " is not in 1.." +
+                     std::to_string(c.prior->size()));
   auto index = load_index(c);
   IndexedEpllOptions indexed;
   indexed.search = c.search;
   indexed.search.pairwise = pairwise;
+  indexed.shortlist = shortlist;
   const GaussianMixture* prior = c.prior;
   return [index, indexed, prior](const Eigen::MatrixXf& noisy, float sigma, const EpllOptions& options,
                                  EpllDiagnostics* diagnostics) {
@@ -47,11 +65,16 @@ const std::vector<EpllMethod>& epll_methods() {
       {"exact", "brute-force dominant Gaussian over all K components (Zoran & Weiss; seed eq. 5.9)", {}, {}},
       {"indexed",
        "per-beta index trees (seed Algorithm 4) + Potts cost-volume filter; index beside the prior (.epll-index)",
-       [](const EpllMethodContext& c) { return indexed_selector(c, true); },
-       [](const EpllMethodContext& c) { return indexed_denoiser(c, true); }},
+       [](const EpllMethodContext& c) { return indexed_selector(c, true, 1); },
+       [](const EpllMethodContext& c) { return indexed_denoiser(c, true, 1); }},
       {"indexed-unary", "the indexed method's trees alone (leaf top-1, no pairwise term)",
-       [](const EpllMethodContext& c) { return indexed_selector(c, false); },
-       [](const EpllMethodContext& c) { return indexed_denoiser(c, false); }},
+       [](const EpllMethodContext& c) { return indexed_selector(c, false, 1); },
+       [](const EpllMethodContext& c) { return indexed_denoiser(c, false, 1); }},
+      {"indexed-shortlist",
+       "the indexed method's m best components per patch (--shortlist, default 4) scored exactly by eq. 5.9, best "
+       "kept",
+       [](const EpllMethodContext& c) { return indexed_selector(c, true, c.shortlist); },
+       [](const EpllMethodContext& c) { return indexed_denoiser(c, true, c.shortlist); }},
   };
   return methods;
 }

@@ -7,7 +7,9 @@
 // method. A new method is one more entry in epll_methods().
 //
 // Methods: "exact" (brute force), "indexed" (per-β trees + Potts cost-volume filter, EpllComponentIndex),
-// "indexed-unary" (the same trees, leaf top-1, no pairwise term). The indexed methods load the index from
+// "indexed-unary" (the same trees, leaf top-1, no pairwise term), "indexed-shortlist" (the trees + Potts filter
+// propose EpllMethodContext::shortlist = m components per patch, the exact score of eq. 5.9 picks the best of them;
+// m = 1 is "indexed", m = K exact selection). The indexed methods load the index from
 // EpllMethodContext::index_path, or, when empty, default_epll_index_path(prior_path) (beside the prior).
 #include <Eigen/Core>
 #include <filesystem>
@@ -31,6 +33,7 @@ struct EpllMethodContext {
   EpllTask task = EpllTask::kDenoise;      // denoising or deblurring
   std::filesystem::path index_path;        // indexed methods: index file; empty = default_epll_index_path(prior_path)
   EpllIndexSearch search;                  // indexed methods: search options (pairwise is set by the method)
+  int shortlist = 4;                       // indexed-shortlist: m index candidates per patch rescored exactly
 };
 
 // Denoises `noisy` (σ on the prior's scale) with the method's selection; fills diagnostics when not null.

@@ -6,6 +6,7 @@
 #include <limits>
 #include <string>
 
+#include "mrf3d/restore/score_epll_component.h"
 #include "mrf3d/util/error.h"
 
 namespace mrf3d {
@@ -29,14 +30,14 @@ inline int cover_count(int v, int n, int p) {
 
 }  // namespace
 
-EpllStage prepare_epll_stage(const GaussianMixture& gmm, double beta) {
+EpllStage prepare_epll_stage(const GaussianMixture& gmm, double beta, bool with_wiener) {
   if (!(beta > 0) || !std::isfinite(beta)) throw Error("EPLL: beta must be positive and finite");
   const int k_count = gmm.size(), d = gmm.dim();
   EpllStage stage;
   stage.beta = beta;
   stage.patch_size = patch_size_of(d);
   stage.whiten.resize(k_count);
-  stage.wiener.resize(k_count);
+  if (with_wiener) stage.wiener.resize(k_count);
   stage.log_norm.resize(k_count);
   const double s = 1.0 / beta;
   tbb::parallel_for(0, k_count, [&](int k) {
@@ -44,7 +45,8 @@ EpllStage prepare_epll_stage(const GaussianMixture& gmm, double beta) {
     const Eigen::MatrixXd& u = gmm.eigenvectors[k];
     const Eigen::ArrayXd shifted = lam.array() + s;
     stage.whiten[k] = (shifted.rsqrt().matrix().asDiagonal() * u.transpose()).cast<float>();
-    stage.wiener[k] = (u * (lam.array() / shifted).matrix().asDiagonal() * u.transpose()).cast<float>();
+    if (with_wiener)
+      stage.wiener[k] = (u * (lam.array() / shifted).matrix().asDiagonal() * u.transpose()).cast<float>();
     stage.log_norm(k) = static_cast<float>(std::log(std::max(gmm.weights(k), 1e-300)) - 0.5 * shifted.log().sum());
   });
   return stage;
@@ -55,6 +57,8 @@ void epll_z_step(const Eigen::MatrixXf& x, const EpllStage& stage, Eigen::Matrix
   const int p = stage.patch_size, d = p * p, k_count = static_cast<int>(stage.whiten.size());
   const int h = static_cast<int>(x.rows()), w = static_cast<int>(x.cols());
   if (p < 1 || k_count < 1) throw Error("EPLL z-step: empty stage");
+  if (static_cast<int>(stage.wiener.size()) != k_count)
+    throw Error("EPLL z-step: the stage was prepared without Wiener filters");
   if (h < p || w < p)
     throw Error("EPLL z-step: image " + std::to_string(w) + "x" + std::to_string(h) + " is smaller than a patch");
   const int ny = h - p + 1, nx = w - p + 1;
@@ -100,8 +104,7 @@ void epll_z_step(const Eigen::MatrixXf& x, const EpllStage& stage, Eigen::Matrix
       } else {
         best.head(b).setConstant(-std::numeric_limits<float>::infinity());
         for (int k = 0; k < k_count; ++k) {
-          y.leftCols(b).noalias() = stage.whiten[k] * block;
-          score.head(b) = stage.log_norm(k) - 0.5f * y.leftCols(b).colwise().squaredNorm().array();
+          score_epll_component(stage, k, block, score.head(b), y);
           for (Eigen::Index j = 0; j < b; ++j)
             if (score(j) > best(j)) {
               best(j) = score(j);

@@ -24,9 +24,10 @@ struct EpllStage {
   Eigen::VectorXf log_norm;             // K constants
 };
 
-// Precomputes the factors for one β (parallel over components).
+// Precomputes the factors for one β (parallel over components). with_wiener = false leaves `wiener` empty (for a
+// caller that only scores components, e.g. the indexed shortlist, whose Wiener filters come from a WienerBank).
 // Throws mrf3d::Error if β ≤ 0 or the mixture's dimension is not a perfect square.
-EpllStage prepare_epll_stage(const GaussianMixture& gmm, double beta);
+EpllStage prepare_epll_stage(const GaussianMixture& gmm, double beta, bool with_wiener = true);
 
 // z-step for every overlapping patch of x, summed back into image space.
 //

@@ -41,6 +41,15 @@ inline double box_sum(const std::vector<double>& sat, int cols, int y0, int y1, 
 
 CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& guide, const SparseCostVolume& costs,
                                            const CostVolumeFilterOptions& options, int tile, int max_tile_labels) {
+  const CostVolumeTopLabels top = filter_sparse_cost_volume_top(guide, costs, options, tile, max_tile_labels, 1);
+  const Eigen::Index h = guide.rows(), w = guide.cols();
+  return {Eigen::Map<const RowMatrixXi>(top.labels.data(), h, w),
+          Eigen::Map<const RowMatrixXf>(top.costs.data(), h, w)};
+}
+
+CostVolumeTopLabels filter_sparse_cost_volume_top(const Eigen::Ref<const RowMatrixXf>& guide,
+                                                  const SparseCostVolume& costs, const CostVolumeFilterOptions& options,
+                                                  int tile, int max_tile_labels, int top) {
   const int h = static_cast<int>(guide.rows()), w = static_cast<int>(guide.cols()), r = options.radius;
   const std::size_t n = static_cast<std::size_t>(h) * w;
   if (guide.size() == 0) throw Error("sparse cost-volume filter: the guide image is empty");
@@ -52,6 +61,10 @@ CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& 
   if (max_tile_labels < 0) throw Error("sparse cost-volume filter: max_tile_labels must be >= 0");
   const int num_labels = costs.num_labels;
   if (num_labels < 1) throw Error("sparse cost-volume filter: the cost volume has no labels");
+  if (top < 1 || top > num_labels)
+    throw Error("sparse cost-volume filter: top " + std::to_string(top) + " is not in 1.." +
+                std::to_string(num_labels));
+  const std::size_t m = static_cast<std::size_t>(top);
   if (costs.offsets.size() != n + 1)
     throw Error("sparse cost-volume filter: " + std::to_string(costs.offsets.size()) + " offsets for " +
                 std::to_string(n) + " pixels (" + std::to_string(w) + "x" + std::to_string(h) + ")");
@@ -74,19 +87,22 @@ CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& 
   const RowMatrixXf mean_sq = box_filter(guide.array().square().matrix(), r);
   RowMatrixXf inv_var(h, w);
   for (std::size_t i = 0; i < n; ++i) {
-    const double m = mean_guide.data()[i];
-    const double var = std::max(0.0, static_cast<double>(mean_sq.data()[i]) - m * m);
+    const double mg = mean_guide.data()[i];
+    const double var = std::max(0.0, static_cast<double>(mean_sq.data()[i]) - mg * mg);
     inv_var.data()[i] = static_cast<float>(1.0 / (var + options.epsilon));
   }
 
-  CostVolumeLabels out{RowMatrixXi::Constant(h, w, 0), RowMatrixXf::Constant(h, w, 0.0f)};
+  CostVolumeTopLabels out;
+  out.top = top;
+  out.labels.assign(n * m, -1);
+  out.costs.assign(n * m, std::numeric_limits<float>::infinity());
   const int tiles_y = (h + tile - 1) / tile, tiles_x = (w + tile - 1) / tile;
   tbb::parallel_for(tbb::blocked_range<int>(0, tiles_y * tiles_x, 1), [&](const tbb::blocked_range<int>& range) {
     std::vector<std::int32_t> slot(static_cast<std::size_t>(num_labels), -1), present;
     std::vector<std::int32_t> bucket_begin, fill;
     std::vector<std::int32_t> entry_pixel;
     std::vector<float> entry_cost, slice, guided_in, a, b, best_cost;
-    std::vector<std::int32_t> best_label, order;
+    std::vector<std::int32_t> best_label, order, unlisted;
     std::vector<double> mass;
     std::vector<double> sat_p, sat_ip, sat_a, sat_b;
     for (int t = range.begin(); t < range.end(); ++t) {
@@ -136,8 +152,9 @@ CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& 
       for (std::int32_t l : present) slot[static_cast<std::size_t>(l)] = -1;
 
       const int th = ty1 - ty0, tw = tx1 - tx0;
-      best_cost.assign(static_cast<std::size_t>(th) * tw, std::numeric_limits<float>::infinity());
-      best_label.assign(best_cost.size(), std::numeric_limits<std::int32_t>::max());
+      // Per tile pixel the m best (cost, label) so far, sorted; labels arrive ascending.
+      best_cost.assign(static_cast<std::size_t>(th) * tw * m, std::numeric_limits<float>::infinity());
+      best_label.assign(best_cost.size(), -1);
       slice.assign(static_cast<std::size_t>(rh) * rw, 0.0f);
       guided_in.assign(slice.size(), 0.0f);
       a.resize(static_cast<std::size_t>(ah) * aw);
@@ -197,10 +214,18 @@ CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& 
             const float mb =
                 static_cast<float>(box_sum(sat_b, aw, wy0 - ay0, wy1 - ay0, wx0 - ax0, wx1 - ax0) * inv_count);
             const float q = ma * guide(y, x) + mb;
-            const std::size_t j = static_cast<std::size_t>(y - ty0) * tw + (x - tx0);
-            if (q < best_cost[j]) {  // labels ascending: strict < keeps the lowest on ties
-              best_cost[j] = q;
-              best_label[j] = label;
+            const std::size_t j = (static_cast<std::size_t>(y - ty0) * tw + (x - tx0)) * m;
+            float* bc = best_cost.data() + j;
+            std::int32_t* bl = best_label.data() + j;
+            if (q < bc[m - 1]) {  // labels ascending: strict < keeps the lower label first on ties
+              std::size_t at = m - 1;
+              while (at > 0 && q < bc[at - 1]) {
+                bc[at] = bc[at - 1];
+                bl[at] = bl[at - 1];
+                --at;
+              }
+              bc[at] = q;
+              bl[at] = label;
             }
           }
         }
@@ -210,23 +235,36 @@ CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& 
           guided_in[px] = 0.0f;
         }
       }
-      // Lowest label not listed in the dilated tile: its filtered cost is 0 on the whole tile.
-      std::int32_t unlisted = 0;
-      for (std::int32_t l : present) {
-        if (l != unlisted) break;
-        ++unlisted;
+      // The m lowest labels not listed in the dilated tile: their filtered cost is 0 on the whole tile.
+      unlisted.clear();
+      {
+        std::size_t next_present = 0;
+        for (std::int32_t l = 0; l < num_labels && unlisted.size() < m; ++l) {
+          while (next_present < present.size() && present[next_present] < l) ++next_present;
+          if (next_present < present.size() && present[next_present] == l) continue;
+          unlisted.push_back(l);
+        }
       }
+      // Merge the filtered labels and the unlisted ones (cost 0) by (cost, label).
       for (int y = ty0; y < ty1; ++y)
         for (int x = tx0; x < tx1; ++x) {
-          const std::size_t j = static_cast<std::size_t>(y - ty0) * tw + (x - tx0);
-          float c = best_cost[j];
-          std::int32_t l = best_label[j];
-          if (unlisted < num_labels && (c > 0.0f || (c == 0.0f && unlisted < l))) {
-            c = 0.0f;
-            l = unlisted;
+          const std::size_t j = (static_cast<std::size_t>(y - ty0) * tw + (x - tx0)) * m;
+          const float* bc = best_cost.data() + j;
+          const std::int32_t* bl = best_label.data() + j;
+          const std::size_t o = (static_cast<std::size_t>(y) * w + x) * m;
+          std::size_t a = 0, u = 0;
+          for (std::size_t slot = 0; slot < m; ++slot) {
+            const bool has_a = a < m && bl[a] >= 0, has_u = u < unlisted.size();
+            if (!has_a && !has_u) break;
+            const bool take_u = has_u && (!has_a || bc[a] > 0.0f || (bc[a] == 0.0f && unlisted[u] < bl[a]));
+            if (take_u) {
+              out.costs[o + slot] = 0.0f;
+              out.labels[o + slot] = unlisted[u++];
+            } else {
+              out.costs[o + slot] = bc[a];
+              out.labels[o + slot] = bl[a++];
+            }
           }
-          out.cost(y, x) = c;
-          out.labels(y, x) = l;
         }
     }
   });

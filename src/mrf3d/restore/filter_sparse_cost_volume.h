@@ -42,4 +42,21 @@ CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& 
                                            const CostVolumeFilterOptions& options = {}, int tile = 32,
                                            int max_tile_labels = 0);
 
+// The m best labels of every pixel (the indexed EPLL shortlist), same filtering as filter_sparse_cost_volume.
+struct CostVolumeTopLabels {
+  int top = 0;                       // m labels per pixel
+  std::vector<std::int32_t> labels;  // H·W·m, pixel-major (pixel i owns [i·m, i·m + m)), best first; −1 = none
+  std::vector<float> costs;          // filtered cost of each label (ascending within a pixel); +inf where none
+};
+
+// Inputs: as filter_sparse_cost_volume, plus top = m ≥ 1 (at most L).
+// Output: per pixel the m labels of least filtered cost in the order (cost, label) — ties go to the lower label —
+// counting the labels listed nowhere near the pixel at cost 0, so that with m = L and max_tile_labels = 0 every
+// label appears once. With max_tile_labels > 0 the labels present near a tile but not filtered there are not
+// candidates; a pixel with fewer than m candidates gets −1 / +inf entries at the end. top = 1 gives exactly
+// filter_sparse_cost_volume's labels and costs. Throws as filter_sparse_cost_volume, and on top < 1 or top > L.
+CostVolumeTopLabels filter_sparse_cost_volume_top(const Eigen::Ref<const RowMatrixXf>& guide,
+                                                  const SparseCostVolume& costs, const CostVolumeFilterOptions& options,
+                                                  int tile, int max_tile_labels, int top);
+
 }  // namespace mrf3d

@@ -1,0 +1,29 @@
+#pragma once
+// The indexed EPLL shortlist: every patch comes with m candidate components (the m best labels of the index search,
+// EpllComponentIndex::search with top = m); each candidate is scored exactly with the dominant-Gaussian score of
+// seed eq. 5.9 (score_epll_component.h, the code of the exact brute-force search) and the best one is kept. Work is
+// batched like epll_z_step_by_component: the N·m (patch, candidate) pairs are counting-sorted by component and each
+// component's pairs are scored in blocks of 256 by one matrix product, so the cost is about m/K of the exact scan.
+// With m = K candidates listing every component the choice is the exact k*; with m = 1 it is the index's own.
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "mrf3d/core/split_proposer.h"
+#include "mrf3d/restore/epll_steps.h"
+
+namespace mrf3d {
+
+// Inputs:
+//   patches     N×d DC-removed patches, one per row (extract_grid_patches)
+//   candidates  N·top component ids, patch-major (patch i owns [i·top, i·top + top)), each in [0, K) or −1 for
+//               "no candidate" (skipped); every patch needs at least one candidate
+//   top         m ≥ 1
+//   stage       prepare_epll_stage for the current β (whiten and log_norm; wiener not needed)
+// Output: chosen (N values): the candidate of highest score; ties → the lowest component id, as the exact scan.
+// Parallel over blocks (TBB); the result does not depend on the thread count.
+// Throws mrf3d::Error on a size mismatch, a candidate out of range or a patch without candidates.
+void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top,
+                            const EpllStage& stage, std::vector<std::int32_t>& chosen);
+
+}  // namespace mrf3d
