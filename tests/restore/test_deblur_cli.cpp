@@ -211,3 +211,47 @@ TEST(EvalRestoreCli, DenoiseAndDeblurWithCsvAndPlot) {
                 .exit_code,
             1);
 }
+
+// The indexed-shortlist method through the CLI: an index trained by mrf3d gmm index, eval restore with one run per
+// --shortlist m (m = 1 is the indexed method, m = K exact selection), mrf3d denoise accepting the method.
+TEST(EvalRestoreCli, IndexedShortlistMethods) {
+  if (!have_data()) GTEST_SKIP() << "shared images not found";
+  const fs::path dir = mrf3d::test::fresh_temp_dir("eval_restore_shortlist");
+  fs::create_directories(dir / "images");
+  fs::create_directories(dir / "train");
+  mrf3d::write_color_image(dir / "images" / "a.png", crop(40, 40, false));
+  for (const char* name : {"test_004.png", "test_005.png"})
+    fs::copy_file(images() / "train400" / name, dir / "train" / name);
+  const std::string index = (dir / "p.epll-index").string();
+  auto r = run_cli({"gmm", "index", "--prior", cli_prior(), "--images", (dir / "train").string(), "--crop", "48",
+                    "--sigmas", "25", "--patches-per-tree", "2000", "--depth", "6", "--out", index, "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = run_cli({"eval", "restore", "--images", (dir / "images").string(), "--sigma", "25", "--prior", cli_prior(),
+               "--index", index, "--methods", "exact,indexed,indexed-shortlist", "--shortlist", "1,5", "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto res = nlohmann::json::parse(r.out);
+  ASSERT_EQ(res["methods"].size(), 4u);
+  EXPECT_EQ(res["methods"][2], "indexed-shortlist-m1");
+  EXPECT_EQ(res["methods"][3], "indexed-shortlist-m5");
+  const auto& m = res["cases"][0]["methods"];
+  EXPECT_EQ(m["indexed-shortlist-m1"]["psnr"], m["indexed"]["psnr"]);
+  // K = 5 candidates: exact EPLL's choices; only the indexed z-step's low-rank Wiener filters differ (gain < 1e-3).
+  EXPECT_NEAR(m["indexed-shortlist-m5"]["psnr"].get<double>(), m["exact"]["psnr"].get<double>(), 0.02) << r.out;
+  // m larger than K, or 0: usage errors.
+  EXPECT_EQ(run_cli({"eval", "restore", "--images", (dir / "images").string(), "--prior", cli_prior(), "--index", index,
+                     "--methods", "indexed-shortlist", "--shortlist", "6"})
+                .exit_code,
+            2);
+  EXPECT_EQ(run_cli({"eval", "restore", "--images", (dir / "images").string(), "--prior", cli_prior(), "--index", index,
+                     "--methods", "indexed-shortlist", "--shortlist", "0"})
+                .exit_code,
+            2);
+  const std::string in = (dir / "images" / "a.png").string(), out = (dir / "out.png").string();
+  r = run_cli({"denoise", "--sigma", "25", "--prior", cli_prior(), "--index", index, "--method", "indexed-shortlist",
+               "--shortlist", "2", "--add-noise", in, out, "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto den = nlohmann::json::parse(r.out);
+  EXPECT_EQ(den["method"], "indexed-shortlist");
+  EXPECT_GT(den["psnr_denoised"].get<double>(), den["psnr_noisy"].get<double>() + 3.0);
+  fs::remove_all(dir);
+}
