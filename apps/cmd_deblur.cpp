@@ -24,7 +24,7 @@ void register_deblur(Registration r) {
   struct Args {
     std::string in, out, kernel, prior, method = "exact";
     double noise = 0, lambda_factor = 0;
-    int cg_iterations = 20, shortlist = 4;
+    int cg_iterations = 20, shortlist = 8;
     bool add_blur = false;
   };
   auto args = std::make_shared<Args>();
@@ -47,7 +47,7 @@ void register_deblur(Registration r) {
          "Conjugate-gradient iterations after each FFT x-step on the exact border model (default 20; 0 = FFT only)")
       ->check(CLI::Range(0, 10000));
   sub->add_option("--shortlist", args->shortlist,
-                  "indexed-shortlist: index candidates per patch scored exactly, the best kept (default 4)")
+                  "indexed-shortlist: index candidates per patch scored exactly, the best kept (default 8)")
       ->check(CLI::Range(1, 100000));
   sub->add_flag("--add-blur", args->add_blur,
                 "Blur the input with the kernel and add N(0, noise²) (--seed) first; report PSNR/SSIM");

@@ -48,7 +48,7 @@ void register_denoise(Registration r) {
   struct Args {
     std::string in, out, prior, method = "exact", index;
     double sigma = 0, lambda_factor = 0;
-    int shortlist = 4;
+    int shortlist = 8;
     bool add_noise = false, no_pairwise = false;
   };
   auto args = std::make_shared<Args>();
@@ -62,7 +62,7 @@ void register_denoise(Registration r) {
                   "EPLL index for the indexed methods (default: beside the prior, .epll-index)");
   sub->add_flag("--no-pairwise", args->no_pairwise, "Indexed: unary term only (same as --method indexed-unary)");
   sub->add_option("--shortlist", args->shortlist,
-                  "indexed-shortlist: index candidates per patch scored exactly, the best kept (default 4)")
+                  "indexed-shortlist: index candidates per patch scored exactly, the best kept (default 8)")
       ->check(CLI::Range(1, 100000));
   sub->add_option("--lambda-factor", args->lambda_factor,
                   "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")

@@ -245,7 +245,7 @@ void register_eval_restore(Registration r) {
     std::size_t patches_per_tree = 50000;
     int train_limit = 10;
     EpllIndexSearch search;          // indexed methods
-    std::vector<int> shortlists{4};  // indexed-shortlist: m per run; --diagnose: the top-m coverage columns
+    std::vector<int> shortlists{8};  // indexed-shortlist: m per run; --diagnose: the top-m coverage columns
   };
   auto args = std::make_shared<Args>();
   CLI::App& eval = command_group(r.root, "eval", "Measured evaluations on public data");
@@ -281,7 +281,7 @@ void register_eval_restore(Registration r) {
   auto* shortlist_opt =
       sub->add_option("--shortlist", args->shortlists,
                       "indexed-shortlist: candidates m per patch rescored exactly, comma-separated for one run each "
-                      "(default 4); --diagnose: the m of the top-m coverage columns (default 2,4,8)")
+                      "(default 8); --diagnose: the m of the top-m coverage columns (default 2,4,8)")
           ->delimiter(',')
           ->check(CLI::Range(1, 100000));
   sub->add_flag("--diagnose", args->diagnose,

@@ -71,7 +71,7 @@ const std::vector<EpllMethod>& epll_methods() {
        [](const EpllMethodContext& c) { return indexed_selector(c, false, 1); },
        [](const EpllMethodContext& c) { return indexed_denoiser(c, false, 1); }},
       {"indexed-shortlist",
-       "the indexed method's m best components per patch (--shortlist, default 4) scored exactly by eq. 5.9, best "
+       "the indexed method's m best components per patch (--shortlist, default 8) scored exactly by eq. 5.9, best "
        "kept",
        [](const EpllMethodContext& c) { return indexed_selector(c, true, c.shortlist); },
        [](const EpllMethodContext& c) { return indexed_denoiser(c, true, c.shortlist); }},

@@ -33,7 +33,7 @@ struct EpllMethodContext {
   EpllTask task = EpllTask::kDenoise;      // denoising or deblurring
   std::filesystem::path index_path;        // indexed methods: index file; empty = default_epll_index_path(prior_path)
   EpllIndexSearch search;                  // indexed methods: search options (pairwise is set by the method)
-  int shortlist = 4;                       // indexed-shortlist: m index candidates per patch rescored exactly
+  int shortlist = 8;                       // indexed-shortlist: m index candidates per patch rescored exactly
 };
 
 // Denoises `noisy` (σ on the prior's scale) with the method's selection; fills diagnostics when not null.
