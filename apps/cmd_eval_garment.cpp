@@ -131,6 +131,14 @@ std::vector<std::vector<int>> vertex_neighbours(const TriangleMesh& mesh) {
   return nb;
 }
 
+// Geodesic error of predicting rest vertex `vertex` when `held` was held (`dist`: geodesic distances from `held`);
+// on another connected part, the straight line.
+double grasp_error(const std::vector<double>& dist, const TriangleMesh& rest, int vertex, int held) {
+  const double err = dist[static_cast<std::size_t>(vertex)];
+  if (std::isfinite(err)) return err;
+  return static_cast<double>((rest.vertices().row(vertex) - rest.vertices().row(held)).norm());
+}
+
 double mean_of(const std::vector<double>& v) {
   return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
 }
@@ -568,12 +576,7 @@ int run_eval(const Args& a, const CommonOptions& common) {
     if (caps[i].calibration) continue;
     const std::vector<double> dist = geodesics.from(caps[i].held_rest_vertex);
     Row row{i, -1, -1, 0, 0, 0, 0, 0};
-    auto error_of = [&](int vertex) {
-      const double err = dist[static_cast<std::size_t>(vertex)];
-      if (std::isfinite(err)) return err;  // another connected part: fall back to the straight line
-      return static_cast<double>(
-          (db.rest_mesh().vertices().row(vertex) - db.rest_mesh().vertices().row(caps[i].held_rest_vertex)).norm());
-    };
+    auto error_of = [&](int vertex) { return grasp_error(dist, db.rest_mesh(), vertex, caps[i].held_rest_vertex); };
     if (li) row.error_li = error_of(caps[i].li_vertex);
     for (int m = 0; m < 2; ++m) {
       float d = 0;
@@ -614,11 +617,8 @@ int run_eval(const Args& a, const CommonOptions& common) {
         vi.search(caps[i].code, 1, std::span(&d, 1), std::span(&label, 1), HammingMetric::weighted);
       }
       const int vertex = db.entries()[static_cast<std::size_t>(label)].grasp_vertex;
-      const std::vector<double> dist = geodesics.from(caps[i].held_rest_vertex);
-      double err = dist[static_cast<std::size_t>(vertex)];
-      if (!std::isfinite(err))
-        err = (db.rest_mesh().vertices().row(vertex) - db.rest_mesh().vertices().row(caps[i].held_rest_vertex)).norm();
-      errors.push_back(err);
+      errors.push_back(
+          grasp_error(geodesics.from(caps[i].held_rest_vertex), db.rest_mesh(), vertex, caps[i].held_rest_vertex));
     }
     const LearnedWeights& lw = learned[v];
     da.push_back({{"variant", variants[v].name},

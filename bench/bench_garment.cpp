@@ -20,6 +20,7 @@
 #include "mrf3d/garment/hamming_distance.h"
 #include "mrf3d/garment/hamming_index.h"
 #include "mrf3d/garment/reconstruct_hanging_garment.h"
+#include "mrf3d/util/error.h"
 #include "mrf3d/util/random.h"
 
 namespace mrf3d::bench {
@@ -212,6 +213,48 @@ int run_garment_bench(const GarmentBenchOptions& o) {
           }
       }
     }
+  }
+  // Real codes: the union of the given code databases; every 8th code, turned by a random number of sectors, is a
+  // query against all the other codes (leave-one-out: its own code is not in the database).
+  if (!o.code_indexes.empty()) {
+    std::vector<std::uint64_t> all;
+    for (const std::string& path : o.code_indexes) {
+      const HammingIndex in = HammingIndex::load(path);
+      if (!(in.layout() == layout)) throw Error(path + ": not a 16 x 16 x 16 code index");
+      all.insert(all.end(), in.codes().begin(), in.codes().end());
+    }
+    const std::size_t n = all.size() / words;
+    HammingIndex index(layout);
+    std::vector<std::uint64_t> queries;
+    std::uniform_int_distribution<int> shift(0, layout.sectors - 1);
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::span<const std::uint64_t> c(all.data() + i * words, words);
+      if (i % 8 == 0) {
+        const GarmentCode turned = rotate_sectors(GarmentCode(c.begin(), c.end()), layout, shift(rng));
+        queries.insert(queries.end(), turned.begin(), turned.end());
+      } else {
+        const std::int64_t id = static_cast<std::int64_t>(i);
+        index.add(c, std::span(&id, 1));
+      }
+    }
+    index.set_weights(weights);
+    tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+    for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
+      for (const bool prune : {false, true}) {
+        index.set_pruning(prune);
+        const ScanFigures f = scan(index, queries, m);
+        scans.push_back({{"database", "real codes (leave-one-out)"},
+                         {"database_codes", index.ntotal()},
+                         {"queries", queries.size() / words},
+                         {"threads", 1},
+                         {"metric", m == HammingMetric::plain ? "plain" : "weighted"},
+                         {"pruning", prune},
+                         {"exact_fraction", f.exact_fraction},
+                         {"codes_per_s", f.codes_per_s},
+                         {"codes_per_cpu_s", f.codes_per_cpu_s},
+                         {"code_shifts_per_cpu_s", f.code_shifts_per_cpu_s},
+                         {"ms_per_query", f.ms_per_query}});
+      }
   }
   out["scan"] = scans;
 

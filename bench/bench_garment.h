@@ -3,6 +3,9 @@
 // weighted, one core and all cores, a cache-resident and a large database), feature extraction time (mesh and
 // TSDF), and the reconstruction time of a hanging garment at the seed's rig (300 frames, 384 × 768 × 768 voxels).
 
+#include <string>
+#include <vector>
+
 namespace mrf3d::bench {
 
 struct GarmentBenchOptions {
@@ -13,7 +16,8 @@ struct GarmentBenchOptions {
   bool known_rotation = false;  // reconstruct with the turntable's rotation instead of ICP
   double voxels_per_metre = 384;  // TSDF resolution; the volume is 1 × 2 × 2 m (seed §4.5.3: 384; the eval: 128)
   int feature_reps = 20;          // repetitions of the volume feature timing (median reported)
-  bool json = false;              // print one JSON object
+  std::vector<std::string> code_indexes;  // real code databases (HammingIndex files): scanned leave-one-out too
+  bool json = false;                      // print one JSON object
 };
 
 // Runs the benchmark and prints its figures to stdout. Returns the process exit code.

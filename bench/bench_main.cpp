@@ -33,6 +33,11 @@ int main(int argc, char** argv) {
   garment_cmd->add_flag("--json", garment.json, "print one JSON object");
   garment_cmd->add_option("--voxels-per-metre", garment.voxels_per_metre, "TSDF resolution (volume 1 x 2 x 2 m)")
       ->check(CLI::Range(8.0, 1024.0));
+  garment_cmd
+      ->add_option("--codes", garment.code_indexes,
+                   "real code databases (HammingIndex files, e.g. eval garment's --code-cache): every 8th "
+                   "code, turned, is a query against the others")
+      ->delimiter(',');
   garment_cmd->add_option("--feature-reps", garment.feature_reps, "volume feature timing repetitions")
       ->check(CLI::Range(1, 10000));
   mrf3d::bench::RestoreBenchOptions restore;

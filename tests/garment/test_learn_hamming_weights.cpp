@@ -12,6 +12,25 @@
 namespace mrf3d {
 namespace {
 
+// One random code per pose (bits on with probability ½), added to `db` with id = label = pose; returns the codes.
+std::vector<GarmentCode> random_pose_database(const GarmentCodeLayout& l, int poses, Rng& rng, HammingIndex& db,
+                                              std::vector<std::int64_t>& labels) {
+  std::bernoulli_distribution half(0.5);
+  std::vector<GarmentCode> codes;
+  for (int p = 0; p < poses; ++p) {
+    GarmentCode c(static_cast<std::size_t>(l.words()), 0);
+    for (int s = 0; s < l.sectors; ++s)
+      for (int layer = 0; layer < l.layers; ++layer)
+        for (int ring = 0; ring < l.rings; ++ring)
+          if (half(rng)) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
+    const std::int64_t id = p;
+    db.add(c, std::span(&id, 1));
+    labels.push_back(p);
+    codes.push_back(c);
+  }
+  return codes;
+}
+
 // Database: 30 poses with random codes. Calibration queries: a pose's code turned by a random shift, with the
 // bottom 4 layers replaced by noise (the "material-dependent" part) and 2 % of the other bits flipped. The learned
 // weights must trust the top layers more than the noisy bottom ones, and must not rank worse than no weights.
@@ -23,18 +42,7 @@ TEST(LearnHammingWeights, DownweightsUnreliableLayers) {
   const int poses = 30;
   HammingIndex db(l);
   std::vector<std::int64_t> db_labels;
-  std::vector<GarmentCode> codes;
-  for (int p = 0; p < poses; ++p) {
-    GarmentCode c(static_cast<std::size_t>(l.words()), 0);
-    for (int s = 0; s < l.sectors; ++s)
-      for (int layer = 0; layer < l.layers; ++layer)
-        for (int ring = 0; ring < l.rings; ++ring)
-          if (half(rng)) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
-    const std::int64_t id = p;
-    db.add(c, std::span(&id, 1));
-    db_labels.push_back(p);
-    codes.push_back(c);
-  }
+  const std::vector<GarmentCode> codes = random_pose_database(l, poses, rng, db, db_labels);
   std::vector<std::uint64_t> queries;
   std::vector<std::int64_t> query_labels;
   for (int j = 0; j < 40; ++j) {
@@ -87,18 +95,7 @@ TEST(LearnHammingWeights, TowardsUniformKeepsUnitWeightsAtSmallC) {
   std::bernoulli_distribution half(0.5), rare(0.05);
   HammingIndex db(l);
   std::vector<std::int64_t> db_labels;
-  std::vector<GarmentCode> codes;
-  for (int p = 0; p < 12; ++p) {
-    GarmentCode c(static_cast<std::size_t>(l.words()), 0);
-    for (int s = 0; s < l.sectors; ++s)
-      for (int layer = 0; layer < l.layers; ++layer)
-        for (int ring = 0; ring < l.rings; ++ring)
-          if (half(rng)) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
-    const std::int64_t id = p;
-    db.add(c, std::span(&id, 1));
-    db_labels.push_back(p);
-    codes.push_back(c);
-  }
+  const std::vector<GarmentCode> codes = random_pose_database(l, 12, rng, db, db_labels);
   std::vector<std::uint64_t> queries;
   std::vector<std::int64_t> labels;
   for (int j = 0; j < 4; ++j) {
