@@ -523,22 +523,28 @@ int run_eval(const Args& a, const CommonOptions& common) {
   };
   std::vector<Variant> variants;
   {
-    LearnWeightsOptions o;  // default: towards uniform, C by cross-validation, per (layer, ring)
-    variants.push_back({"cv-uniform-cell", o, false});
-    LearnWeightsOptions seed = o;
+    // Default: near poses (≤ 5 cm geodesic) are right answers, towards uniform, C by cross-validation, unit
+    // weights unless the cross-validation improves on them, one weight per (layer, ring).
+    LearnWeightsOptions o;
+    o.relevant_radius = 0.05;
+    variants.push_back({"cv-uniform-cell-near5cm", o, true});
+    LearnWeightsOptions exact = o;  // only the exact pose is a right answer
+    exact.relevant_radius = 0;
+    variants.push_back({"cv-uniform-cell", exact, false});
+    LearnWeightsOptions seed = exact;
     seed.c_grid.clear();
     seed.C = 10;
     seed.toward_uniform = false;
     variants.push_back({"seed-C10-cell", seed, false});
-    LearnWeightsOptions layer = o;
+    LearnWeightsOptions layer = exact;
     layer.tying = WeightTying::layer;
     variants.push_back({"cv-uniform-layer", layer, false});
-    LearnWeightsOptions ring = o;
+    LearnWeightsOptions ring = exact;
     ring.tying = WeightTying::ring;
     variants.push_back({"cv-uniform-ring", ring, false});
-    LearnWeightsOptions near = o;
-    near.relevant_radius = 0.05;
-    variants.push_back({"cv-uniform-cell-near5cm", near, true});
+    LearnWeightsOptions ungated = o;  // the default without the fallback to unit weights
+    ungated.keep_unit_unless_better = false;
+    variants.push_back({"cv-uniform-cell-near5cm-ungated", ungated, true});
   }
   std::vector<LearnedWeights> learned;
   for (const Variant& v : variants)
@@ -629,7 +635,8 @@ int run_eval(const Args& a, const CommonOptions& common) {
                   {"cv_rank_weighted", lw.cv_rank_weighted},
                   {"calibration_top1_weighted", lw.top1_weighted},
                   {"clipped_weights", lw.clipped},
-                  {"svm_pairs", lw.pairs}});
+                  {"svm_pairs", lw.pairs},
+                  {"kept_unit_weights", lw.kept_unit}});
   }
 
   std::vector<double> ep, ew, el, li_s, li_votes, rec_s, feat_ms, search_ms, search_plain_ms;
@@ -753,6 +760,7 @@ int run_eval(const Args& a, const CommonOptions& common) {
   res["svm_c"] = w.C;
   res["cv_rank_plain"] = w.cv_rank_plain;
   res["cv_rank_weighted"] = w.cv_rank_weighted;
+  res["kept_unit_weights"] = w.kept_unit;
   // Pruned search on the real test codes: the share of database entries that got the full Φ-shift distance.
   res["search_exact_fraction_plain"] =
       static_cast<double>(stats_plain.exact) / static_cast<double>(std::max<std::int64_t>(stats_plain.scanned, 1));

@@ -326,7 +326,8 @@ void register_garment_recognize(Registration r) {
                               {"calibration_top1_weighted", w.top1_weighted},
                               {"svm_c", w.C},
                               {"cv_rank_plain", w.cv_rank_plain},
-                              {"cv_rank_weighted", w.cv_rank_weighted}});
+                              {"cv_rank_weighted", w.cv_rank_weighted},
+                              {"kept_unit_weights", w.kept_unit}});
         return 0;
       };
     });

@@ -270,8 +270,10 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
       }
     }
     result.cv_rank_weighted = best;
+    result.kept_unit = options.keep_unit_unless_better && !(best < result.cv_rank_plain);
   }
   std::vector<double> wd = train_weights(qs, std::vector<char>(nq, 1), dims, options, result.C, &result.pairs);
+  if (result.kept_unit) std::fill(wd.begin(), wd.end(), 1.0);  // no C beat the plain distance on held-out queries
 
   for (double& v : wd)
     if (v < 0) {

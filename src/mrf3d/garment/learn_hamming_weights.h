@@ -16,7 +16,9 @@
 // queries (seed: 5 poses) a plain ‖w‖² pulls every weight to 0 and the ranking onto a few bits (measured: worse
 // than unit weights on held-out captures). C is chosen from c_grid by cross-validation over the queries
 // (leave-one-out up to 5 queries, else 5 folds): each query is ranked by weights learned without it, and the C
-// with the smallest mean rank of the query's own pose wins (ties: the smaller C, closer to the plain distance).
+// with the smallest mean rank of the query's own pose wins (ties: the smaller C, closer to the plain distance);
+// if even that C ranks the held-out queries no better than unit weights, the unit weights are returned
+// (kept_unit): with 5 calibration poses a learned metric that does not generalise within them is not used.
 //
 // Tied sectors (default): the azimuth origin of a capture is arbitrary (where the turntable started), so a weight
 // per absolute sector has no meaning; with WeightTying::cell_column the SVM learns one weight per (layer, ring),
@@ -45,8 +47,9 @@ struct LearnWeightsOptions {
   double eps = 1e-4;  // liblinear stopping tolerance (0.01 stops far from the optimum at small C, measured)
   WeightTying tying = WeightTying::cell_column;  // bits sharing a weight
   bool toward_uniform = true;  // regularise w − α·1 instead of w (α free): small C keeps the plain distance
-  int max_negatives = 0;       // per query: keep only the hardest negatives under the plain distance (0 = all)
-  double relevant_radius = 0;  // with pose_distances: entries this near the query's pose are positives too
+  bool keep_unit_unless_better = true;  // with c_grid: unit weights unless some C ranks held-out queries better
+  int max_negatives = 0;                // per query: keep only the hardest negatives under the plain distance (0 = all)
+  double relevant_radius = 0;           // with pose_distances: entries this near the query's pose are positives too
   double negative_radius = 0;  // with pose_distances: only entries farther are negatives (0 = 2·relevant_radius)
 };
 
@@ -55,6 +58,7 @@ struct LearnedWeights {
   int pairs = 0;                // ranking constraints (pairwise differences) given to the SVM
   int clipped = 0;              // learned weights below 0, set to 0
   bool fallback = false;        // every weight clipped: unit weights returned
+  bool kept_unit = false;       // cross-validation found no C better than unit weights: unit weights returned
   double top1_plain = 0;        // calibration queries whose nearest entry has their pose, plain distance
   double top1_weighted = 0;     // the same with the learned weights
   double C = 0;                 // the penalty used for the returned weights
