@@ -51,6 +51,7 @@ struct Args {
   std::string mesh, category, out, db, garment, materials = "default", volume_dims, other_db;
   std::string db_codes = "capture", code_cache;  // how database codes are made; where they are kept between runs
   int db_frames = 30;                            // frames of a database entry's virtual capture
+  bool db_noise = false;                         // Kinect noise in the database's virtual captures too
   double scale = 1.0, spacing = 0.05, settle_speed = 0.01, voxels_per_metre = 384, offset_probability = 1.0;
   int limit_grasps = 0, test_poses = 0, calibration_poses = 5, frames = 300, max_sim_vertices = 3000;
   int max_steps = 20000, views = 36;
@@ -158,9 +159,9 @@ void write_text(const fs::path& path, const std::string& text) {
   });
 }
 
-// The codes of every entry of `db`: the direct inside test on the mesh, or (db_codes = capture) through a noise-free
-// virtual capture of the rig with the turntable's known rotation and db_frames frames, fused into the same TSDF as
-// the test captures (the simulated-to-reconstructed gap then holds only the material, the grasp offset, the
+// The codes of every entry of `db`: the direct inside test on the mesh, or (db_codes = capture) through a (by default
+// noise-free) virtual capture of the rig with the turntable's known rotation and db_frames frames, fused into the same
+// TSDF as the test captures (the simulated-to-reconstructed gap then holds only the material, the grasp offset, the
 // sensor noise and the rotation compensation). With a code cache folder the codes are kept in a HammingIndex file
 // named by the garment and a hash of what made them, and reused when that file's metadata matches.
 std::vector<GarmentCode> database_codes(const GarmentDatabase& db, const fs::path& db_path, const Args& a,
@@ -168,7 +169,7 @@ std::vector<GarmentCode> database_codes(const GarmentDatabase& db, const fs::pat
                                         std::uint64_t seed) {
   HangingCaptureOptions vr = rig;
   vr.frames = a.db_frames;
-  vr.noise = false;
+  vr.noise = a.db_noise;
   vr.known_rotation = true;
   const bool capture = a.db_codes == "capture";
   const nlohmann::json key{{"database", fs::weakly_canonical(db_path).string()},
@@ -828,6 +829,7 @@ void register_eval_garment(Registration r) {
   sub->add_option("--db-frames", a->db_frames, "Frames of a database entry's virtual capture")
       ->check(CLI::Range(1, 100000));
   sub->add_option("--code-cache", a->code_cache, "Keep database codes here and reuse them across runs");
+  sub->add_flag("--db-noise", a->db_noise, "Kinect noise in the database's virtual captures (default: noise-free)");
   sub->add_option("--views", a->views, "Li et al. 2014 baseline: rendered depth views per database entry")
       ->check(CLI::Range(1, 3600));
   sub->add_flag("--no-baseline", a->no_baseline, "Skip the Li et al. 2014 per-frame baseline");
