@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <numeric>
 #include <string>
 
 #include "mrf3d/garment/hamming_distance.h"
@@ -29,6 +30,10 @@ class TopK {
  public:
   explicit TopK(int k) : k_(static_cast<std::size_t>(k)) { heap_.reserve(k_ + 1); }
   float worst() const { return heap_.size() < k_ ? std::numeric_limits<float>::infinity() : heap_.front().distance; }
+  // Slot of the k-th best hit (meaningful once the heap is full).
+  std::int64_t worst_slot() const {
+    return heap_.size() < k_ ? std::numeric_limits<std::int64_t>::max() : heap_.front().slot;
+  }
   void push(const Hit& h) {
     if (heap_.size() < k_) {
       heap_.push_back(h);
@@ -133,21 +138,9 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
       TopK top(k);
       std::vector<int> d(static_cast<std::size_t>(sectors));
       std::int64_t computed = 0;
-      const std::int64_t end = std::min(n, (b + 1) * block);
-      for (std::int64_t i = b * block; i < end; ++i) {
-        // Slots rise within a block, so a candidate whose bound reaches the k-th best (same distance, later slot)
-        // cannot enter the heap: skip its exact distance.
-        if (prune) {
-          const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(np);
-          const float worst = top.worst();
-          if (!weighted) {
-            if (static_cast<float>(profile_lower_bound(pa, qp.data(), np)) >= worst) continue;
-          } else if (worst < std::numeric_limits<float>::infinity()) {
-            const float lb = weight_bound_scale_ * static_cast<float>(weighted_profile_lower_bound(
-                                                       pa, qp.data(), quantised_min_weights_.data(), np));
-            if (lb * (1.0f - 1e-5f) >= worst) continue;  // margin for float rounding against the exact sum
-          }
-        }
+      const std::int64_t first = b * block, end = std::min(n, (b + 1) * block);
+      // The exact distance of slot i, offered to the heap.
+      auto score = [&](std::int64_t i) {
         ++computed;
         const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
         hamming_all_shifts(a, q2.data(), layout_, d.data());
@@ -155,6 +148,42 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         float dist = static_cast<float>(d[static_cast<std::size_t>(s)]);
         if (weighted) dist = weighted_hamming_at_shift(std::span(a, w), query, layout_, s, weights_);
         if (dist <= top.worst()) top.push(Hit{dist, i, s});
+      };
+      if (!prune) {
+        for (std::int64_t i = first; i < end; ++i) score(i);
+      } else {
+        // Bounds of the whole block first; the k codes with the smallest bounds are scored first, so that the
+        // k-th best distance is tight before the sequential pass prunes against it.
+        std::vector<float> bound(static_cast<std::size_t>(end - first));
+        for (std::int64_t i = first; i < end; ++i) {
+          const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(np);
+          bound[static_cast<std::size_t>(i - first)] =
+              weighted ? weight_bound_scale_ *
+                             static_cast<float>(
+                                 weighted_profile_lower_bound(pa, qp.data(), quantised_min_weights_.data(), np)) *
+                             (1.0f - 1e-5f)  // margin for float rounding against the exact sum
+                       : static_cast<float>(profile_lower_bound(pa, qp.data(), np));
+        }
+        std::vector<std::int64_t> seeds(bound.size());
+        std::iota(seeds.begin(), seeds.end(), first);
+        const std::size_t nseed = std::min(kk, seeds.size());
+        std::partial_sort(seeds.begin(), seeds.begin() + static_cast<std::ptrdiff_t>(nseed), seeds.end(),
+                          [&](std::int64_t x, std::int64_t y) {
+                            const float bx = bound[static_cast<std::size_t>(x - first)];
+                            const float by = bound[static_cast<std::size_t>(y - first)];
+                            return bx < by || (bx == by && x < y);
+                          });
+        seeds.resize(nseed);
+        for (const std::int64_t i : seeds) score(i);
+        std::sort(seeds.begin(), seeds.end());
+        for (std::int64_t i = first; i < end; ++i) {
+          if (std::binary_search(seeds.begin(), seeds.end(), i)) continue;
+          // A candidate whose bound exceeds the k-th best cannot enter the heap; at equality only an earlier slot
+          // could (ties go to the smaller slot).
+          const float lb = bound[static_cast<std::size_t>(i - first)], worst = top.worst();
+          if (lb > worst || (lb == worst && i > top.worst_slot())) continue;
+          score(i);
+        }
       }
       exact += computed;
       partial[static_cast<std::size_t>(b)] = std::move(top.hits());
