@@ -11,9 +11,10 @@
 // Pruning (exact, on by default): each stored code also keeps its shift-invariant sector-count profile (256 bytes
 // for 16×16×16 codes, sector_count_profile). The profile L1 distance bounds every shift's Hamming distance below
 // (weighted: with the smallest weight of each cell column), so a code whose bound already reaches the k-th best
-// distance found so far is skipped without the Φ-shift scan. The results are those of the full scan (tested);
-// only the work changes, and how much depends on the data (near nothing on random codes, most of the database on
-// garment codes, whose profiles differ). Profiles are derived: not stored in the file.
+// distance found so far is skipped without the Φ-shift scan. Each block's bounds are computed first and its k
+// smallest-bound codes scored first, so the k-th best distance is tight before the sequential pass. The results
+// are those of the full scan (tested); only the work changes, and how much depends on the data (near nothing on
+// random codes, most of the database on garment codes, whose profiles differ). Profiles are derived: not stored in the file.
 //
 // File format "mrf3d.hamming-index" version 1 (util/binary_file.h container, CRC-32): layout (3 × i32), ntotal
 // (u64), codes (u64 array), ids (i64 array), weights (f32 array, empty = none), metadata (string).
