@@ -14,7 +14,8 @@
 // distance found so far is skipped without the Φ-shift scan. Each block's bounds are computed first and its k
 // smallest-bound codes scored first, so the k-th best distance is tight before the sequential pass. The results
 // are those of the full scan (tested); only the work changes, and how much depends on the data (near nothing on
-// random codes, most of the database on garment codes, whose profiles differ). Profiles are derived: not stored in the file.
+// random codes, most of the database on garment codes, whose profiles differ). Profiles are derived: not stored
+// in the file.
 //
 // File format "mrf3d.hamming-index" version 1 (util/binary_file.h container, CRC-32): layout (3 × i32), ntotal
 // (u64), codes (u64 array), ids (i64 array), weights (f32 array, empty = none), metadata (string).
