@@ -59,13 +59,7 @@ void register_deblur(Registration r) {
       find_epll_method(args->method);  // unknown name: usage error before any work
       const BlurKernel kernel = read_blur_kernel(args->kernel);
       const GaussianMixture prior = read_gaussian_mixture(args->prior);
-      const ColorImage image = read_color_image(args->in);
-      const int p = static_cast<int>(std::lround(std::sqrt(double(prior.dim()))));
-      if (image.empty()) throw InputError(args->in, "", "image is empty");
-      if (image.width() < p || image.height() < p)
-        throw InputError(args->in, "",
-                         "image " + std::to_string(image.width()) + "x" + std::to_string(image.height()) +
-                             " is smaller than the prior's " + std::to_string(p) + "x" + std::to_string(p) + " patch");
+      const ColorImage image = read_restore_input(args->in, prior);
       if (kernel.weights.cols() > image.width() || kernel.weights.rows() > image.height())
         throw InputError(args->kernel, "",
                          "the " + std::to_string(kernel.weights.cols()) + "x" + std::to_string(kernel.weights.rows()) +
@@ -102,10 +96,7 @@ void register_deblur(Registration r) {
         for (int c = 0; c < channels; ++c) {
           out.push_back(naming_input(
               args->in, [&] { return epll_deblur(blurred[c], kernel, sigma, prior, options, x_step, &diag); }));
-          total.z_step_seconds += diag.z_step_seconds;
-          total.selection_seconds += diag.selection_seconds;
-          total.x_step_seconds += diag.x_step_seconds;
-          total.precompute_seconds += diag.precompute_seconds;
+          add_stage_times(total, diag);
         }
       }
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

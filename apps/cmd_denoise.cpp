@@ -17,32 +17,9 @@
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/progress_bar.h"
 #include "mrf3d/util/random.h"
+#include "restore_cli_common.h"
 
 namespace mrf3d::cli {
-
-namespace {
-bool is_grey(const ColorImage& im) {
-  for (std::size_t i = 0; i + 2 < im.size(); i += 3)
-    if (im.data()[i] != im.data()[i + 1] || im.data()[i] != im.data()[i + 2]) return false;
-  return true;
-}
-
-// Mean over channels of a per-channel metric.
-template <class F>
-double mean_over(const std::vector<Eigen::MatrixXf>& a, const std::vector<Eigen::MatrixXf>& b, F metric) {
-  double s = 0;
-  for (std::size_t c = 0; c < a.size(); ++c) s += metric(a[c], b[c]);
-  return s / double(a.size());
-}
-
-// PSNR over all channels together (one MSE).
-double joint_psnr(const std::vector<Eigen::MatrixXf>& a, const std::vector<Eigen::MatrixXf>& b) {
-  double mse = 0;
-  for (std::size_t c = 0; c < a.size(); ++c) mse += (a[c] - b[c]).squaredNorm() / double(a[c].size());
-  mse /= double(a.size());
-  return mse > 0 ? 10 * std::log10(1 / mse) : std::numeric_limits<double>::infinity();
-}
-}  // namespace
 
 void register_denoise(Registration r) {
   struct Args {
@@ -82,16 +59,10 @@ void register_denoise(Registration r) {
                                                                 .index_path = args->index,
                                                                 .search = {},
                                                                 .shortlist = args->shortlist});
-      const ColorImage image = read_color_image(args->in);
-      const int p = static_cast<int>(std::lround(std::sqrt(double(prior.dim()))));
-      if (image.empty()) throw InputError(args->in, "", "image is empty");
-      if (image.width() < p || image.height() < p)
-        throw InputError(args->in, "",
-                         "image " + std::to_string(image.width()) + "x" + std::to_string(image.height()) +
-                             " is smaller than the prior's " + std::to_string(p) + "x" + std::to_string(p) + " patch");
-      const int channels = is_grey(image) ? 1 : 3;
-      std::vector<Eigen::MatrixXf> clean, noisy, out;
-      for (int c = 0; c < channels; ++c) clean.push_back(to_grey_image(image, c));
+      const ColorImage image = read_restore_input(args->in, prior);
+      const std::vector<Eigen::MatrixXf> clean = image_planes(image);
+      const int channels = static_cast<int>(clean.size());
+      std::vector<Eigen::MatrixXf> noisy, out;
       const float sigma = static_cast<float>(args->sigma / 255.0);
       noisy = clean;
       if (args->add_noise) {
@@ -109,21 +80,13 @@ void register_denoise(Registration r) {
         options.on_iteration = [&] { bar.advance(); };
         for (int c = 0; c < channels; ++c) {
           out.push_back(naming_input(args->in, [&] { return denoiser(noisy[c], sigma, options, &diag); }));
-          total.selection_seconds += diag.selection_seconds;
-          total.z_step_seconds += diag.z_step_seconds;
-          total.x_step_seconds += diag.x_step_seconds;
-          total.precompute_seconds += diag.precompute_seconds;
+          add_stage_times(total, diag);
         }
       }
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      ColorImage result(image.width(), image.height(), 3);
-      std::vector<Eigen::MatrixXf> written;
-      for (int c = 0; c < 3; ++c) {
-        const ColorImage q = from_grey_image(out[channels == 1 ? 0 : c], 1);
-        for (int y = 0; y < image.height(); ++y)
-          for (int x = 0; x < image.width(); ++x) result.at(x, y, c) = q.at(x, y);
-        if (c < channels) written.push_back(to_grey_image(q, 0));
-      }
+      const ColorImage result = planes_to_image(out);
+      std::vector<Eigen::MatrixXf> written;  // what was written, back as planes (quantised to 8 bits)
+      for (int c = 0; c < channels; ++c) written.push_back(to_grey_image(result, c));
       write_color_image(args->out, result);
       nlohmann::json json{{"out", args->out},
                           {"method", method},
@@ -139,11 +102,11 @@ void register_denoise(Registration r) {
                           {"selection_seconds", total.selection_seconds},
                           {"precompute_seconds", total.precompute_seconds}};
       if (args->add_noise) {
-        json["psnr_noisy"] = joint_psnr(clean, noisy);
-        json["psnr_denoised"] = joint_psnr(clean, written);
+        json["psnr_noisy"] = planes_psnr(clean, noisy);
+        json["psnr_denoised"] = planes_psnr(clean, written);
         if (image.width() >= 11 && image.height() >= 11) {
-          json["ssim_noisy"] = mean_over(clean, noisy, [](auto& a, auto& b) { return compute_ssim(a, b); });
-          json["ssim_denoised"] = mean_over(clean, written, [](auto& a, auto& b) { return compute_ssim(a, b); });
+          json["ssim_noisy"] = planes_ssim(clean, noisy);
+          json["ssim_denoised"] = planes_ssim(clean, written);
         }
       }
       print_result(common, json);

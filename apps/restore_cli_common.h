@@ -1,14 +1,19 @@
 #pragma once
-// Helpers of the restoration subcommands (deblur, eval restore): 8-bit images as per-channel grey planes in [0, 1],
-// and quality figures over channels.
+// Helpers of the restoration subcommands (denoise, deblur, eval restore): 8-bit images as per-channel grey planes in
+// [0, 1], and quality figures over channels.
 #include <Eigen/Core>
 #include <cmath>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "mrf3d/geometry/image.h"
+#include "mrf3d/io/read_image.h"
+#include "mrf3d/restore/epll_denoise.h"
+#include "mrf3d/restore/gaussian_mixture.h"
 #include "mrf3d/restore/grey_image.h"
 #include "mrf3d/restore/image_metrics.h"
+#include "mrf3d/util/error.h"
 
 namespace mrf3d::cli {
 
@@ -38,6 +43,27 @@ inline ColorImage planes_to_image(const std::vector<Eigen::MatrixXf>& planes) {
       for (int x = 0; x < w; ++x) out.at(x, y, c) = q.at(x, y);
   }
   return out;
+}
+
+// Reads the image to restore. Throws mrf3d::InputError naming `path` if it is empty or smaller than one patch of
+// `prior`.
+inline ColorImage read_restore_input(const std::string& path, const GaussianMixture& prior) {
+  const ColorImage image = read_color_image(path);
+  const int p = static_cast<int>(std::lround(std::sqrt(double(prior.dim()))));
+  if (image.empty()) throw InputError(path, "", "image is empty");
+  if (image.width() < p || image.height() < p)
+    throw InputError(path, "",
+                     "image " + std::to_string(image.width()) + "x" + std::to_string(image.height()) +
+                         " is smaller than the prior's " + std::to_string(p) + "x" + std::to_string(p) + " patch");
+  return image;
+}
+
+// Adds one channel's stage times to a running total.
+inline void add_stage_times(EpllDiagnostics& total, const EpllDiagnostics& d) {
+  total.z_step_seconds += d.z_step_seconds;
+  total.selection_seconds += d.selection_seconds;
+  total.x_step_seconds += d.x_step_seconds;
+  total.precompute_seconds += d.precompute_seconds;
 }
 
 // PSNR (peak 1) over all planes together: one MSE.
