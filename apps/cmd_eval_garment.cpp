@@ -37,6 +37,7 @@
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/progress_bar.h"
 #include "mrf3d/util/random.h"
+#include "mrf3d/util/seconds_since.h"
 #include "mrf3d/util/write_line_plot.h"
 
 namespace mrf3d::cli {
@@ -44,8 +45,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 struct Args {
   std::string mesh, category, out, db, garment, materials = "default", volume_dims, other_db;

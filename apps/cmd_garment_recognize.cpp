@@ -22,6 +22,7 @@
 #include "mrf3d/io/write_triangle_mesh.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/progress_bar.h"
+#include "mrf3d/util/seconds_since.h"
 
 namespace mrf3d::cli {
 
@@ -29,8 +30,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // Rig options shared by the subcommands (defaults: the seed's geometry and volume).
 struct RigArgs {

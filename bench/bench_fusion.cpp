@@ -24,6 +24,7 @@
 #include "mrf3d/geometry/eigen_types.h"
 #include "mrf3d/sensor/capture_trajectory.h"
 #include "mrf3d/sensor/tsdf_volume.h"
+#include "mrf3d/util/seconds_since.h"
 
 #ifdef MRF3D_HAVE_OPEN3D
 #include <open3d/camera/PinholeCameraIntrinsic.h>
@@ -37,7 +38,6 @@ namespace mrf3d::bench {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // ---- Synthetic scene: a floor, two spheres and two boxes, rendered analytically (ray casting per pixel). ----
 struct Scene {

@@ -22,12 +22,12 @@
 #include "mrf3d/garment/reconstruct_hanging_garment.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/random.h"
+#include "mrf3d/util/seconds_since.h"
 
 namespace mrf3d::bench {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // A hanging garment stand-in: an elliptic closed surface swept along a (z, radius) profile below the origin.
 TriangleMesh hanging_shape() {

@@ -30,6 +30,7 @@
 #include "mrf3d/restore/potts_cost_volume_filter.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/random.h"
+#include "mrf3d/util/seconds_since.h"
 
 #ifdef MRF3D_HAVE_OPENCV
 #include <opencv2/core.hpp>
@@ -41,7 +42,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 // Processor time of the whole process (every thread) since c0: robust to other load on the machine.
 double cpu_seconds_since(std::clock_t c0) { return double(std::clock() - c0) / CLOCKS_PER_SEC; }
 

@@ -18,4 +18,7 @@ struct CliResult {
 // Runs build/mrf3d ($MRF3D_CLI) with args; never throws on a non-zero exit.
 CliResult run_cli(const std::vector<std::string>& args);
 
+// The whole file as bytes ("" if it cannot be read).
+std::string slurp(const std::filesystem::path& p);
+
 }  // namespace mrf3d::test

@@ -12,13 +12,10 @@ namespace fs = std::filesystem;
 using mrf3d::test::fresh_temp_dir;
 using mrf3d::test::repo_root;
 using mrf3d::test::run_cli;
+using mrf3d::test::slurp;
 
 namespace {
 std::string milk() { return (repo_root() / "data/embedded/meshes/milk.ply").string(); }
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), {}};
-}
 }  // namespace
 
 TEST(Cli, VersionAndUsageErrors) {

@@ -10,13 +10,9 @@
 
 namespace fs = std::filesystem;
 using mrf3d::test::run_cli;
+using mrf3d::test::slurp;
 
-namespace {
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), {}};
-}
-}  // namespace
+namespace {}  // namespace
 
 TEST(RestoreCli, TrainThenDenoise) {
   const fs::path data = mrf3d::test::shared_data() / "images";
