@@ -577,10 +577,14 @@ int run_eval(const Args& a, const CommonOptions& common) {
     double search_plain_ms, search_weighted_ms;
     double error_li;  // Li et al. 2014 baseline's geodesic error [m]
   };
+  // Geodesic distances from each test capture's held point (computed once: every method and variant uses them).
+  std::vector<std::vector<double>> held_dist(caps.size());
+  for (std::size_t i = 0; i < caps.size(); ++i)
+    if (!caps[i].calibration) held_dist[i] = geodesics.from(caps[i].held_rest_vertex);
   std::vector<Row> rows;
   for (std::size_t i = 0; i < caps.size(); ++i) {
     if (caps[i].calibration) continue;
-    const std::vector<double> dist = geodesics.from(caps[i].held_rest_vertex);
+    const std::vector<double>& dist = held_dist[i];
     Row row{i, -1, -1, 0, 0, 0, 0, 0};
     auto error_of = [&](int vertex) { return grasp_error(dist, db.rest_mesh(), vertex, caps[i].held_rest_vertex); };
     if (li) row.error_li = error_of(caps[i].li_vertex);
@@ -614,17 +618,18 @@ int run_eval(const Args& a, const CommonOptions& common) {
       std::int64_t label = -1;
       HammingSearchStats st;
       vi.search(caps[i].code, 1, std::span(&d, 1), std::span(&label, 1), HammingMetric::weighted, {}, &st);
-      if (v == 0) {
+      if (v == 0) {  // the default weights: also the plain search's work
         stats_weighted.scanned += st.scanned;
         stats_weighted.exact += st.exact;
-        vi.search(caps[i].code, 1, std::span(&d, 1), std::span(&label, 1), HammingMetric::plain, {}, &st);
-        stats_plain.scanned += st.scanned;
-        stats_plain.exact += st.exact;
-        vi.search(caps[i].code, 1, std::span(&d, 1), std::span(&label, 1), HammingMetric::weighted);
+        float dp = 0;
+        std::int64_t lp = -1;
+        HammingSearchStats sp;
+        vi.search(caps[i].code, 1, std::span(&dp, 1), std::span(&lp, 1), HammingMetric::plain, {}, &sp);
+        stats_plain.scanned += sp.scanned;
+        stats_plain.exact += sp.exact;
       }
       const int vertex = db.entries()[static_cast<std::size_t>(label)].grasp_vertex;
-      errors.push_back(
-          grasp_error(geodesics.from(caps[i].held_rest_vertex), db.rest_mesh(), vertex, caps[i].held_rest_vertex));
+      errors.push_back(grasp_error(held_dist[i], db.rest_mesh(), vertex, caps[i].held_rest_vertex));
     }
     const LearnedWeights& lw = learned[v];
     da.push_back({{"variant", variants[v].name},
