@@ -24,7 +24,7 @@ void register_deblur(Registration r) {
   struct Args {
     std::string in, out, kernel, prior, method = "exact";
     double noise = 0, lambda_factor = 0;
-    int cg_iterations = 20, shortlist = 8;
+    int cg_iterations = 20, shortlist = 8, rescore_rank = 0;
     bool add_blur = false;
   };
   auto args = std::make_shared<Args>();
@@ -49,6 +49,9 @@ void register_deblur(Registration r) {
   sub->add_option("--shortlist", args->shortlist,
                   "indexed-shortlist: index candidates per patch scored exactly, the best kept (default 8)")
       ->check(CLI::Range(1, 100000));
+  sub->add_option("--rescore-rank", args->rescore_rank,
+                  "indexed-shortlist: flat-tail rescoring with r exact eigen-directions per component (0 = exact)")
+      ->check(CLI::Range(0, 100000));
   sub->add_flag("--add-blur", args->add_blur,
                 "Blur the input with the kernel and add N(0, noise²) (--seed) first; report PSNR/SSIM");
   add_common_options(*sub, r.common);
@@ -70,7 +73,8 @@ void register_deblur(Registration r) {
                                                                                .task = EpllTask::kDeblur,
                                                                                .index_path = {},
                                                                                .search = {},
-                                                                               .shortlist = args->shortlist});
+                                                                               .shortlist = args->shortlist,
+                                                                               .rescore_rank = args->rescore_rank});
       const std::vector<Eigen::MatrixXf> clean = image_planes(image);
       const int channels = static_cast<int>(clean.size());
       const float sigma = static_cast<float>(args->noise / 255.0);

@@ -244,8 +244,9 @@ void register_eval_restore(Registration r) {
     std::vector<std::size_t> sizes{5000, 20000, 50000};
     std::size_t patches_per_tree = 50000;
     int train_limit = 10;
-    EpllIndexSearch search;          // indexed methods
-    std::vector<int> shortlists{8};  // indexed-shortlist: m per run; --diagnose: the top-m coverage columns
+    EpllIndexSearch search;             // indexed methods
+    std::vector<int> shortlists{8};     // indexed-shortlist: m per run; --diagnose: the top-m coverage columns
+    std::vector<int> rescore_ranks{0};  // indexed-shortlist: flat-tail rank r per run (0 = exact rescoring)
   };
   auto args = std::make_shared<Args>();
   CLI::App& eval = command_group(r.root, "eval", "Measured evaluations on public data");
@@ -284,6 +285,11 @@ void register_eval_restore(Registration r) {
                       "(default 8); --diagnose: the m of the top-m coverage columns (default 2,4,8)")
           ->delimiter(',')
           ->check(CLI::Range(1, 100000));
+  sub->add_option("--rescore-rank", args->rescore_ranks,
+                  "indexed-shortlist: flat-tail rescoring with r exact eigen-directions per component, comma-separated "
+                  "for one run each per m (0 = exact rescoring, the default)")
+      ->delimiter(',')
+      ->check(CLI::Range(0, 100000));
   sub->add_flag("--diagnose", args->diagnose,
                 "Instead: index accuracy vs brute force per tree depth and training size (seed Figs. 5.5, 5.6) at the "
                 "first --sigma (default 25); --images are the test images");
@@ -323,23 +329,31 @@ void register_eval_restore(Registration r) {
       std::vector<EpllComponentSelector> selectors;
       std::vector<EpllDenoiser> denoisers;
       // "indexed-shortlist" runs once per --shortlist m (labelled "indexed-shortlist-m<M>" when several).
+      // and per --rescore-rank r ("-r<R>" where a rank other than 0 is asked for).
       if (args->shortlists.empty()) throw UsageError("--shortlist: no size given");
+      if (args->rescore_ranks.empty()) throw UsageError("--rescore-rank: no rank given");
+      const bool rank_labels = args->rescore_ranks.size() > 1 || args->rescore_ranks[0] != 0;
       std::vector<std::string> labels;
       for (const std::string& m : args->methods) {
         const bool per_m = m == "indexed-shortlist";
-        for (std::size_t si = 0; si < (per_m ? args->shortlists.size() : 1); ++si) {
-          const EpllMethodContext context{.prior = &prior,
-                                          .prior_path = args->prior,
-                                          .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise,
-                                          .index_path = args->index,
-                                          .search = args->search,
-                                          .shortlist = args->shortlists[si]};
-          labels.push_back(per_m && args->shortlists.size() > 1 ? m + "-m" + std::to_string(args->shortlists[si]) : m);
-          if (deblur)
-            selectors.push_back(make_epll_selector(m, context));
-          else
-            denoisers.push_back(make_epll_denoiser(m, context));
-        }
+        for (std::size_t si = 0; si < (per_m ? args->shortlists.size() : 1); ++si)
+          for (std::size_t ri = 0; ri < (per_m ? args->rescore_ranks.size() : 1); ++ri) {
+            const EpllMethodContext context{.prior = &prior,
+                                            .prior_path = args->prior,
+                                            .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise,
+                                            .index_path = args->index,
+                                            .search = args->search,
+                                            .shortlist = args->shortlists[si],
+                                            .rescore_rank = per_m ? args->rescore_ranks[ri] : 0};
+            std::string label = m;
+            if (per_m && args->shortlists.size() > 1) label += "-m" + std::to_string(args->shortlists[si]);
+            if (per_m && rank_labels) label += "-r" + std::to_string(args->rescore_ranks[ri]);
+            labels.push_back(label);
+            if (deblur)
+              selectors.push_back(make_epll_selector(m, context));
+            else
+              denoisers.push_back(make_epll_denoiser(m, context));
+          }
       }
 
       // Ground truth.

@@ -2,6 +2,7 @@
 // indexed denoising of a real image.
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cstdlib>
 #include <fstream>
@@ -24,6 +25,8 @@
 #include "mrf3d/restore/grey_image.h"
 #include "mrf3d/restore/image_metrics.h"
 #include "mrf3d/restore/rescore_epll_shortlist.h"
+#include "mrf3d/restore/score_epll_component.h"
+#include "mrf3d/restore/score_epll_component_flat_tail.h"
 #include "mrf3d/util/error.h"
 #include "test_data.h"
 
@@ -204,6 +207,73 @@ TEST(EpllZStepByComponent, EqualsTheBlockedZStepWithGivenComponents) {
   bad[0] = 7;
   extract_grid_patches(x, 4, patches, means);
   EXPECT_THROW(epll_z_step_by_component(21, 18, patches, means, bad, prepare_wiener_bank(g, beta, {}, 0.0), got),
+               Error);
+}
+
+// The flat-tail score's defining identity: it is log π_k + log N(c; 0, Σ̃_k + sI) (up to the shared −(d/2) log 2π)
+// for Σ̃_k = U_r diag(λ_r) U_rᵀ + λ̄_k (I − U_r U_rᵀ), λ̄_k the mean of the other eigenvalues, evaluated here
+// directly in double precision. For a prior with a DC null direction (covariances of DC-free data + εI) the DC
+// direction keeps its own eigenvalue and λ̄_k averages the rest, on DC-free patches.
+TEST(FlatTailScore, EqualsTheGaussianOfTheFlatTailCovariance) {
+  const int d = 16, k_count = 3, n = 40;
+  const double beta = 30;
+  for (bool dc_null : {false, true}) {
+    Rng rng(dc_null ? 8 : 7);
+    std::normal_distribution<double> n01;
+    const Eigen::MatrixXd centre =
+        dc_null ? Eigen::MatrixXd(Eigen::MatrixXd::Identity(d, d) - Eigen::MatrixXd::Constant(d, d, 1.0 / d))
+                : Eigen::MatrixXd(Eigen::MatrixXd::Identity(d, d));
+    std::vector<Eigen::MatrixXd> covs;
+    for (int k = 0; k < k_count; ++k) {
+      Eigen::MatrixXd a(d, d);
+      for (int i = 0; i < a.size(); ++i) a(i) = n01(rng) * std::exp(-0.25 * (i % d));  // a decaying spectrum
+      covs.push_back(centre * a * a.transpose() * centre / d + 1e-4 * Eigen::MatrixXd::Identity(d, d));
+    }
+    const GaussianMixture g = make_gaussian_mixture(Eigen::Vector3d(0.5, 0.3, 0.2), covs, "test");
+    Eigen::MatrixXf patches(d, n);
+    for (int i = 0; i < patches.size(); ++i) patches(i) = static_cast<float>(0.3 * n01(rng));
+    if (dc_null) patches.rowwise() -= patches.colwise().mean();
+    const Eigen::RowVectorXf sq = patches.colwise().squaredNorm();
+    for (int rank : {1, 5, 12}) {
+      const EpllFlatTailStage stage = prepare_epll_flat_tail_stage(g, beta, rank);
+      EXPECT_EQ(stage.rank, rank);
+      for (int k = 0; k < k_count; ++k) {
+        const Eigen::VectorXd& lam = g.eigenvalues[k];
+        const Eigen::MatrixXd& u = g.eigenvectors[k];
+        const int first = dc_null ? 1 : 0, tail = d - first - rank;
+        Eigen::VectorXd flat = lam;
+        flat.segment(first, tail).setConstant(lam.segment(first, tail).mean());
+        const Eigen::MatrixXd cov = u * flat.asDiagonal() * u.transpose() + Eigen::MatrixXd::Identity(d, d) / beta;
+        const Eigen::LDLT<Eigen::MatrixXd> ldlt(cov);
+        const double log_det = ldlt.vectorD().array().log().sum();
+        Eigen::MatrixXf work;
+        Eigen::RowVectorXf scores(n);
+        score_epll_component_flat_tail(stage, k, patches, sq, scores, work);
+        for (int j = 0; j < n; ++j) {
+          const Eigen::VectorXd c = patches.col(j).cast<double>();
+          const double want = std::log(g.weights(k)) - 0.5 * log_det - 0.5 * c.dot(ldlt.solve(c));
+          EXPECT_NEAR(scores(j), want, 1e-4 * std::max(1.0, std::fabs(want)))
+              << "dc_null " << dc_null << " rank " << rank << " k " << k << " patch " << j;
+        }
+      }
+    }
+    // No tail left (r = d, or d − 1 beside the DC direction): the exact score of eq. 5.9.
+    const EpllStage exact = prepare_epll_stage(g, beta, false);
+    const EpllFlatTailStage full = prepare_epll_flat_tail_stage(g, beta, dc_null ? d - 1 : d);
+    for (int k = 0; k < k_count; ++k) {
+      EXPECT_EQ(full.tail_weight(k), 0.0f);
+      Eigen::MatrixXf w1, w2;
+      Eigen::RowVectorXf a(n), b(n);
+      score_epll_component(exact, k, patches, a, w1);
+      score_epll_component_flat_tail(full, k, patches, sq, b, w2);
+      EXPECT_LT((a - b).cwiseAbs().maxCoeff(), 1e-3f * std::max(1.0f, a.cwiseAbs().maxCoeff()));
+    }
+  }
+  EXPECT_THROW(prepare_epll_flat_tail_stage(
+                   make_gaussian_mixture(Eigen::VectorXd::Ones(1), {Eigen::MatrixXd::Identity(4, 4)}, "t"), 1.0, 5),
+               Error);
+  EXPECT_THROW(prepare_epll_flat_tail_stage(
+                   make_gaussian_mixture(Eigen::VectorXd::Ones(1), {Eigen::MatrixXd::Identity(4, 4)}, "t"), 0.0, 2),
                Error);
 }
 
@@ -582,4 +652,39 @@ TEST(SparseCostVolume, TopLabelsExtendTheWinner) {
       EXPECT_TRUE(std::isinf(capped.costs[e]));
     }
   EXPECT_TRUE(padded);
+}
+
+// Flat-tail rescoring on the fixture's prior (trained on DC-free patches): with no tail (r = d) it chooses what
+// the exact rescoring chooses; with a small rank it still picks mostly the same components, and indexed denoising
+// with it raises PSNR as much as the exact shortlist, to within 0.3 dB.
+TEST_F(EpllIndexFixture, FlatTailRescoringApproachesExactRescoring) {
+  const Eigen::MatrixXf clean = test_crop(sanitized() ? 48 : 96);
+  const float sigma = 25.0f / 255;
+  const Eigen::MatrixXf noisy = with_noise(clean, sigma, 5);
+  const int k_count = prior_->size(), d = prior_->dim();
+  RowMatrixXf patches;
+  Eigen::VectorXf means;
+  extract_grid_patches(noisy, 8, patches, means);
+  const auto n = static_cast<std::size_t>(patches.rows());
+  std::vector<std::int32_t> cand(n * static_cast<std::size_t>(k_count)), exact, flat;
+  for (std::size_t i = 0; i < n; ++i) std::iota(cand.begin() + i * k_count, cand.begin() + (i + 1) * k_count, 0);
+  for (double factor : {1.0, 32.0}) {
+    const double beta = factor / (double(sigma) * sigma);
+    rescore_epll_shortlist(patches, cand, k_count, prepare_epll_stage(*prior_, beta, false), exact);
+    rescore_epll_shortlist(patches, cand, k_count, prepare_epll_flat_tail_stage(*prior_, beta, d), flat);
+    EXPECT_EQ(flat, exact) << "beta factor " << factor;
+    rescore_epll_shortlist(patches, cand, k_count, prepare_epll_flat_tail_stage(*prior_, beta, 16), flat);
+    std::size_t same = 0;
+    for (std::size_t i = 0; i < n; ++i) same += flat[i] == exact[i];
+    EXPECT_GT(double(same) / double(n), 0.8) << "beta factor " << factor;
+  }
+  IndexedEpllOptions io;
+  io.shortlist = 4;
+  const double psnr_exact = compute_psnr(clean, epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, io));
+  io.rescore_rank = 8;
+  const double psnr_flat = compute_psnr(clean, epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, io));
+  EXPECT_GT(psnr_flat, psnr_exact - 0.3);
+  EXPECT_GT(psnr_flat - compute_psnr(clean, noisy), 8.0);
+  io.rescore_rank = -1;
+  EXPECT_THROW(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, io), Error);
 }

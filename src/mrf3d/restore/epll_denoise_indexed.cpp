@@ -30,6 +30,8 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
   if (indexed.shortlist < 1 || indexed.shortlist > gmm.size())
     throw Error("indexed EPLL: shortlist " + std::to_string(indexed.shortlist) + " is not in 1.." +
                 std::to_string(gmm.size()));
+  if (indexed.rescore_rank < 0)
+    throw Error("indexed EPLL: rescore rank must be >= 0, got " + std::to_string(indexed.rescore_rank));
   if (!noisy.allFinite()) throw Error("EPLL: the image holds NaN or infinity");
   if (options.iterations_per_beta < 1) throw Error("EPLL: iterations_per_beta must be >= 1");
   const int d = gmm.dim(), p = static_cast<int>(std::lround(std::sqrt(double(d))));
@@ -47,15 +49,20 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
   Eigen::VectorXf means;
   std::vector<std::int32_t> chosen, candidates;
   const int top = indexed.shortlist;
+  const bool flat_tail = top > 1 && indexed.rescore_rank > 0 && indexed.rescore_rank < d;
   std::vector<std::uint8_t> used(static_cast<std::size_t>(gmm.size()));
   for (double factor : options.beta_factors) {
     const double beta = factor / var;
     // Only β and p, unless a shortlist is rescored (whitening and log-normalisers; the Wiener filters come from
     // the bank of the components in use).
     EpllStage stage;
+    EpllFlatTailStage tail_stage;
     if (top > 1) {
       const auto t0 = std::chrono::steady_clock::now();
-      stage = prepare_epll_stage(gmm, beta, /*with_wiener=*/false);
+      if (flat_tail)
+        tail_stage = prepare_epll_flat_tail_stage(gmm, beta, indexed.rescore_rank);
+      else
+        stage = prepare_epll_stage(gmm, beta, /*with_wiener=*/false);
       diag.precompute_seconds += since(t0);
     }
     stage.beta = beta;
@@ -68,7 +75,10 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
         index.search(patches, means, h - p + 1, beta, indexed.search, chosen);
       } else {
         index.search(patches, means, h - p + 1, beta, indexed.search, top, candidates);
-        rescore_epll_shortlist(patches, candidates, top, stage, chosen);
+        if (flat_tail)
+          rescore_epll_shortlist(patches, candidates, top, tail_stage, chosen);
+        else
+          rescore_epll_shortlist(patches, candidates, top, stage, chosen);
       }
       diag.selection_seconds += since(t1);
       const auto t2 = std::chrono::steady_clock::now();

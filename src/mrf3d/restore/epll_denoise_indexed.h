@@ -17,6 +17,8 @@ struct IndexedEpllOptions {
   double wiener_tolerance = 1e-3;  // Wiener directions with gain λ/(λ + 1/β) below this are dropped (0 = none)
   int shortlist = 1;               // m: the index's m best components per patch are scored exactly (eq. 5.9) and
                                    // the best kept (rescore_epll_shortlist.h); 1 = the index's top choice alone
+  int rescore_rank = 0;            // shortlist > 1: r exact eigen-directions per component in the rescoring, the
+                                   // rest flat (score_epll_component_flat_tail.h); 0 (or ≥ d) = exact eq. 5.9
 };
 
 // Inputs: as epll_denoise, plus the index (bound to gmm) and its options. options.select_components is ignored
@@ -24,7 +26,7 @@ struct IndexedEpllOptions {
 // Outputs: the denoised image; diagnostics (selection_seconds = index search alone; precompute_seconds = Wiener
 // factors).
 // Throws mrf3d::Error as epll_denoise, or if the index is empty or was built for another K / d, or if the shortlist
-// is not in [1, K].
+// is not in [1, K] or rescore_rank < 0.
 Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, const GaussianMixture& gmm,
                                      const EpllComponentIndex& index, const EpllOptions& options = {},
                                      const IndexedEpllOptions& indexed = {}, EpllDiagnostics* diagnostics = nullptr);

@@ -19,15 +19,24 @@ std::shared_ptr<const EpllComponentIndex> load_index(const EpllMethodContext& c)
 }
 
 // shortlist = 1: the index's top choice; m > 1: its m best rescored exactly.
-EpllComponentSelector indexed_selector(const EpllMethodContext& c, bool pairwise, int shortlist) {
+void check_shortlist(const EpllMethodContext& c, int shortlist) {
   if (shortlist < 1 || shortlist > c.prior->size())
     throw UsageError("EPLL shortlist " + std::to_string(shortlist) + " is not in 1.." +
                      std::to_string(c.prior->size()));
+  if (c.rescore_rank < 0 || c.rescore_rank > c.prior->dim())
+    throw UsageError("EPLL rescore rank " + std::to_string(c.rescore_rank) + " is not in 0.." +
+                     std::to_string(c.prior->dim()));
+}
+
+EpllComponentSelector indexed_selector(const EpllMethodContext& c, bool pairwise, int shortlist) {
+  check_shortlist(c, shortlist);
   auto index = load_index(c);
   EpllIndexSearch search = c.search;
   search.pairwise = pairwise;
-  return [index, search, shortlist](const Eigen::MatrixXf& x, const EpllStage& stage,
-                                    std::vector<std::int32_t>& components) {
+  const GaussianMixture* prior = c.prior;
+  const int rank = c.rescore_rank > 0 && c.rescore_rank < prior->dim() ? c.rescore_rank : 0;
+  return [index, search, shortlist, prior, rank](const Eigen::MatrixXf& x, const EpllStage& stage,
+                                                 std::vector<std::int32_t>& components) {
     RowMatrixXf patches;
     Eigen::VectorXf means;
     extract_grid_patches(x, stage.patch_size, patches, means);
@@ -37,20 +46,23 @@ EpllComponentSelector indexed_selector(const EpllMethodContext& c, bool pairwise
     } else {
       std::vector<std::int32_t> candidates;
       index->search(patches, means, ny, stage.beta, search, shortlist, candidates);
-      rescore_epll_shortlist(patches, candidates, shortlist, stage, components);
+      if (rank > 0)  // the flat-tail factors are cheap (K·r·d) next to the rescoring itself
+        rescore_epll_shortlist(patches, candidates, shortlist, prepare_epll_flat_tail_stage(*prior, stage.beta, rank),
+                               components);
+      else
+        rescore_epll_shortlist(patches, candidates, shortlist, stage, components);
     }
   };
 }
 
 EpllDenoiser indexed_denoiser(const EpllMethodContext& c, bool pairwise, int shortlist) {
-  if (shortlist < 1 || shortlist > c.prior->size())
-    throw UsageError("EPLL shortlist " + std::to_string(shortlist) + " is not in 1.." +
-                     std::to_string(c.prior->size()));
+  check_shortlist(c, shortlist);
   auto index = load_index(c);
   IndexedEpllOptions indexed;
   indexed.search = c.search;
   indexed.search.pairwise = pairwise;
   indexed.shortlist = shortlist;
+  indexed.rescore_rank = c.rescore_rank;
   const GaussianMixture* prior = c.prior;
   return [index, indexed, prior](const Eigen::MatrixXf& noisy, float sigma, const EpllOptions& options,
                                  EpllDiagnostics* diagnostics) {
@@ -72,7 +84,7 @@ const std::vector<EpllMethod>& epll_methods() {
        [](const EpllMethodContext& c) { return indexed_denoiser(c, false, 1); }},
       {"indexed-shortlist",
        "the indexed method's m best components per patch (--shortlist, default 8) scored exactly by eq. 5.9, best "
-       "kept",
+       "kept (--rescore-rank r: flat-tail scores with r exact eigen-directions)",
        [](const EpllMethodContext& c) { return indexed_selector(c, true, c.shortlist); },
        [](const EpllMethodContext& c) { return indexed_denoiser(c, true, c.shortlist); }},
   };

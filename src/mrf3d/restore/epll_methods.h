@@ -34,6 +34,8 @@ struct EpllMethodContext {
   std::filesystem::path index_path;        // indexed methods: index file; empty = default_epll_index_path(prior_path)
   EpllIndexSearch search;                  // indexed methods: search options (pairwise is set by the method)
   int shortlist = 8;                       // indexed-shortlist: m index candidates per patch rescored exactly
+  int rescore_rank = 0;                    // indexed-shortlist: flat-tail rescoring with r exact directions
+                                           // (score_epll_component_flat_tail.h); 0 = exact rescoring
 };
 
 // Denoises `noisy` (σ on the prior's scale) with the method's selection; fills diagnostics when not null.

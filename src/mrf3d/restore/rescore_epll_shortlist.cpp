@@ -8,24 +8,26 @@
 #include <string>
 
 #include "mrf3d/restore/score_epll_component.h"
+#include "mrf3d/restore/score_epll_component_flat_tail.h"
 #include "mrf3d/util/error.h"
 
 namespace mrf3d {
 
 namespace {
 constexpr std::int32_t kBlock = 256;  // (patch, candidate) pairs per matrix product
-}
 
-void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top,
-                            const EpllStage& stage, std::vector<std::int32_t>& chosen) {
-  const int k_count = static_cast<int>(stage.whiten.size());
+// The shared body: `score(k, block, squared_norms, scores, work)` scores one component for a block of patches
+// (squared_norms: the block's ‖c‖², filled only when need_norms).
+template <class Score>
+void rescore(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top, int k_count,
+             int prior_dim, bool need_norms, const Score& score_component, std::vector<std::int32_t>& chosen) {
   const int d = static_cast<int>(patches.cols());
   const Eigen::Index n = patches.rows();
   if (top < 1) throw Error("EPLL shortlist: top must be >= 1, got " + std::to_string(top));
-  if (k_count < 1 || stage.log_norm.size() != k_count) throw Error("EPLL shortlist: the stage has no components");
-  if (stage.whiten[0].cols() != d)
+  if (k_count < 1) throw Error("EPLL shortlist: the stage has no components");
+  if (prior_dim != d)
     throw Error("EPLL shortlist: patches have " + std::to_string(d) + " values, the prior " +
-                std::to_string(stage.whiten[0].cols()));
+                std::to_string(prior_dim));
   const std::size_t pairs = static_cast<std::size_t>(n) * static_cast<std::size_t>(top);
   if (candidates.size() != pairs)
     throw Error("EPLL shortlist: " + std::to_string(candidates.size()) + " candidates for " + std::to_string(n) +
@@ -59,14 +61,15 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 4),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       Eigen::MatrixXf in(d, kBlock), work;
-                      Eigen::RowVectorXf s(kBlock);
+                      Eigen::RowVectorXf s(kBlock), sq(kBlock);
                       for (std::size_t bi = r.begin(); bi < r.end(); ++bi) {
                         const Block& blk = blocks[bi];
                         const std::int32_t* idx = order.data() + blk.start;
                         for (int j = 0; j < blk.count; ++j)
                           std::memcpy(in.col(j).data(), patches.data() + Eigen::Index{idx[j] / top} * d,
                                       sizeof(float) * static_cast<std::size_t>(d));
-                        score_epll_component(stage, blk.k, in.leftCols(blk.count), s.head(blk.count), work);
+                        if (need_norms) sq.head(blk.count) = in.leftCols(blk.count).colwise().squaredNorm();
+                        score_component(blk.k, in.leftCols(blk.count), sq.head(blk.count), s.head(blk.count), work);
                         for (int j = 0; j < blk.count; ++j) score[static_cast<std::size_t>(idx[j])] = s(j);
                       }
                     });
@@ -87,6 +90,33 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
     if (best_k < 0) throw Error("EPLL shortlist: patch " + std::to_string(i) + " has no candidate");
     chosen[static_cast<std::size_t>(i)] = best_k;
   }
+}
+
+}  // namespace
+
+void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top,
+                            const EpllStage& stage, std::vector<std::int32_t>& chosen) {
+  const int k_count = static_cast<int>(stage.whiten.size());
+  if (stage.log_norm.size() != k_count) throw Error("EPLL shortlist: the stage has no components");
+  rescore(
+      patches, candidates, top, k_count, k_count > 0 ? static_cast<int>(stage.whiten[0].cols()) : 0, false,
+      [&](int k, const auto& block, const auto&, auto scores, Eigen::MatrixXf& work) {
+        score_epll_component(stage, k, block, scores, work);
+      },
+      chosen);
+}
+
+void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top,
+                            const EpllFlatTailStage& stage, std::vector<std::int32_t>& chosen) {
+  const int k_count = static_cast<int>(stage.head.size());
+  if (stage.log_norm.size() != k_count || stage.tail_weight.size() != k_count)
+    throw Error("EPLL shortlist: the flat-tail stage has no components");
+  rescore(
+      patches, candidates, top, k_count, k_count > 0 ? static_cast<int>(stage.head[0].cols()) : 0, true,
+      [&](int k, const auto& block, const auto& sq, auto scores, Eigen::MatrixXf& work) {
+        score_epll_component_flat_tail(stage, k, block, sq, scores, work);
+      },
+      chosen);
 }
 
 }  // namespace mrf3d

@@ -11,6 +11,7 @@
 
 #include "mrf3d/core/split_proposer.h"
 #include "mrf3d/restore/epll_steps.h"
+#include "mrf3d/restore/score_epll_component_flat_tail.h"
 
 namespace mrf3d {
 
@@ -25,5 +26,11 @@ namespace mrf3d {
 // Throws mrf3d::Error on a size mismatch, a candidate out of range or a patch without candidates.
 void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top,
                             const EpllStage& stage, std::vector<std::int32_t>& chosen);
+
+// The same choice with the flat-tail score (score_epll_component_flat_tail.h: r exact eigen-directions per
+// component, the rest at their mean eigenvalue; cost ≈ m·r·d per patch instead of m·d²). An approximation of the
+// exact rescoring; with r ≥ d − 1 on a DC-null prior (or r = d) it scores as the exact one up to float rounding.
+void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top,
+                            const EpllFlatTailStage& stage, std::vector<std::int32_t>& chosen);
 
 }  // namespace mrf3d

@@ -1,0 +1,47 @@
+#pragma once
+// The FEPLL "flat tail" approximation (Parameswaran et al. 2019) of the dominant-Gaussian score of seed eq. 5.9, for
+// rescoring the indexed shortlist cheaply: each covariance keeps its r largest eigen-directions exactly and the
+// remaining ones are replaced by their mean eigenvalue λ̄,
+//   Σ̃_k = U_r diag(λ_1..λ_r) U_rᵀ + λ̄_k (I − U_r U_rᵀ),
+// and the score is the exact log π_k + log N(c; 0, Σ̃_k + sI) (s = 1/β, constant −(d/2) log 2π dropped):
+//   −½ ‖whiten_k c‖² ≈ −½ [Σ_{j≤r} (u_jᵀc)²/(λ_j + s) + (‖c‖² − Σ_{j≤r} (u_jᵀc)²)/(λ̄_k + s)]
+//   −½ log|Σ_k + sI| ≈ −½ [Σ_{j≤r} log(λ_j + s) + t log(λ̄_k + s)]                    (t tail directions)
+// Cost r·d per (patch, component) instead of d². The exact reference (epll_steps.h) never uses this.
+//
+// Patches are DC-removed, so a prior trained on them has one null direction (eigenvalue ≈ the EM regularisation,
+// eigenvector ∝ 1): where a component's smallest eigenvector is that DC direction it stays out of the tail (it
+// would drag λ̄ down although no patch has energy there); its log-determinant term is kept exactly.
+#include <Eigen/Core>
+#include <vector>
+
+#include "mrf3d/restore/gaussian_mixture.h"
+
+namespace mrf3d {
+
+// Per-β flat-tail factors, per component k with a_j = 1/(λ_j + s) and tail weight w = 1/(λ̄_k + s) (a_j ≤ w, as
+// λ_j ≥ λ̄_k): the quadratic term w ‖c‖² + Σ_{j≤r} (a_j − w)(u_jᵀc)² = w ‖c‖² + sign_k ‖head_k c‖² with
+//   head_k = diag(√(w − a_j)) U_rᵀ, sign_k = −1        (a tail), or
+//   head_k = diag(√a_j) U_rᵀ, sign_k = +1, w = 0        (no tail: the exact whitening)
+struct EpllFlatTailStage {
+  double beta = 0;                    // β
+  int rank = 0;                       // r (at most the non-null directions of each component)
+  std::vector<Eigen::MatrixXf> head;  // K r×d
+  Eigen::VectorXf head_sign;          // K values ±1 (see above)
+  Eigen::VectorXf tail_weight;        // K values w (0 where the tail is empty)
+  Eigen::VectorXf log_norm;           // K values log π_k − ½ log|Σ̃_k + sI|
+};
+
+// Inputs: prior (eigenvalues ascending), β > 0, rank r in [1, d]; r ≥ the non-null directions = no tail (the exact
+// score up to float rounding). Parallel over components. Throws mrf3d::Error on β ≤ 0 or r outside [1, d].
+EpllFlatTailStage prepare_epll_flat_tail_stage(const GaussianMixture& gmm, double beta, int rank);
+
+// scores(j) = log_norm_k − ½ (sign_k ‖head_k c_j‖² + w_k ‖c_j‖²) for a block of DC-removed patches.
+// Inputs: stage, component k, patches d×b (one per column), squared_norms (b values ‖c_j‖²).
+// Outputs: scores (b values, higher = more probable); work: scratch r×b, reused across calls.
+// Throws nothing; sizes are the caller's responsibility (Eigen asserts in debug builds).
+void score_epll_component_flat_tail(const EpllFlatTailStage& stage, int k,
+                                    const Eigen::Ref<const Eigen::MatrixXf>& patches,
+                                    const Eigen::Ref<const Eigen::RowVectorXf>& squared_norms,
+                                    Eigen::Ref<Eigen::RowVectorXf> scores, Eigen::MatrixXf& work);
+
+}  // namespace mrf3d
