@@ -37,6 +37,84 @@ inline double box_sum(const std::vector<double>& sat, int cols, int y0, int y1, 
          sat[static_cast<std::size_t>(y1) * w + x0] + sat[static_cast<std::size_t>(y0) * w + x0];
 }
 
+// Exact sparse filtering pixel by pixel for a small radius: the guided filter is the linear map q = W p with
+//   W_ij = (1/|ω_i|) Σ_{k ∈ ω_i, j ∈ ω_k} (1/|ω_k|) (1 + (I_i − μ_k)(I_j − μ_k) / (σ_k² + ε))
+// (clipped windows, as box_filter), so a pixel's filtered cost of label l is Σ_j W_ij c_l(j) over the (4r+1)²
+// pixels j around it: (2r+1)⁴ weight terms plus one product per listed entry, instead of a filter pass per label
+// present near the tile. Labels listed nowhere near the pixel cost 0.
+void filter_top_by_pixel(const Eigen::Ref<const RowMatrixXf>& guide, const SparseCostVolume& costs, int r,
+                         const RowMatrixXf& mean_guide, const RowMatrixXf& inv_var, int top, CostVolumeTopLabels& out) {
+  const int h = static_cast<int>(guide.rows()), w = static_cast<int>(guide.cols()), side = 4 * r + 1;
+  const auto m = static_cast<std::size_t>(top);
+  const int num_labels = costs.num_labels;
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 4), [&](const tbb::blocked_range<int>& rows) {
+    std::vector<float> weight(static_cast<std::size_t>(side) * side), acc(static_cast<std::size_t>(num_labels), 0.0f);
+    std::vector<std::uint8_t> seen(static_cast<std::size_t>(num_labels), 0);
+    std::vector<std::int32_t> touched;
+    std::vector<std::pair<float, std::int32_t>> ranked;
+    for (int y = rows.begin(); y < rows.end(); ++y)
+      for (int x = 0; x < w; ++x) {
+        std::fill(weight.begin(), weight.end(), 0.0f);
+        const float gi = guide(y, x);
+        const int ky0 = std::max(0, y - r), ky1 = std::min(h - 1, y + r), kx0 = std::max(0, x - r),
+                  kx1 = std::min(w - 1, x + r);
+        const float inv_i = 1.0f / static_cast<float>((ky1 - ky0 + 1) * (kx1 - kx0 + 1));
+        for (int ky = ky0; ky <= ky1; ++ky)
+          for (int kx = kx0; kx <= kx1; ++kx) {
+            const int jy0 = std::max(0, ky - r), jy1 = std::min(h - 1, ky + r), jx0 = std::max(0, kx - r),
+                      jx1 = std::min(w - 1, kx + r);
+            const float mu = mean_guide(ky, kx);
+            const float base = inv_i / static_cast<float>((jy1 - jy0 + 1) * (jx1 - jx0 + 1));
+            const float slope = base * (gi - mu) * inv_var(ky, kx);
+            for (int jy = jy0; jy <= jy1; ++jy) {
+              float* wrow = weight.data() + static_cast<std::size_t>(jy - y + 2 * r) * side + (2 * r - x);
+              for (int jx = jx0; jx <= jx1; ++jx) wrow[jx] += base + slope * (guide(jy, jx) - mu);
+            }
+          }
+        touched.clear();
+        for (int jy = std::max(0, y - 2 * r); jy <= std::min(h - 1, y + 2 * r); ++jy)
+          for (int jx = std::max(0, x - 2 * r); jx <= std::min(w - 1, x + 2 * r); ++jx) {
+            const float wj = weight[static_cast<std::size_t>(jy - y + 2 * r) * side + (jx - x + 2 * r)];
+            const std::size_t j = static_cast<std::size_t>(jy) * w + jx;
+            for (std::int32_t e = costs.offsets[j]; e < costs.offsets[j + 1]; ++e) {
+              const auto l = static_cast<std::size_t>(costs.labels[static_cast<std::size_t>(e)]);
+              if (!seen[l]) {
+                seen[l] = 1;
+                touched.push_back(static_cast<std::int32_t>(l));
+              }
+              acc[l] += wj * costs.costs[static_cast<std::size_t>(e)];
+            }
+          }
+        ranked.clear();
+        for (std::int32_t l : touched) ranked.emplace_back(acc[static_cast<std::size_t>(l)], l);
+        const std::size_t keep = std::min(m, ranked.size());
+        std::partial_sort(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(keep), ranked.end());
+        // Merge with the lowest untouched labels (cost 0) by (cost, label).
+        const std::size_t o = (static_cast<std::size_t>(y) * w + x) * m;
+        std::size_t a = 0;
+        std::int32_t u = 0;
+        for (std::size_t slot = 0; slot < m; ++slot) {
+          while (u < num_labels && seen[static_cast<std::size_t>(u)]) ++u;
+          const bool has_a = a < keep, has_u = u < num_labels;
+          if (!has_a && !has_u) break;
+          const bool take_u =
+              has_u && (!has_a || ranked[a].first > 0.0f || (ranked[a].first == 0.0f && u < ranked[a].second));
+          if (take_u) {
+            out.costs[o + slot] = 0.0f;
+            out.labels[o + slot] = u++;
+          } else {
+            out.costs[o + slot] = ranked[a].first;
+            out.labels[o + slot] = ranked[a++].second;
+          }
+        }
+        for (std::int32_t l : touched) {
+          acc[static_cast<std::size_t>(l)] = 0.0f;
+          seen[static_cast<std::size_t>(l)] = 0;
+        }
+      }
+  });
+}
+
 }  // namespace
 
 CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& guide, const SparseCostVolume& costs,
@@ -96,6 +174,11 @@ CostVolumeTopLabels filter_sparse_cost_volume_top(const Eigen::Ref<const RowMatr
   out.top = top;
   out.labels.assign(n * m, -1);
   out.costs.assign(n * m, std::numeric_limits<float>::infinity());
+  // Small radius, no per-tile cap: pixel by pixel (same result up to float rounding, far fewer operations).
+  if (max_tile_labels == 0 && r <= 2) {
+    filter_top_by_pixel(guide, costs, r, mean_guide, inv_var, top, out);
+    return out;
+  }
   const int tiles_y = (h + tile - 1) / tile, tiles_x = (w + tile - 1) / tile;
   tbb::parallel_for(tbb::blocked_range<int>(0, tiles_y * tiles_x, 1), [&](const tbb::blocked_range<int>& range) {
     std::vector<std::int32_t> slot(static_cast<std::size_t>(num_labels), -1), present;
