@@ -8,6 +8,7 @@
 #include "mrf3d/retrieval/multiview_depth_index.h"
 #include "mrf3d/retrieval/rtf_index.h"
 #include "mrf3d/retrieval/shape_google_index.h"
+#include "mrf3d/sensor/scan_mesh.h"
 #include "mrf3d/util/progress_bar.h"
 #include "retrieval_common.h"
 
@@ -19,6 +20,8 @@ void register_index(Registration r) {
     RtfIndexOptions options;
     SisiOptions sisi;
     bool baselines = false;
+    int train_scans = 0;                // virtual scans per model added to its training features
+    std::vector<int> scan_views{2, 4};  // their view counts: uniform in [min, max]
   };
   auto args = std::make_shared<Args>();
   CLI::App& group = command_group(r.root, "index", "Build and inspect shape-retrieval indexes");
@@ -63,18 +66,35 @@ void register_index(Registration r) {
   sub->add_flag("!--no-chance-normalize", o.chance_normalize,
                 "Edge weights in units of the model's bounding-box diagonal, not of its chance match distance");
   sub->add_flag("!--no-balance", args->options.balance_models, "Do not weight the unary by 1 / (model's features)");
+  sub->add_option("--train-scans", args->train_scans,
+                  "Also train the RTF forests on the SISI features of this many seeded virtual scans of every "
+                  "model (Kinect noise, partial views, as `mrf3d scan`): closes the mesh-vs-scan gap of the "
+                  "descriptors; the baselines are not changed")
+      ->check(CLI::Range(0, 64));
+  sub->add_option("--scan-views", args->scan_views, "View counts of the training scans: MIN,MAX (uniform)")
+      ->delimiter(',')
+      ->expected(1, 2)
+      ->check(CLI::Range(1, 1000));
   sub->add_flag("--baselines", args->baselines,
                 "Also build the baselines over the same models: OUT.shape-google (on the same SISI features) and "
                 "OUT.multiview-depth, for `mrf3d eval retrieval --methods`");
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {
     run = [args, &common] {
+      const int views_lo = args->scan_views.front(), views_hi = args->scan_views.back();
+      if (views_hi < views_lo) throw UsageError("index build: --scan-views MIN,MAX with MIN > MAX");
       const auto t0 = std::chrono::steady_clock::now();
       const auto files = list_category_folders(args->db, kMeshExtensions, 2);
       RtfIndex index;
       const SisiOptions& sisi = args->sisi;
-      index.set_metadata(sisi_metadata(sisi));
-      std::int64_t features = 0;
+      {  // The feature settings (queries need them) and the training scans (provenance).
+        nlohmann::json meta = nlohmann::json::parse(sisi_metadata(sisi));
+        meta["train_scans"] = {{"per_model", args->train_scans}, {"views", {views_lo, views_hi}}};
+        index.set_metadata(meta.dump());
+      }
+      std::int64_t features = 0, scan_features = 0;
+      int scans_done = 0, scans_skipped = 0;
+      double scan_seconds = 0;
       ShapeGoogleOptions sg_options;
       sg_options.sisi = sisi;
       ShapeGoogleIndex shape_google(sg_options);
@@ -87,9 +107,35 @@ void register_index(Registration r) {
           const TriangleMesh mesh = read_triangle_mesh(files[i].path);
           Rng rng = derive_rng(common.seed, i);
           const SisiFeatures f = naming_input(source, [&] { return compute_sisi_features(mesh, sisi, rng, source); });
-          index.add_model(files[i].path.filename().string(), files[i].category, f.descriptors, f.positions,
-                          f.dense_descriptors, f.dense_positions);
           features += f.descriptors.rows();
+          // Keypoints of the model's own virtual scans, in its frame: same voxel labels, scan-domain descriptors.
+          RowMatrixXf descriptors = f.descriptors;
+          Points3f positions = f.positions;
+          const auto ts = std::chrono::steady_clock::now();
+          for (int s = 0; s < args->train_scans; ++s) {
+            Rng srng = derive_rng(common.seed, 3000000 + 64 * i + static_cast<std::size_t>(s));
+            ScanOptions so;
+            so.views = views_lo + static_cast<int>(srng() % static_cast<std::uint64_t>(views_hi - views_lo + 1));
+            so.seed = srng();
+            SisiFeatures sf;
+            try {
+              const ScanResult scan = scan_mesh(mesh, so);
+              sf = compute_sisi_features(scan.mesh, sisi, srng, source + " (training scan)");
+            } catch (const Error&) {
+              ++scans_skipped;  // a scan that sees too little of the model: the model keeps its other features
+              continue;
+            }
+            const Eigen::Index r0 = descriptors.rows(), m = sf.descriptors.rows();
+            descriptors.conservativeResize(r0 + m, Eigen::NoChange);
+            descriptors.bottomRows(m) = sf.descriptors;
+            positions.conservativeResize(r0 + m, Eigen::NoChange);
+            positions.bottomRows(m) = sf.positions;
+            scan_features += m;
+            ++scans_done;
+          }
+          scan_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count();
+          index.add_model(files[i].path.filename().string(), files[i].category, descriptors, positions,
+                          f.dense_descriptors, f.dense_positions);
           if (args->baselines) {
             const auto tb = std::chrono::steady_clock::now();
             const std::string key = files[i].path.filename().string();
@@ -137,6 +183,12 @@ void register_index(Registration r) {
                             {"categories", categories},
                             {"features", features},
                             {"feature_seconds", feature_seconds},
+                            {"train_scans",
+                             {{"per_model", args->train_scans},
+                              {"done", scans_done},
+                              {"skipped", scans_skipped},
+                              {"features", scan_features},
+                              {"seconds", scan_seconds}}},
                             {"build_seconds", secs},
                             {"index_bytes", std::filesystem::file_size(args->out)}};
       if (args->baselines) result["baselines"] = baselines;

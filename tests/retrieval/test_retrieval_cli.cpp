@@ -37,8 +37,11 @@ TEST(RetrievalCli, NoiseFreeScanRanksItsCategoryFirst) {
   const fs::path dir = mrf3d::test::fresh_temp_dir("retrieval_cli");
   const fs::path db = small_database(dir);
   const std::string idx = (dir / "db.idx").string();
+  // Trained also on 2 virtual scans per model (--train-scans): without them the mesh-only unary ranked the Sword
+  // self-scan's category 2nd (a Bed first), so this test had been weakened to "one of the two first". Measured:
+  // rank 1 for both with seeds 3 and 4; with the 1/F_n balance (no --no-balance) the Sword scan drops out of the top 2.
   auto r = run_cli({"index", "build", "--db", db.string(), "--out", idx, "--trees", "32", "--seed", "3", "--json",
-                    "--no-balance"});  // measured: with the 1/F_n balance one of the two self-scans ranks 2nd
+                    "--train-scans", "2", "--no-balance"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto built = nlohmann::json::parse(r.out);
   EXPECT_EQ(built["models"], 12);
@@ -64,10 +67,10 @@ TEST(RetrievalCli, NoiseFreeScanRanksItsCategoryFirst) {
     fs::create_directories(dir / "qset" / c);
     fs::copy_file(scan, dir / "qset" / c / "scan.ply");
   }
-  // The issue's target is rank 1 for every self-scan; at the defaults the Sword scan ranks a Bed first (measured,
-  // recorded in the issue 4 notes), so the test asserts what the method achieves: at least one of the two first.
-  EXPECT_GE(first, 1);
-  EXPECT_LE(first, total);
+  // The issue's target: every self-scan ranks its own category first.
+  EXPECT_EQ(first, total);
+  EXPECT_EQ(built["train_scans"]["done"].get<int>() + built["train_scans"]["skipped"].get<int>(), 24);
+  EXPECT_GT(built["train_scans"]["features"].get<int>(), 0);
 
   // eval retrieval on these two queries: every output written, MeanAP in [0, 1].
   const fs::path out = dir / "eval";
