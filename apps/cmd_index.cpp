@@ -47,8 +47,16 @@ void register_index(Registration r) {
   sub->add_option("--neighbours", o.neighbours, "k of the query's nearest-keypoint graph")->check(CLI::Range(1, 256));
   sub->add_option("--rerank", o.rerank_candidates, "Models re-ranked by the pairwise term (0 = all)")
       ->check(CLI::NonNegativeNumber);
-  sub->add_option("--samples", args->sisi.samples, "SISI surface samples (detector resolution)")
+  sub->add_option("--spacing", args->sisi.spacing,
+                  "SISI sample spacing as a fraction of the shape's diameter (0 = a fixed count, --samples)")
+      ->check(CLI::Range(0.0, 0.5));
+  sub->add_option("--samples", args->sisi.samples, "SISI surface samples with --spacing 0 (detector resolution)")
       ->check(CLI::Range(100, 10000000));
+  sub->add_option("--max-samples", args->sisi.max_samples, "SISI detector samples at most (with --spacing > 0)")
+      ->check(CLI::Range(100, 10000000));
+  sub->add_option("--border-margin", args->sisi.border_margin,
+                  "SISI: no keypoint within this many scales of a surface border (a scan's rim; 0 = anywhere)")
+      ->check(CLI::Range(0.0, 10.0));
   sub->add_option("--min-response", args->sisi.min_response, "SISI smallest keypoint response")
       ->check(CLI::NonNegativeNumber);
   sub->add_option("--max-keypoints", args->sisi.max_keypoints, "SISI keypoints kept per shape (0 = all)")

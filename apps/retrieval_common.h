@@ -20,8 +20,13 @@ inline const std::vector<std::string> kQueryExtensions{".obj", ".ply", ".off", "
 
 // The SISI settings an index was built with travel in its metadata (JSON) so queries get the same features.
 inline std::string sisi_metadata(const SisiOptions& o) {
-  return nlohmann::json{
-      {"sisi", {{"samples", o.samples}, {"min_response", o.min_response}, {"max_keypoints", o.max_keypoints}}}}
+  return nlohmann::json{{"sisi",
+                         {{"spacing", o.spacing},
+                          {"samples", o.samples},
+                          {"max_samples", o.max_samples},
+                          {"min_response", o.min_response},
+                          {"max_keypoints", o.max_keypoints},
+                          {"border_margin", o.border_margin}}}}
       .dump();
 }
 inline SisiOptions sisi_options_from_metadata(const std::string& text, const std::string& source) {
@@ -29,6 +34,10 @@ inline SisiOptions sisi_options_from_metadata(const std::string& text, const std
   if (text.empty()) return o;
   try {
     const auto j = nlohmann::json::parse(text).at("sisi");
+    // Index files written before "spacing" existed used a fixed sample count: their queries keep it.
+    o.spacing = j.value("spacing", 0.0);
+    o.max_samples = j.value("max_samples", o.max_samples);
+    o.border_margin = j.value("border_margin", 0.0);
     o.samples = j.at("samples").get<int>();
     o.min_response = j.at("min_response").get<double>();
     o.max_keypoints = j.at("max_keypoints").get<int>();

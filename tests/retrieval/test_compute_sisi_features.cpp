@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <string>
 
@@ -149,6 +150,56 @@ TEST(ComputeSisiFeatures, NoisyPartialScanYieldsKeypoints) {
   const KdTree3f tree(scan.mesh.vertices());
   for (Eigen::Index i = 0; i < from_cloud.positions.rows(); ++i)
     EXPECT_LT(std::sqrt(tree.nearest(from_cloud.positions.row(i).transpose()).second), 3 * from_cloud.spacing);
+}
+
+// Same place, mesh vs its own scan: for every scan keypoint, the mesh keypoint nearest in position.
+struct CrossDomain {
+  double log2_scale_gap = 0;  // mean |log2(σ_scan / σ_mesh)| of those pairs
+  double same_place = 0;      // mean descriptor distance of those pairs
+  double any_place = 0;       // mean descriptor distance of a scan keypoint to every mesh keypoint
+};
+
+CrossDomain cross_domain(const SisiFeatures& mesh, const SisiFeatures& scan) {
+  const KdTree3f tree(mesh.positions);
+  CrossDomain c;
+  const Eigen::Index n = scan.positions.rows();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const auto [j, d2] = tree.nearest(scan.positions.row(i).transpose());
+    c.log2_scale_gap +=
+        std::abs(std::log2(scan.scales[static_cast<std::size_t>(i)] / mesh.scales[static_cast<std::size_t>(j)]));
+    c.same_place += (scan.descriptors.row(i) - mesh.descriptors.row(j)).norm();
+    c.any_place += (mesh.descriptors.rowwise() - scan.descriptors.row(i)).rowwise().norm().mean();
+  }
+  c.log2_scale_gap /= static_cast<double>(n);
+  c.same_place /= static_cast<double>(n);
+  c.any_place /= static_cast<double>(n);
+  return c;
+}
+
+// The retrieval forests match scan keypoints to mesh keypoints, so both domains must detect the same scales and
+// describe a place alike. Measured (milk, noise-free 2-view scan; spacing ratio, mean scale gap, same-place vs
+// any-place descriptor distance): defaults 0.985, 0.27 octave, 0.49 vs 0.70; the first settings (spacing 0 =
+// 4000 samples, border_margin 0) fail every check: 0.705, 0.75 octave, 0.70 vs 0.78; spacing alone 0.985, 0.55,
+// 0.65 vs 0.76; border margin alone 0.705, 0.63, 0.54 vs 0.71.
+TEST(ComputeSisiFeatures, ScanOfAMeshGetsTheMeshScalesAndDescriptors) {
+  const TriangleMesh mesh = milk();
+  ScanOptions so;
+  so.views = 2;
+  so.noise = false;
+  so.seed = 8;
+  if (sanitized()) so.voxel_size = 0.004;
+  const ScanResult scan = scan_mesh(mesh, so);
+  Rng r1(1), r2(2);
+  const SisiFeatures a = compute_sisi_features(mesh, SisiOptions{}, r1, "mesh");
+  const SisiFeatures b = compute_sisi_features(scan.mesh, SisiOptions{}, r2, "scan");
+  ASSERT_GE(b.positions.rows(), 20);
+  EXPECT_NEAR(b.spacing / a.spacing, 1.0, 0.08);
+  const CrossDomain c = cross_domain(a, b);
+  std::printf("spacing ratio %.3f, keypoints %ld / %ld, scale gap %.3f octave, same place %.3f, any place %.3f\n",
+              b.spacing / a.spacing, static_cast<long>(a.positions.rows()), static_cast<long>(b.positions.rows()),
+              c.log2_scale_gap, c.same_place, c.any_place);
+  EXPECT_LT(c.log2_scale_gap, 0.35);
+  EXPECT_LT(c.same_place, 0.9 * c.any_place);
 }
 
 TEST(ComputeSisiFeatures, RejectsBadInputs) {

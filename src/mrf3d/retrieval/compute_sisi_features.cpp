@@ -25,6 +25,8 @@ namespace {
 void check_options(const SisiOptions& o) {
   auto bad = [](const std::string& what) { throw Error("compute_sisi_features: invalid option: " + what); };
   if (o.samples < 50) bad("samples < 50");
+  if (!(o.spacing >= 0 && o.spacing < 1)) bad("spacing must be in [0, 1)");
+  if (o.max_samples < 50) bad("max_samples < 50");
   if (o.descriptor_oversampling < 1) bad("descriptor_oversampling < 1");
   if (o.min_points < 10) bad("min_points < 10");
   if (o.normal_neighbours < 3) bad("normal_neighbours < 3");
@@ -41,6 +43,7 @@ void check_options(const SisiOptions& o) {
   if (o.radial_bins < 1 || o.elevation_bins < 1) bad("spin-image bins must be ≥ 1");
   if (o.dense_points < 0) bad("dense_points < 0");
   if (o.dense_scales < 1) bad("dense_scales < 1");
+  if (!(o.border_margin >= 0) || !std::isfinite(o.border_margin)) bad("border_margin < 0");
 }
 
 // Number of occupied voxels of side v, and optionally the voxel means.
@@ -105,6 +108,42 @@ Points3f thin_to_uniform(const Points3f& points, int target) {
   return means;
 }
 
+// Voxel means on a grid of side v (origin at the points' minimum corner).
+Points3f thin_on_grid(const Points3f& points, float v) {
+  const Eigen::Vector3f lo = points.colwise().minCoeff().transpose();
+  Points3f means;
+  voxel_thin(points, lo, v, &means);
+  return means;
+}
+
+// The diameter (largest pairwise distance) of the points, exactly over at most ~1500 voxel means: rotation
+// invariant, and a partial view of 2–4 sides of an object usually still spans it (unlike its area or sample count).
+float point_set_diameter(const Points3f& points) {
+  const Points3f coarse = points.rows() > 1500 ? thin_to_uniform(points, 1000) : points;
+  const Eigen::Index n = coarse.rows();
+  float best = 0;
+  Eigen::Index bi = 0;
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = i + 1; j < n; ++j) {
+      const float d2 = (coarse.row(i) - coarse.row(j)).squaredNorm();
+      if (d2 > best) {
+        best = d2;
+        bi = i;
+      }
+    }
+  // Voxel means sit up to half a voxel inside the extremes, depending on the grid's orientation: refine with
+  // farthest-point steps over all points from the coarse end.
+  Eigen::Vector3f from = coarse.row(bi).transpose();
+  for (int step = 0; step < 3; ++step) {
+    Eigen::Index far = 0;
+    ((points.rowwise() - from.transpose()).rowwise().squaredNorm()).maxCoeff(&far);
+    const Eigen::Vector3f to = points.row(far).transpose();
+    best = std::max(best, (to - from).squaredNorm());
+    from = to;
+  }
+  return std::sqrt(best);
+}
+
 // Compressed rows of the row-normalised Gaussian smoothing weights over fixed neighbourhoods.
 struct SmoothingGraph {
   std::vector<std::int64_t> offsets;  // n + 1 row starts
@@ -164,6 +203,44 @@ void smooth_once(const SmoothingGraph& g, const Points3f& in, Points3f& out) {
       out(i, 2) = z;
     }
   });
+}
+
+// Distance of every sample to the surface's border (holes, the rim of a partial view): a border sample's
+// neighbours within radius r lie to one side, so their mean is offset in the tangent plane by ~0.42 r (half disc)
+// against ~0 inside. +inf everywhere when there is no border.
+std::vector<float> distance_to_border(const KdTree3f& tree, const Points3f& normals, float r) {
+  const Points3f& p = tree.points();
+  const Eigen::Index n = p.rows();
+  std::vector<char> border(static_cast<std::size_t>(n), 0);
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 256), [&](const tbb::blocked_range<Eigen::Index>& range) {
+    for (Eigen::Index i = range.begin(); i != range.end(); ++i) {
+      const Eigen::Vector3f q = p.row(i).transpose();
+      const auto nb = tree.radius_search(q, r);
+      if (nb.size() < 4) {
+        border[static_cast<std::size_t>(i)] = 1;
+        continue;
+      }
+      Eigen::Vector3f mean = Eigen::Vector3f::Zero();
+      for (const auto& e : nb) mean += p.row(e.first).transpose();
+      Eigen::Vector3f d = mean / static_cast<float>(nb.size()) - q;
+      const Eigen::Vector3f nrm = normals.row(i).transpose();
+      d -= nrm.dot(d) * nrm;
+      border[static_cast<std::size_t>(i)] = d.norm() > 0.25f * r;
+    }
+  });
+  std::vector<int> ids;
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (border[static_cast<std::size_t>(i)]) ids.push_back(static_cast<int>(i));
+  std::vector<float> dist(static_cast<std::size_t>(n), std::numeric_limits<float>::infinity());
+  if (ids.empty()) return dist;
+  Points3f bp(static_cast<Eigen::Index>(ids.size()), 3);
+  for (std::size_t k = 0; k < ids.size(); ++k) bp.row(static_cast<Eigen::Index>(k)) = p.row(ids[k]);
+  const KdTree3f btree(bp);
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 512), [&](const tbb::blocked_range<Eigen::Index>& range) {
+    for (Eigen::Index i = range.begin(); i != range.end(); ++i)
+      dist[static_cast<std::size_t>(i)] = std::sqrt(btree.nearest(p.row(i).transpose()).second);
+  });
+  return dist;
 }
 
 struct Candidate {
@@ -235,8 +312,11 @@ void describe_point(const Points3f& dense, const KdTree3f& dense_tree, const Eig
   normal_out = normal;
 }
 
+// grid_side > 0: the samples are voxel means on a grid of that side and h = 0.67·grid_side, their typical mean
+// nearest-neighbour spacing (measured 0.65–0.69 on shapedb meshes); measuring it instead would make h depend on
+// how the surface lies in the grid, i.e. on the input's rotation (4–5 % on the milk carton).
 SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dense, const SisiOptions& o,
-                                   const std::string& source) {
+                                   const std::string& source, float grid_side = 0) {
   const Eigen::Index n = samples.rows();
   if (n < o.min_points)
     throw InputError(source, "",
@@ -254,7 +334,7 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
       if (found == 2) spacing_sum += std::sqrt(static_cast<double>(d2[1]));
     }
   }
-  const float h = static_cast<float>(spacing_sum / static_cast<double>(n));
+  const float h = grid_side > 0 ? 0.67f * grid_side : static_cast<float>(spacing_sum / static_cast<double>(n));
   if (!(h > 0)) throw InputError(source, "", "point cloud too small for features: all points coincide");
   const Eigen::Vector3f centroid = samples.colwise().mean().transpose();
   const Points3f sample_normals = estimate_normals(samples, o.normal_neighbours, centroid);
@@ -300,13 +380,20 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
       knn_count[static_cast<std::size_t>(i)] =
           tree.knn(samples.row(i).transpose(), k, knn_index.data() + static_cast<std::size_t>(i) * k, d2.data());
   });
-  std::vector<Candidate> candidates;
+  // Near a border the smoothing pulls the surface inward, a response of the cut and not of the shape: a partial
+  // scan's rim would give keypoints the complete model lacks.
+  std::vector<float> border_distance;
+  if (o.border_margin > 0) border_distance = distance_to_border(tree, sample_normals, 3.0f * h);
+  std::vector<Candidate> candidates, border_candidates;
   float max_abs = 0;
   for (int s = 1; s + 1 < dlevels; ++s) {
     for (Eigen::Index i = 0; i < n; ++i) {
       const float v = std::abs(response(s, i));
       max_abs = std::max(max_abs, v);
       if (v < o.min_response || v == 0) continue;
+      const bool near_border =
+          !border_distance.empty() && border_distance[static_cast<std::size_t>(i)] <
+                                          static_cast<float>(o.border_margin) * sigma[static_cast<std::size_t>(s)];
       bool is_max = true;
       const int* nb = knn_index.data() + static_cast<std::size_t>(i) * k;
       for (int ls = s - 1; ls <= s + 1 && is_max; ++ls) {
@@ -320,9 +407,11 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
           }
         }
       }
-      if (is_max) candidates.push_back({static_cast<int>(i), s, v});
+      if (is_max) (near_border ? border_candidates : candidates).push_back({static_cast<int>(i), s, v});
     }
   }
+  // A shape that is all border at this spacing (a thin blade, a wire) keeps its border extrema rather than none.
+  if (candidates.empty()) candidates.swap(border_candidates);
   std::sort(candidates.begin(), candidates.end(), [](const Candidate& a, const Candidate& b) {
     return a.response != b.response ? a.response > b.response
                                     : (a.level != b.level ? a.level < b.level : a.sample < b.sample);
@@ -411,7 +500,8 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
         const auto [i, kp] = jobs[static_cast<std::size_t>(j)];
         const float sc = f.scales[static_cast<std::size_t>(kp)];
         Eigen::Vector3f normal;
-        describe_point(dense, dense_tree, spread.row(i).transpose(), sc, sample_normals.row(spread_sample[static_cast<std::size_t>(i)]).transpose(), o,
+        describe_point(dense, dense_tree, spread.row(i).transpose(), sc,
+                       sample_normals.row(spread_sample[static_cast<std::size_t>(i)]).transpose(), o,
                        f.dense_descriptors.row(j).data(), normal);
         f.dense_positions.row(j) = spread.row(i);
         f.dense_scales[static_cast<std::size_t>(j)] = sc;
@@ -438,8 +528,22 @@ SisiFeatures compute_sisi_features(const TriangleMesh& mesh, const SisiOptions& 
   }
   if (!(area > 0) || !std::isfinite(area))
     throw InputError(source, "", "empty mesh (zero surface area): cannot compute features");
-  const Points3f dense = sample_surface(mesh, options.descriptor_oversampling * options.samples, rng);
-  return features_from_samples(thin_to_uniform(dense, options.samples), dense, options, source);
+  const int os = options.descriptor_oversampling;
+  if (options.spacing == 0) {
+    const Points3f dense = sample_surface(mesh, os * options.samples, rng);
+    return features_from_samples(thin_to_uniform(dense, options.samples), dense, options, source);
+  }
+  // Spacing from the shape's diameter: a pilot sample gives the diameter, then the surface is sampled so that
+  // every voxel of side v gets about `os` samples (detector samples ≈ area / v²), capped at max_samples.
+  const Points3f pilot = sample_surface(mesh, os * 1000, rng);
+  const float side = static_cast<float>(options.spacing) * point_set_diameter(pilot);
+  if (!(side > 0)) throw InputError(source, "", "empty mesh (zero extent): cannot compute features");
+  const double expected = std::min(area / (static_cast<double>(side) * side), static_cast<double>(options.max_samples));
+  const Points3f dense = sample_surface(mesh, static_cast<int>(std::ceil(os * std::max(expected, 50.0))), rng);
+  const Points3f samples = thin_on_grid(dense, side);
+  if (samples.rows() > options.max_samples)
+    return features_from_samples(thin_to_uniform(dense, options.max_samples), dense, options, source);
+  return features_from_samples(samples, dense, options, source, side);
 }
 
 SisiFeatures compute_sisi_features(const PointCloud& cloud, const SisiOptions& options, Rng& /*rng*/,
@@ -449,10 +553,20 @@ SisiFeatures compute_sisi_features(const PointCloud& cloud, const SisiOptions& o
     throw InputError(source, "",
                      "point cloud too small for features: " + std::to_string(cloud.size()) + " points, need " +
                          std::to_string(options.min_points));
-  const Points3f dense = cloud.size() > options.descriptor_oversampling * options.samples
-                             ? thin_to_uniform(cloud.points(), options.descriptor_oversampling * options.samples)
-                             : cloud.points();
-  return features_from_samples(thin_to_uniform(dense, options.samples), dense, options, source);
+  const int os = options.descriptor_oversampling;
+  if (options.spacing == 0) {
+    const Points3f dense =
+        cloud.size() > os * options.samples ? thin_to_uniform(cloud.points(), os * options.samples) : cloud.points();
+    return features_from_samples(thin_to_uniform(dense, options.samples), dense, options, source);
+  }
+  // As for meshes: detector voxels of side v from the diameter, descriptor samples on a grid √os times finer.
+  const float v = static_cast<float>(options.spacing) * point_set_diameter(cloud.points());
+  if (!(v > 0)) throw InputError(source, "", "point cloud too small for features: all points coincide");
+  const Points3f dense = thin_on_grid(cloud.points(), v / std::sqrt(static_cast<float>(os)));
+  const Points3f samples = thin_on_grid(dense, v);
+  if (samples.rows() > options.max_samples)
+    return features_from_samples(thin_to_uniform(dense, options.max_samples), dense, options, source);
+  return features_from_samples(samples, dense, options, source, v);
 }
 
 }  // namespace mrf3d

@@ -4,9 +4,12 @@
 // The local features of the retrieval system (seed chapter 2): database CAD meshes and noisy partial scans alike.
 //
 // Pipeline (identical for meshes and clouds once the surface is sampled):
-//  1. Surface samples: a mesh is sampled area-uniformly (sample_surface, oversampled ×4), a cloud is taken as is;
-//     both are then thinned on a voxel grid sized to leave about `samples` points (one per voxel, the voxel's
-//     mean), so the sampling density is uniform and independent of the input's units and triangulation.
+//  1. Surface samples: one sample (the voxel mean) per occupied voxel of side v = spacing · diameter, where the
+//     diameter is the input's largest point distance. A mesh is sampled area-uniformly (descriptor_oversampling
+//     samples per voxel), a cloud taken as is. The diameter, unlike the area or a sample count, is about the same
+//     for a partial scan of 2–4 sides and the full model, so both get the same sampling and the same scales (a
+//     fixed count gave scans a 5–35 % finer spacing). spacing = 0: the voxel side is tuned to leave about
+//     `samples` points instead (the first index files' features).
 //     h = mean nearest-neighbour spacing of the thinned samples.
 //  2. Scale space: successive Gaussian smoothing of the sample positions — one step replaces every sample by the
 //     Gaussian-weighted mean (width τ = smoothing_width·h, cut at 3τ) of its original neighbours' current
@@ -15,9 +18,11 @@
 //  3. Detector: D_s(i) = n_i·(x_s(i) − x_{s+1}(i)) / σ_s, the displacement between consecutive scales along the
 //     sample normal, divided by the scale so it is scale invariant (for a sphere of radius R it grows like σ/R).
 //     Keypoints: samples where |D_s| ≥ min_response and is the maximum over the sample's k_extremum nearest
-//     neighbours at levels s−1, s, s+1; then greedy non-maximum suppression (strongest first, an accepted keypoint
-//     suppresses candidates within nms_radius·σ of similar scale) and the max_keypoints strongest are kept.
-//     The keypoint's local scale is σ_s (input units); its support radius is support_radius·σ_s.
+//     neighbours at levels s−1, s, s+1, and not within border_margin·σ_s of a surface border (a sample whose
+//     neighbours within 3h lie to one side: holes, the rim of a partial scan, where smoothing shrinks the cut
+//     surface and fakes responses the complete model lacks); then greedy non-maximum suppression (strongest first, an
+//     accepted keypoint suppresses candidates within nms_radius·σ of similar scale) and the max_keypoints strongest are
+//     kept. The keypoint's local scale is σ_s (input units); its support radius is support_radius·σ_s.
 //  4. Descriptor: a spin image over the samples within the support radius r of keypoint p with normal n:
 //     α = ‖(q − p) − βn‖ / r ∈ [0, 1] (radial distance from the normal axis), β = n·(q − p) / r ∈ [−1, 1]
 //     (elevation above the tangent plane), bilinearly binned into radial_bins × elevation_bins (16 × 8 = 128),
@@ -43,7 +48,9 @@ namespace mrf3d {
 using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 struct SisiOptions {
-  int samples = 4000;               // surface samples after thinning (the detector's resolution)
+  double spacing = 0.015;           // detector voxel side as a fraction of the shape's diameter (0 = from `samples`)
+  int samples = 4000;               // with spacing 0: surface samples after thinning (the detector's resolution)
+  int max_samples = 12000;          // with spacing > 0: at most this many detector samples (coarser voxels beyond)
   int descriptor_oversampling = 4;  // spin images count the samples of a set this many times denser (less noise)
   int min_points = 200;             // fewer input points (cloud) or thinned samples → "point cloud too small"
   int normal_neighbours = 12;       // k of the per-sample PCA normals used by the detector
@@ -55,6 +62,7 @@ struct SisiOptions {
   double min_response = 0.01;       // smallest |D| of a keypoint (dimensionless)
   double nms_radius = 0.5;          // non-maximum suppression radius, in units of the keypoint's σ
   int max_keypoints = 256;          // strongest keypoints kept (0 = all)
+  double border_margin = 1.0;       // no keypoint within this many σ of a surface border (holes, a scan's rim)
   double support_radius = 3.0;      // spin-image support radius, in units of the keypoint's σ
   double normal_radius = 1.5;       // keypoint normal neighbourhood radius, in units of its σ
   int radial_bins = 16;             // spin-image bins along α
@@ -73,7 +81,7 @@ struct SisiFeatures {
   float spacing = 0;             // h: mean nearest-neighbour spacing of the thinned samples (input units)
   int samples = 0;               // thinned surface samples the features were computed from
   // Dense descriptors (only with options.dense_points > 0; training data for the retrieval forests, seed §2.5.2):
-  Points3f dense_positions;        // d evenly spread surface samples (repeated once per scale)
+  Points3f dense_positions;         // d evenly spread surface samples (repeated once per scale)
   std::vector<float> dense_scales;  // d scales σ (those of the nearest keypoints)
   RowMatrixXf dense_descriptors;    // d × 128 spin images, unit L2 norm, as for the keypoints
 };

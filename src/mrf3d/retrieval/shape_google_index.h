@@ -45,7 +45,7 @@ class ShapeGoogleIndex : public ShapeIndex {
   const ShapeGoogleOptions& options() const noexcept { return options_; }
 
   static constexpr const char* kFormat = "mrf3d.shape-google";  // binary_file format name
-  static constexpr std::uint32_t kVersion = 1;                  // binary_file format version
+  static constexpr std::uint32_t kVersion = 2;  // binary_file format version (2: SisiOptions gained spacing)
 
  private:
   struct Assigner;
