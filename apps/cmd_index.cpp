@@ -52,6 +52,8 @@ void register_index(Registration r) {
       ->check(CLI::Range(0.0, 0.5));
   sub->add_option("--samples", args->sisi.samples, "SISI surface samples with --spacing 0 (detector resolution)")
       ->check(CLI::Range(100, 10000000));
+  sub->add_option("--min-samples", args->sisi.min_samples, "SISI detector samples at least (with --spacing > 0)")
+      ->check(CLI::Range(50, 10000000));
   sub->add_option("--max-samples", args->sisi.max_samples, "SISI detector samples at most (with --spacing > 0)")
       ->check(CLI::Range(100, 10000000));
   sub->add_option("--border-margin", args->sisi.border_margin,

@@ -23,6 +23,7 @@ inline std::string sisi_metadata(const SisiOptions& o) {
   return nlohmann::json{{"sisi",
                          {{"spacing", o.spacing},
                           {"samples", o.samples},
+                          {"min_samples", o.min_samples},
                           {"max_samples", o.max_samples},
                           {"min_response", o.min_response},
                           {"max_keypoints", o.max_keypoints},
@@ -37,6 +38,7 @@ inline SisiOptions sisi_options_from_metadata(const std::string& text, const std
     // Index files written before "spacing" existed used a fixed sample count: their queries keep it.
     o.spacing = j.value("spacing", 0.0);
     o.max_samples = j.value("max_samples", o.max_samples);
+    o.min_samples = j.value("min_samples", o.min_samples);
     o.border_margin = j.value("border_margin", 0.0);
     o.samples = j.at("samples").get<int>();
     o.min_response = j.at("min_response").get<double>();

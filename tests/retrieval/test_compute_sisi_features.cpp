@@ -176,11 +176,11 @@ CrossDomain cross_domain(const SisiFeatures& mesh, const SisiFeatures& scan) {
   return c;
 }
 
-// The retrieval forests match scan keypoints to mesh keypoints, so both domains must detect the same scales and
-// describe a place alike. Measured (milk, noise-free 2-view scan; spacing ratio, mean scale gap, same-place vs
-// any-place descriptor distance): defaults 0.985, 0.27 octave, 0.49 vs 0.70; the first settings (spacing 0 =
-// 4000 samples, border_margin 0) fail every check: 0.705, 0.75 octave, 0.70 vs 0.78; spacing alone 0.985, 0.55,
-// 0.65 vs 0.76; border margin alone 0.705, 0.63, 0.54 vs 0.71.
+// The retrieval forests match scan keypoints to mesh keypoints, so both domains must sample alike, detect the
+// same scales and describe a place alike. Measured (milk, noise-free 2-view scan; spacing ratio, mean scale gap,
+// same-place vs any-place descriptor distance): defaults 0.954, 0.55 octave, 0.59 vs 0.76; with border_margin 1
+// 0.954, 0.26 octave, 0.45 vs 0.72; the first settings (spacing 0 = 4000 samples) 0.705, 0.75 octave, 0.70 vs
+// 0.78 (fails the spacing and descriptor checks).
 TEST(ComputeSisiFeatures, ScanOfAMeshGetsTheMeshScalesAndDescriptors) {
   const TriangleMesh mesh = milk();
   ScanOptions so;
@@ -189,17 +189,26 @@ TEST(ComputeSisiFeatures, ScanOfAMeshGetsTheMeshScalesAndDescriptors) {
   so.seed = 8;
   if (sanitized()) so.voxel_size = 0.004;
   const ScanResult scan = scan_mesh(mesh, so);
-  Rng r1(1), r2(2);
-  const SisiFeatures a = compute_sisi_features(mesh, SisiOptions{}, r1, "mesh");
-  const SisiFeatures b = compute_sisi_features(scan.mesh, SisiOptions{}, r2, "scan");
-  ASSERT_GE(b.positions.rows(), 20);
-  EXPECT_NEAR(b.spacing / a.spacing, 1.0, 0.08);
-  const CrossDomain c = cross_domain(a, b);
-  std::printf("spacing ratio %.3f, keypoints %ld / %ld, scale gap %.3f octave, same place %.3f, any place %.3f\n",
-              b.spacing / a.spacing, static_cast<long>(a.positions.rows()), static_cast<long>(b.positions.rows()),
-              c.log2_scale_gap, c.same_place, c.any_place);
-  EXPECT_LT(c.log2_scale_gap, 0.35);
-  EXPECT_LT(c.same_place, 0.9 * c.any_place);
+  for (const double margin : {0.0, 1.0}) {
+    SisiOptions o;
+    o.border_margin = margin;
+    Rng r1(1), r2(2);
+    const SisiFeatures a = compute_sisi_features(mesh, o, r1, "mesh");
+    const SisiFeatures b = compute_sisi_features(scan.mesh, o, r2, "scan");
+    ASSERT_GE(b.positions.rows(), 20);
+    const CrossDomain c = cross_domain(a, b);
+    std::printf(
+        "border margin %.0f: spacing ratio %.3f, keypoints %ld / %ld, scale gap %.3f octave, same place %.3f, "
+        "any place %.3f\n",
+        margin, b.spacing / a.spacing, static_cast<long>(a.positions.rows()), static_cast<long>(b.positions.rows()),
+        c.log2_scale_gap, c.same_place, c.any_place);
+    EXPECT_NEAR(b.spacing / a.spacing, 1.0, 0.08);
+    EXPECT_LT(c.same_place, 0.9 * c.any_place);
+    // The scan's rim is what shifts the scales: away from it they agree.
+    if (margin > 0) {
+      EXPECT_LT(c.log2_scale_gap, 0.35);
+    }
+  }
 }
 
 TEST(ComputeSisiFeatures, RejectsBadInputs) {

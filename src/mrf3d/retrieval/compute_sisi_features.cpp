@@ -27,6 +27,7 @@ void check_options(const SisiOptions& o) {
   if (o.samples < 50) bad("samples < 50");
   if (!(o.spacing >= 0 && o.spacing < 1)) bad("spacing must be in [0, 1)");
   if (o.max_samples < 50) bad("max_samples < 50");
+  if (o.min_samples < 1 || o.min_samples > o.max_samples) bad("min_samples must be in [1, max_samples]");
   if (o.descriptor_oversampling < 1) bad("descriptor_oversampling < 1");
   if (o.min_points < 10) bad("min_points < 10");
   if (o.normal_neighbours < 3) bad("normal_neighbours < 3");
@@ -534,15 +535,21 @@ SisiFeatures compute_sisi_features(const TriangleMesh& mesh, const SisiOptions& 
     return features_from_samples(thin_to_uniform(dense, options.samples), dense, options, source);
   }
   // Spacing from the shape's diameter: a pilot sample gives the diameter, then the surface is sampled so that
-  // every voxel of side v gets about `os` samples (detector samples ≈ area / v²), capped at max_samples.
+  // every voxel of side v gets about `os` samples (detector samples ≈ area / v²), kept within [min_samples,
+  // max_samples].
   const Points3f pilot = sample_surface(mesh, os * 1000, rng);
   const float side = static_cast<float>(options.spacing) * point_set_diameter(pilot);
   if (!(side > 0)) throw InputError(source, "", "empty mesh (zero extent): cannot compute features");
-  const double expected = std::min(area / (static_cast<double>(side) * side), static_cast<double>(options.max_samples));
+  const double expected =
+      std::clamp(area / (static_cast<double>(side) * side), static_cast<double>(options.min_samples),
+                 static_cast<double>(options.max_samples));
+
   const Points3f dense = sample_surface(mesh, static_cast<int>(std::ceil(os * std::max(expected, 50.0))), rng);
   const Points3f samples = thin_on_grid(dense, side);
-  if (samples.rows() > options.max_samples)
-    return features_from_samples(thin_to_uniform(dense, options.max_samples), dense, options, source);
+  if (samples.rows() > options.max_samples || samples.rows() < options.min_samples)
+    return features_from_samples(
+        thin_to_uniform(dense, samples.rows() > options.max_samples ? options.max_samples : options.min_samples), dense,
+        options, source);
   return features_from_samples(samples, dense, options, source, side);
 }
 
@@ -564,8 +571,10 @@ SisiFeatures compute_sisi_features(const PointCloud& cloud, const SisiOptions& o
   if (!(v > 0)) throw InputError(source, "", "point cloud too small for features: all points coincide");
   const Points3f dense = thin_on_grid(cloud.points(), v / std::sqrt(static_cast<float>(os)));
   const Points3f samples = thin_on_grid(dense, v);
-  if (samples.rows() > options.max_samples)
-    return features_from_samples(thin_to_uniform(dense, options.max_samples), dense, options, source);
+  if (samples.rows() > options.max_samples || samples.rows() < options.min_samples)
+    return features_from_samples(
+        thin_to_uniform(dense, samples.rows() > options.max_samples ? options.max_samples : options.min_samples), dense,
+        options, source);
   return features_from_samples(samples, dense, options, source, v);
 }
 

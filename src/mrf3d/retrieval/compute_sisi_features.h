@@ -48,9 +48,10 @@ namespace mrf3d {
 using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 struct SisiOptions {
-  double spacing = 0.015;           // detector voxel side as a fraction of the shape's diameter (0 = from `samples`)
-  int samples = 4000;               // with spacing 0: surface samples after thinning (the detector's resolution)
-  int max_samples = 12000;          // with spacing > 0: at most this many detector samples (coarser voxels beyond)
+  double spacing = 0.015;   // detector voxel side as a fraction of the shape's diameter (0 = from `samples`)
+  int samples = 4000;       // with spacing 0: surface samples after thinning (the detector's resolution)
+  int max_samples = 12000;  // with spacing > 0: at most this many detector samples (coarser voxels beyond)
+  int min_samples = 4000;   // with spacing > 0: at least this many (finer voxels for thin shapes: a sword, a lamp)
   int descriptor_oversampling = 4;  // spin images count the samples of a set this many times denser (less noise)
   int min_points = 200;             // fewer input points (cloud) or thinned samples → "point cloud too small"
   int normal_neighbours = 12;       // k of the per-sample PCA normals used by the detector
@@ -62,7 +63,7 @@ struct SisiOptions {
   double min_response = 0.01;       // smallest |D| of a keypoint (dimensionless)
   double nms_radius = 0.5;          // non-maximum suppression radius, in units of the keypoint's σ
   int max_keypoints = 256;          // strongest keypoints kept (0 = all)
-  double border_margin = 1.0;       // no keypoint within this many σ of a surface border (holes, a scan's rim)
+  double border_margin = 0;         // no keypoint within this many σ of a surface border (holes, a scan's rim)
   double support_radius = 3.0;      // spin-image support radius, in units of the keypoint's σ
   double normal_radius = 1.5;       // keypoint normal neighbourhood radius, in units of its σ
   int radial_bins = 16;             // spin-image bins along α
