@@ -20,7 +20,7 @@ void register_index(Registration r) {
     RtfIndexOptions options;
     SisiOptions sisi;
     bool baselines = false;
-    int train_scans = 0;                // virtual scans per model added to its training features
+    int train_scans = 2;                // virtual scans per model added to its training features (0 = none)
     std::vector<int> scan_views{2, 4};  // their view counts: uniform in [min, max]
   };
   auto args = std::make_shared<Args>();
@@ -76,10 +76,12 @@ void register_index(Registration r) {
   sub->add_flag("!--no-chance-normalize", o.chance_normalize,
                 "Edge weights in units of the model's bounding-box diagonal, not of its chance match distance");
   sub->add_flag("!--no-balance", args->options.balance_models, "Do not weight the unary by 1 / (model's features)");
-  sub->add_option("--train-scans", args->train_scans,
-                  "Also train the RTF forests on the SISI features of this many seeded virtual scans of every "
-                  "model (Kinect noise, partial views, as `mrf3d scan`): closes the mesh-vs-scan gap of the "
-                  "descriptors; the baselines are not changed")
+  sub->add_option(
+         "--train-scans", args->train_scans,
+         "Also train the RTF forests on the SISI features of this many seeded virtual scans of every "
+         "model (Kinect noise, partial views, as `mrf3d scan`): closes the mesh-vs-scan gap of the "
+         "descriptors (round 1: quick benchmark MeanAP 0.130 → 0.291); the baselines are not changed; 0 = mesh "
+         "features only")
       ->check(CLI::Range(0, 64));
   sub->add_option("--scan-views", args->scan_views, "View counts of the training scans: MIN,MAX (uniform)")
       ->delimiter(',')
