@@ -1,8 +1,11 @@
 #include "mrf3d/garment/hamming_distance.h"
 
 #include <algorithm>
+#include <array>
 #include <bit>
+#include <climits>
 #include <cstdlib>
+#include <limits>
 #include <string>
 
 #include "mrf3d/util/error.h"
@@ -71,6 +74,75 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts_avx512(const std:
 }
 #endif
 
+// Early-abandoning eq. 4.3 (bounded_rotation_invariant_hamming). Each shift is scored in steps of kStep contiguous
+// words (the last step may be shorter); all shifts get the first step, the shift with the smallest partial is
+// completed first (a tight best early), then every other shift runs only while its partial distance stays
+// ≤ min(cutoff, best complete distance). Written once, inlined into each target's wrapper so that
+// __builtin_popcountll becomes the POPCNT instruction there.
+struct BoundedPlan {
+  int words, wps, sectors, steps;
+};
+
+constexpr int kStep = 16;  // words per step (1024 bits: 4 sectors of the 16 × 16 × 16 code)
+
+__attribute__((always_inline)) inline int popcount_step(const std::uint64_t* a, const std::uint64_t* b,
+                                                        const BoundedPlan& p, int t) {
+  const int w0 = t * kStep;
+  if (w0 + kStep <= p.words) {  // a full step: four independent sums over constant offsets
+    int d0 = 0, d1 = 0, d2 = 0, d3 = 0;
+    for (int w = w0; w < w0 + kStep; w += 4) {
+      d0 += __builtin_popcountll(a[w] ^ b[w]);
+      d1 += __builtin_popcountll(a[w + 1] ^ b[w + 1]);
+      d2 += __builtin_popcountll(a[w + 2] ^ b[w + 2]);
+      d3 += __builtin_popcountll(a[w + 3] ^ b[w + 3]);
+    }
+    return (d0 + d1) + (d2 + d3);
+  }
+  int d = 0;
+  for (int w = w0; w < p.words; ++w) d += __builtin_popcountll(a[w] ^ b[w]);
+  return d;
+}
+
+__attribute__((always_inline)) inline int bounded_scan(const std::uint64_t* a, const std::uint64_t* b2,
+                                                       const BoundedPlan& p, int cutoff, int* best_shift) {
+  std::array<int, 64> part;  // sectors ≤ 64 here (checked by the caller)
+  for (int s = 0; s < p.sectors; ++s) part[static_cast<std::size_t>(s)] = popcount_step(a, b2 + s * p.wps, p, 0);
+  const int first = static_cast<int>(std::min_element(part.begin(), part.begin() + p.sectors) - part.begin());
+  int best = INT_MAX, bs = -1, limit = cutoff;
+  auto finish = [&](int s) __attribute__((always_inline)) {
+    const std::uint64_t* b = b2 + s * p.wps;
+    int d = part[static_cast<std::size_t>(s)];
+    for (int t = 1; t < p.steps; ++t) {
+      if (d > limit) return;
+      d += popcount_step(a, b, p, t);
+    }
+    if (d > limit) return;
+    if (d < best || (d == best && s < bs)) {
+      best = d;
+      bs = s;
+      limit = std::min(limit, best);
+    }
+  };
+  finish(first);
+  for (int s = 0; s < p.sectors; ++s)
+    if (s != first) finish(s);
+  *best_shift = bs;
+  return best <= cutoff ? best : cutoff + 1;
+}
+
+int bounded_portable(const std::uint64_t* a, const std::uint64_t* b2, const BoundedPlan& p, int cutoff, int* best) {
+  return bounded_scan(a, b2, p, cutoff, best);
+}
+
+#if defined(__x86_64__)
+__attribute__((target("popcnt"))) int bounded_popcnt(const std::uint64_t* a, const std::uint64_t* b2,
+                                                     const BoundedPlan& p, int cutoff, int* best) {
+  return bounded_scan(a, b2, p, cutoff, best);
+}
+#endif
+
+using BoundedKernel = int (*)(const std::uint64_t*, const std::uint64_t*, const BoundedPlan&, int, int*);
+
 using ProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, int);
 
 int profile_l1_portable(const std::uint8_t* pa, const std::uint8_t* pb, int n) {
@@ -109,6 +181,39 @@ __attribute__((target("avx512f,avx512bw"))) int weighted_profile_avx512(const st
   return sum;
 }
 
+__attribute__((target("avx2"))) int weighted_profile_avx2(const std::uint8_t* pa, const std::uint8_t* pb,
+                                                          const std::uint8_t* wq, int n) {
+  __m256i acc = _mm256_setzero_si256();
+  const __m256i ones = _mm256_set1_epi16(1);
+  int j = 0;
+  for (; j + 32 <= n; j += 32) {
+    const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pa + j));
+    const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pb + j));
+    const __m256i d = _mm256_sub_epi8(_mm256_max_epu8(a, b), _mm256_min_epu8(a, b));
+    const __m256i p16 = _mm256_maddubs_epi16(d, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(wq + j)));
+    acc = _mm256_add_epi32(acc, _mm256_madd_epi16(p16, ones));
+  }
+  alignas(32) std::int32_t lanes[8];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), acc);
+  int sum = 0;
+  for (const std::int32_t v : lanes) sum += v;
+  for (; j < n; ++j) sum += wq[j] * std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j]));
+  return sum;
+}
+
+__attribute__((target("avx2"))) int profile_l1_avx2(const std::uint8_t* pa, const std::uint8_t* pb, int n) {
+  __m256i acc = _mm256_setzero_si256();
+  int j = 0;
+  for (; j + 32 <= n; j += 32)
+    acc = _mm256_add_epi64(acc, _mm256_sad_epu8(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(pa + j)),
+                                                _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pb + j))));
+  alignas(32) std::int64_t lanes[4];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), acc);
+  int sum = static_cast<int>(lanes[0] + lanes[1] + lanes[2] + lanes[3]);
+  for (; j < n; ++j) sum += std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j]));
+  return sum;
+}
+
 __attribute__((target("avx512f,avx512bw"))) int profile_l1_avx512(const std::uint8_t* pa, const std::uint8_t* pb,
                                                                   int n) {
   __m512i acc = _mm512_setzero_si512();
@@ -123,40 +228,86 @@ __attribute__((target("avx512f,avx512bw"))) int profile_l1_avx512(const std::uin
 }
 #endif
 
-using WeightedShiftKernel = float (*)(const std::uint64_t*, const std::uint64_t*, int, int, const float*);
+using WeightedShiftKernel = float (*)(const std::uint64_t*, const std::uint64_t*, int, int, const float*, float);
 
-float weighted_shift_portable(const std::uint64_t* a, const std::uint64_t* b, int words, int off, const float* w) {
+// The weighted kernels stop once a partial sum, rounded as the result would be, exceeds `cutoff` (+inf: never):
+// the weights are non-negative and rounding is monotone, so the full sum could only be larger.
+float weighted_shift_portable(const std::uint64_t* a, const std::uint64_t* b, int words, int off, const float* w,
+                              float cutoff) {
   double sum = 0;
   for (int i = 0; i < words; ++i) {
-    std::uint64_t x = a[(i - off + words) % words] ^ b[i];
+    std::uint64_t x = a[i < off ? i - off + words : i - off] ^ b[i];  // 0 ≤ off < words
     const float* ww = w + static_cast<std::size_t>(i) * 64;
     while (x) {
       sum += ww[std::countr_zero(x)];
       x &= x - 1;
     }
+    if (i % 8 == 7 && static_cast<float>(sum) > cutoff) break;
   }
   return static_cast<float>(sum);
 }
 
 #if defined(__x86_64__)
 // Masked adds: each 16-bit slice of a XOR word selects which of 16 weights to add (no bit loop, no branches).
-__attribute__((target("avx512f"))) float weighted_shift_avx512(const std::uint64_t* a, const std::uint64_t* b,
-                                                               int words, int off, const float* w) {
-  __m512 acc0 = _mm512_setzero_ps(), acc1 = _mm512_setzero_ps();
+// AVX2: each 32-bit half of a XOR word, broadcast, selects 8 weights at a time by compare against one-bit masks.
+__attribute__((target("avx2"))) inline float lane_total_avx2(__m256 acc0, __m256 acc1) {
+  alignas(32) float lanes[8];
+  _mm256_store_ps(lanes, _mm256_add_ps(acc0, acc1));
+  double sum = 0;
+  for (const float v : lanes) sum += v;
+  return static_cast<float>(sum);
+}
+
+// The 8 weights at ww whose bit of m (one bit per lane) is set in v, others 0.
+__attribute__((target("avx2"))) inline __m256 select_weights(__m256i v, __m256i m, const float* ww) {
+  return _mm256_and_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(v, m), m)), _mm256_loadu_ps(ww));
+}
+
+__attribute__((target("avx2"))) float weighted_shift_avx2(const std::uint64_t* a, const std::uint64_t* b, int words,
+                                                          int off, const float* w, float cutoff) {
+  __m256 acc0 = _mm256_setzero_ps(), acc1 = _mm256_setzero_ps();
+  const __m256i m0 = _mm256_setr_epi32(1 << 0, 1 << 1, 1 << 2, 1 << 3, 1 << 4, 1 << 5, 1 << 6, 1 << 7);
+  const __m256i m1 = _mm256_slli_epi32(m0, 8), m2 = _mm256_slli_epi32(m0, 16), m3 = _mm256_slli_epi32(m0, 24);
   for (int i = 0; i < words; ++i) {
-    const std::uint64_t x = a[(i - off + words) % words] ^ b[i];
-    if (!x) continue;
-    const float* ww = w + static_cast<std::size_t>(i) * 64;
-    acc0 = _mm512_mask_add_ps(acc0, static_cast<__mmask16>(x), acc0, _mm512_loadu_ps(ww));
-    acc1 = _mm512_mask_add_ps(acc1, static_cast<__mmask16>(x >> 16), acc1, _mm512_loadu_ps(ww + 16));
-    acc0 = _mm512_mask_add_ps(acc0, static_cast<__mmask16>(x >> 32), acc0, _mm512_loadu_ps(ww + 32));
-    acc1 = _mm512_mask_add_ps(acc1, static_cast<__mmask16>(x >> 48), acc1, _mm512_loadu_ps(ww + 48));
+    const std::uint64_t x = a[i < off ? i - off + words : i - off] ^ b[i];
+    if (x) {
+      const float* ww = w + static_cast<std::size_t>(i) * 64;
+      for (int h = 0; h < 2; ++h, ww += 32) {
+        const __m256i v = _mm256_set1_epi32(static_cast<int>(static_cast<std::uint32_t>(x >> (32 * h))));
+        acc0 = _mm256_add_ps(acc0, select_weights(v, m0, ww));
+        acc1 = _mm256_add_ps(acc1, select_weights(v, m1, ww + 8));
+        acc0 = _mm256_add_ps(acc0, select_weights(v, m2, ww + 16));
+        acc1 = _mm256_add_ps(acc1, select_weights(v, m3, ww + 24));
+      }
+    }
+    if (i % 8 == 7 && i + 1 < words && lane_total_avx2(acc0, acc1) > cutoff) break;
   }
+  return lane_total_avx2(acc0, acc1);
+}
+
+__attribute__((target("avx512f"))) inline float lane_total(__m512 acc0, __m512 acc1) {
   alignas(64) float lanes[16];
   _mm512_store_ps(lanes, _mm512_add_ps(acc0, acc1));
   double sum = 0;
   for (const float v : lanes) sum += v;
   return static_cast<float>(sum);
+}
+
+__attribute__((target("avx512f"))) float weighted_shift_avx512(const std::uint64_t* a, const std::uint64_t* b,
+                                                               int words, int off, const float* w, float cutoff) {
+  __m512 acc0 = _mm512_setzero_ps(), acc1 = _mm512_setzero_ps();
+  for (int i = 0; i < words; ++i) {
+    const std::uint64_t x = a[i < off ? i - off + words : i - off] ^ b[i];
+    if (x) {
+      const float* ww = w + static_cast<std::size_t>(i) * 64;
+      acc0 = _mm512_mask_add_ps(acc0, static_cast<__mmask16>(x), acc0, _mm512_loadu_ps(ww));
+      acc1 = _mm512_mask_add_ps(acc1, static_cast<__mmask16>(x >> 16), acc1, _mm512_loadu_ps(ww + 16));
+      acc0 = _mm512_mask_add_ps(acc0, static_cast<__mmask16>(x >> 32), acc0, _mm512_loadu_ps(ww + 32));
+      acc1 = _mm512_mask_add_ps(acc1, static_cast<__mmask16>(x >> 48), acc1, _mm512_loadu_ps(ww + 48));
+    }
+    if (i % 16 == 15 && i + 1 < words && lane_total(acc0, acc1) > cutoff) break;
+  }
+  return lane_total(acc0, acc1);
 }
 #endif
 
@@ -165,15 +316,22 @@ struct Dispatch {
   ProfileKernel profile = profile_l1_portable;                         // the profile lower bound's implementation
   WeightedProfileKernel weighted_profile = weighted_profile_portable;  // and the weighted one's
   WeightedShiftKernel weighted_shift = weighted_shift_portable;        // eq. 4.4 at one shift
+  BoundedKernel bounded = bounded_portable;                            // early-abandoning eq. 4.3
   const char* name = "portable";                                       // the shift kernel's name
   Dispatch() {
 #if defined(__x86_64__)
     __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx2")) {
+      profile = profile_l1_avx2;
+      weighted_profile = weighted_profile_avx2;
+      weighted_shift = weighted_shift_avx2;
+    }
     if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw")) {
       profile = profile_l1_avx512;
       weighted_shift = weighted_shift_avx512;
       weighted_profile = weighted_profile_avx512;
     }
+    if (__builtin_cpu_supports("popcnt")) bounded = bounded_popcnt;
     if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vpopcntdq")) {
       kernel = shifts_avx512;
       name = "avx512-vpopcntdq";
@@ -200,6 +358,21 @@ void check_size(std::size_t got, const GarmentCodeLayout& l, const char* what) {
 
 void hamming_all_shifts(const std::uint64_t* a, const std::uint64_t* b2, const GarmentCodeLayout& layout, int* out) {
   dispatch().kernel(a, b2, layout.words(), layout.words_per_sector(), layout.sectors, out);
+}
+
+int bounded_rotation_invariant_hamming(const std::uint64_t* a, const std::uint64_t* b2, const GarmentCodeLayout& layout,
+                                       int cutoff, int* best_shift) {
+  const int sectors = layout.sectors, wps = layout.words_per_sector();
+  if (sectors > 64) {  // the plain scan
+    std::vector<int> d(static_cast<std::size_t>(sectors));
+    hamming_all_shifts(a, b2, layout, d.data());
+    const auto it = std::min_element(d.begin(), d.end());
+    *best_shift = static_cast<int>(it - d.begin());
+    return *it <= cutoff ? *it : cutoff + 1;
+  }
+  const int words = layout.words();
+  const BoundedPlan plan{words, wps, sectors, (words + kStep - 1) / kStep};
+  return dispatch().bounded(a, b2, plan, cutoff, best_shift);
 }
 
 const char* hamming_kernel_name() { return dispatch().name; }
@@ -262,7 +435,14 @@ float weighted_hamming_at_shift(std::span<const std::uint64_t> a, std::span<cons
     throw Error("weighted garment code distance: " + std::to_string(weights.size()) + " weights, the layout needs " +
                 std::to_string(layout.words() * 64));
   const int s = ((shift % layout.sectors) + layout.sectors) % layout.sectors;
-  return dispatch().weighted_shift(a.data(), b.data(), layout.words(), s * layout.words_per_sector(), weights.data());
+  return dispatch().weighted_shift(a.data(), b.data(), layout.words(), s * layout.words_per_sector(), weights.data(),
+                                   std::numeric_limits<float>::infinity());
+}
+
+float bounded_weighted_hamming_at_shift(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& layout,
+                                        int shift, const float* weights, float cutoff) {
+  const int s = ((shift % layout.sectors) + layout.sectors) % layout.sectors;
+  return dispatch().weighted_shift(a, b, layout.words(), s * layout.words_per_sector(), weights, cutoff);
 }
 
 float weighted_rotation_invariant_hamming(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,

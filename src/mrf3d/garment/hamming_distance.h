@@ -3,7 +3,8 @@
 //   eq. 4.3  D(a, b) = min_s ‖R_s a ⊕ b‖₁ over the Φ sector shifts s, where R_s a = rotate_sectors(a, s);
 //   eq. 4.4  D_w(a, b) = wᵀ(R_ŝ a ⊕ b) with ŝ the shift that minimises eq. 4.3 (ties: the smallest s).
 // With the sector-major layout of garment_code.h a shift is a word offset: each shift costs words() XORs and
-// popcounts (AVX-512 VPOPCNTQ where the CPU has it, else the POPCNT instruction; chosen at run time).
+// popcounts (AVX-512 VPOPCNTQ where the CPU has it, else the POPCNT instruction; chosen at run time). The weighted
+// sum and the profile bounds have AVX-512 and AVX2 kernels.
 // `a` is the code that is turned (a database entry); `b` stays fixed (the query), so weights are in b's frame.
 #include <cstdint>
 #include <span>
@@ -15,6 +16,15 @@ namespace mrf3d {
 // Plain Hamming distance of every shift: out[s] = ‖R_s a ⊕ b‖₁ for s = 0 … Φ−1. `b2` is b repeated twice
 // (2·words() words, see double_code), so that every shift reads one contiguous window.
 void hamming_all_shifts(const std::uint64_t* a, const std::uint64_t* b2, const GarmentCodeLayout& layout, int* out);
+
+// Eq. 4.3 with early abandoning, for a search that only needs distances up to `cutoff`. Inputs: a, b2 as in
+// hamming_all_shifts, cutoff ≥ 0. Output: if min_s ‖R_s a ⊕ b‖₁ ≤ cutoff, that minimum, and *best_shift = ŝ (ties:
+// the smallest s), exactly as hamming_all_shifts + argmin; otherwise some value > cutoff (*best_shift unspecified).
+// Each shift is scored 16 words at a time; a shift stops as soon as its partial distance exceeds the cutoff or the
+// best complete shift so far (the shift with the smallest first step is completed first), so a far code or a far
+// shift costs a fraction of the full Φ·words() scan.
+int bounded_rotation_invariant_hamming(const std::uint64_t* a, const std::uint64_t* b2, const GarmentCodeLayout& layout,
+                                       int cutoff, int* best_shift);
 
 // b followed by b again (the input of hamming_all_shifts).
 GarmentCode double_code(std::span<const std::uint64_t> b);
@@ -32,6 +42,12 @@ int hamming_at_shift(std::span<const std::uint64_t> a, std::span<const std::uint
 // (padding bits are never set, so their weights do not matter). Throws mrf3d::Error on a size mismatch.
 float weighted_hamming_at_shift(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,
                                 const GarmentCodeLayout& layout, int shift, std::span<const float> weights);
+
+// weighted_hamming_at_shift (no size checks; a, b: layout.words() words) with early abandoning: the same value when
+// it is ≤ cutoff, otherwise some value > cutoff (the partial sum that passed it; weights are non-negative, so partial
+// sums only grow).
+float bounded_weighted_hamming_at_shift(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& layout,
+                                        int shift, const float* weights, float cutoff);
 
 // Eq. 4.4 at the shift ŝ of eq. 4.3; *best_shift (if given) = ŝ.
 float weighted_rotation_invariant_hamming(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <climits>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -128,32 +129,50 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   const bool weighted = metric == HammingMetric::weighted;
   const int np = layout_.bits_per_sector();
   std::vector<std::uint8_t> qp(static_cast<std::size_t>(np));
+  GarmentCode q2(2 * w);
+  std::vector<std::vector<Hit>> partial(static_cast<std::size_t>(blocks));
   std::atomic<std::int64_t> exact{0};
   for (std::size_t q = 0; q < nq; ++q) {
     const std::span<const std::uint64_t> query = queries.subspan(q * w, w);
-    const GarmentCode q2 = double_code(query);
+    std::copy(query.begin(), query.end(), q2.begin());
+    std::copy(query.begin(), query.end(), q2.begin() + static_cast<std::ptrdiff_t>(w));
     if (prune) sector_count_profile(query.data(), layout_, qp.data());
-    std::vector<std::vector<Hit>> partial(static_cast<std::size_t>(blocks));
-    tbb::parallel_for(std::int64_t{0}, blocks, [&](std::int64_t b) {
+    auto run_block = [&](std::int64_t b) {
       TopK top(k);
-      std::vector<int> d(static_cast<std::size_t>(sectors));
       std::int64_t computed = 0;
       const std::int64_t first = b * block, end = std::min(n, (b + 1) * block);
-      // The exact distance of slot i, offered to the heap.
-      auto score = [&](std::int64_t i) {
-        ++computed;
-        const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
-        hamming_all_shifts(a, q2.data(), layout_, d.data());
-        const int s = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
-        float dist = static_cast<float>(d[static_cast<std::size_t>(s)]);
-        if (weighted) dist = weighted_hamming_at_shift(std::span(a, w), query, layout_, s, weights_);
-        if (dist <= top.worst()) top.push(Hit{dist, i, s});
-      };
-      if (!prune) {
-        for (std::int64_t i = first; i < end; ++i) score(i);
+      if (!prune) {  // the plain full scan (the reference the pruned search must equal)
+        std::vector<int> d(static_cast<std::size_t>(sectors));
+        for (std::int64_t i = first; i < end; ++i) {
+          const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
+          hamming_all_shifts(a, q2.data(), layout_, d.data());
+          const int s = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
+          float dist = static_cast<float>(d[static_cast<std::size_t>(s)]);
+          if (weighted) dist = weighted_hamming_at_shift(std::span(a, w), query, layout_, s, weights_);
+          if (dist <= top.worst()) top.push(Hit{dist, i, s});
+        }
+        computed = end - first;
       } else {
-        // Bounds of the whole block first; the k codes with the smallest bounds are scored first, so that the
-        // k-th best distance is tight before the sequential pass prunes against it.
+        // The exact distance of slot i, offered to the heap; the Φ-shift scan (and the weighted sum) stop early
+        // once they cannot reach the k-th best. The weighted metric needs the exact ŝ of eq. 4.3, so there only the
+        // weighted sum is cut off.
+        auto score = [&](std::int64_t i) {
+          ++computed;
+          const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
+          const float worst = top.worst();
+          const int cutoff = weighted || !(worst < static_cast<float>(INT_MAX)) ? INT_MAX : static_cast<int>(worst);
+          int s = 0;
+          const int d = bounded_rotation_invariant_hamming(a, q2.data(), layout_, cutoff, &s);
+          if (d > cutoff) return;
+          const float dist =
+              weighted ? bounded_weighted_hamming_at_shift(a, query.data(), layout_, s, weights_.data(), worst)
+                       : static_cast<float>(d);
+          if (dist <= worst) top.push(Hit{dist, i, s});
+        };
+        // Bounds of the whole block first; the k codes with the smallest bounds are scored first (a tight k-th best
+        // early), then the codes that can still enter in ascending (bound, slot) order until one cannot: a code
+        // whose bound exceeds the k-th best cannot enter the heap, at equality only an earlier slot could, and
+        // that test only gets stricter as the heap improves.
         std::vector<float> bound(static_cast<std::size_t>(end - first));
         for (std::int64_t i = first; i < end; ++i) {
           const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(np);
@@ -164,30 +183,38 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
                              (1.0f - 1e-5f)  // margin for float rounding against the exact sum
                        : static_cast<float>(profile_lower_bound(pa, qp.data(), np));
         }
+        auto before = [&](std::int64_t x, std::int64_t y) {
+          const float bx = bound[static_cast<std::size_t>(x - first)];
+          const float by = bound[static_cast<std::size_t>(y - first)];
+          return bx < by || (bx == by && x < y);
+        };
+        auto cannot_enter = [&](std::int64_t i) {
+          const float lb = bound[static_cast<std::size_t>(i - first)], worst = top.worst();
+          return lb > worst || (lb == worst && i > top.worst_slot());
+        };
         std::vector<std::int64_t> seeds(bound.size());
         std::iota(seeds.begin(), seeds.end(), first);
         const std::size_t nseed = std::min(kk, seeds.size());
-        std::partial_sort(seeds.begin(), seeds.begin() + static_cast<std::ptrdiff_t>(nseed), seeds.end(),
-                          [&](std::int64_t x, std::int64_t y) {
-                            const float bx = bound[static_cast<std::size_t>(x - first)];
-                            const float by = bound[static_cast<std::size_t>(y - first)];
-                            return bx < by || (bx == by && x < y);
-                          });
+        std::partial_sort(seeds.begin(), seeds.begin() + static_cast<std::ptrdiff_t>(nseed), seeds.end(), before);
         seeds.resize(nseed);
         for (const std::int64_t i : seeds) score(i);
         std::sort(seeds.begin(), seeds.end());
-        for (std::int64_t i = first; i < end; ++i) {
-          if (std::binary_search(seeds.begin(), seeds.end(), i)) continue;
-          // A candidate whose bound exceeds the k-th best cannot enter the heap; at equality only an earlier slot
-          // could (ties go to the smaller slot).
-          const float lb = bound[static_cast<std::size_t>(i - first)], worst = top.worst();
-          if (lb > worst || (lb == worst && i > top.worst_slot())) continue;
+        std::vector<std::int64_t> rest;
+        for (std::int64_t i = first; i < end; ++i)
+          if (!cannot_enter(i) && !std::binary_search(seeds.begin(), seeds.end(), i)) rest.push_back(i);
+        std::sort(rest.begin(), rest.end(), before);
+        for (const std::int64_t i : rest) {
+          if (cannot_enter(i)) break;
           score(i);
         }
       }
       exact += computed;
       partial[static_cast<std::size_t>(b)] = std::move(top.hits());
-    });
+    };
+    if (blocks == 1)
+      run_block(0);  // small databases: no task overhead
+    else
+      tbb::parallel_for(std::int64_t{0}, blocks, run_block);
     std::vector<Hit> all;
     for (auto& p : partial) all.insert(all.end(), p.begin(), p.end());
     std::sort(all.begin(), all.end());
