@@ -239,6 +239,18 @@ int run_garment_bench(const GarmentBenchOptions& o) {
     }
     index.set_weights(weights);
     tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+    // Fixed cost of a query (set-up: doubled query, profile, heap, merge): the same queries against one code.
+    {
+      HammingIndex single(layout);
+      const std::int64_t id = 0;
+      single.add(std::span(all.data() + words, words), std::span(&id, 1));
+      single.set_weights(weights);
+      for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted}) {
+        const ScanFigures f = scan(single, queries, m);
+        out[m == HammingMetric::plain ? "real_query_overhead_us_plain" : "real_query_overhead_us_weighted"] =
+            1000 * f.ms_per_query;
+      }
+    }
     for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
       for (const bool prune : {false, true}) {
         index.set_pruning(prune);

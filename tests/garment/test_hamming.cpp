@@ -117,6 +117,23 @@ TEST(GarmentHamming, EarlyAbandoningEqualsFullScanWithinTheCutoff) {
   }
 }
 
+TEST(GarmentHamming, SectorCountProfileCountsEveryCell) {
+  for (const GarmentCodeLayout l :
+       {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}, GarmentCodeLayout{16, 9, 5}, GarmentCodeLayout{4, 4, 255}}) {
+    Rng rng(22);
+    const GarmentCode c = random_code(l, rng, 0.7);
+    std::vector<std::uint8_t> p(static_cast<std::size_t>(l.bits_per_sector()) + 1, 77);  // + a guard byte
+    sector_count_profile(c.data(), l, p.data());
+    for (int layer = 0; layer < l.layers; ++layer)
+      for (int ring = 0; ring < l.rings; ++ring) {
+        int count = 0;
+        for (int s = 0; s < l.sectors; ++s) count += code_bit(c, l, layer, ring, s);
+        EXPECT_EQ(p[static_cast<std::size_t>(layer * l.rings + ring)], count);
+      }
+    EXPECT_EQ(p.back(), 77);  // nothing written past the profile
+  }
+}
+
 TEST(GarmentHamming, UnitWeightsEqualPlainDistance) {
   const GarmentCodeLayout l;
   Rng rng(3);

@@ -378,16 +378,23 @@ int bounded_rotation_invariant_hamming(const std::uint64_t* a, const std::uint64
 const char* hamming_kernel_name() { return dispatch().name; }
 
 void sector_count_profile(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out) {
+  // Eight columns at a time: a byte of a word, spread to one bit per byte of a uint64 (table), summed over the
+  // sectors. Counts ≤ Φ ≤ 255 never carry into the next byte. (It is per query: the bit loop cost microseconds.)
+  static const std::array<std::uint64_t, 256> spread = [] {
+    std::array<std::uint64_t, 256> t{};
+    for (int v = 0; v < 256; ++v)
+      for (int k = 0; k < 8; ++k)
+        if ((v >> k) & 1) t[static_cast<std::size_t>(v)] |= std::uint64_t{1} << (8 * k);
+    return t;
+  }();
   const int n = layout.bits_per_sector(), wps = layout.words_per_sector();
-  std::fill(out, out + n, std::uint8_t{0});
-  for (int s = 0; s < layout.sectors; ++s)
-    for (int w = 0; w < wps; ++w) {
-      std::uint64_t x = code[static_cast<std::size_t>(s) * wps + w];
-      while (x) {
-        const int j = w * 64 + std::countr_zero(x);
-        x &= x - 1;
-        if (j < n) ++out[j];
-      }
+  for (int w = 0; w < wps; ++w)
+    for (int k = 0; k < 8 && w * 64 + 8 * k < n; ++k) {
+      std::uint64_t acc = 0;
+      for (int s = 0; s < layout.sectors; ++s)
+        acc += spread[(code[static_cast<std::size_t>(s) * wps + w] >> (8 * k)) & 0xff];
+      const int j = w * 64 + 8 * k;
+      for (int b = 0; b < 8 && j + b < n; ++b) out[j + b] = static_cast<std::uint8_t>(acc >> (8 * b));
     }
 }
 
