@@ -247,8 +247,8 @@ int run_garment_bench(const GarmentBenchOptions& o) {
       single.set_weights(weights);
       for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted}) {
         const ScanFigures f = scan(single, queries, m);
-        out[m == HammingMetric::plain ? "real_query_overhead_us_plain" : "real_query_overhead_us_weighted"] =
-            1000 * f.ms_per_query;
+        out[m == HammingMetric::plain ? "real_query_overhead_cpu_us_plain" : "real_query_overhead_cpu_us_weighted"] =
+            1e6 / f.codes_per_cpu_s;  // one code per query: CPU seconds per query
       }
     }
     for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})

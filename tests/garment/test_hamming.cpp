@@ -77,8 +77,8 @@ TEST(GarmentHamming, KernelMatchesBitByBitReference) {
   SUCCEED() << hamming_kernel_name();
 }
 
-TEST(GarmentHamming, EarlyAbandoningEqualsFullScanWithinTheCutoff) {
-  // Layouts with 4 words per sector, padding and an odd sector count, one sector per step, and Φ > 64 (plain path).
+TEST(GarmentHamming, EarlyAbandonedWeightedSumEqualsTheFullSumWithinTheCutoff) {
+  // Layouts with 4 words per sector, padding and an odd sector count, and many sectors.
   for (const GarmentCodeLayout l :
        {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}, GarmentCodeLayout{16, 9, 5}, GarmentCodeLayout{8, 8, 96}}) {
     Rng rng(21);
@@ -90,20 +90,8 @@ TEST(GarmentHamming, EarlyAbandoningEqualsFullScanWithinTheCutoff) {
       const GarmentCode b = random_code(l, rng, trial % 3 == 0 ? 0.5 : 0.2);
       GarmentCode a = trial % 2 ? random_code(l, rng, 0.2) : rotate_sectors(b, l, trial);
       for (int f = 0; f < trial % 7; ++f) a[rng() % a.size()] ^= std::uint64_t{1} << (rng() % 64);
-      const GarmentCode b2 = double_code(b);
       int s_full = -1;
-      const int full = rotation_invariant_hamming(a, b, l, &s_full);
-      for (const int cutoff : {0, full - 1, full, full + 1, full + 100, INT_MAX}) {
-        if (cutoff < 0) continue;
-        int s = -1;
-        const int d = bounded_rotation_invariant_hamming(a.data(), b2.data(), l, cutoff, &s);
-        if (full <= cutoff) {
-          EXPECT_EQ(d, full) << "cutoff " << cutoff;
-          EXPECT_EQ(s, s_full) << "cutoff " << cutoff;
-        } else {
-          EXPECT_GT(d, cutoff);
-        }
-      }
+      rotation_invariant_hamming(a, b, l, &s_full);
       const float wfull = weighted_hamming_at_shift(a, b, l, s_full, weights);
       for (const float cutoff : {0.0f, 0.5f * wfull, wfull, std::nextafter(wfull, 0.0f), 2 * wfull,
                                  std::numeric_limits<float>::infinity()}) {

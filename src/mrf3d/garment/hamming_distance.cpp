@@ -74,75 +74,6 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts_avx512(const std:
 }
 #endif
 
-// Early-abandoning eq. 4.3 (bounded_rotation_invariant_hamming). Each shift is scored in steps of kStep contiguous
-// words (the last step may be shorter); all shifts get the first step, the shift with the smallest partial is
-// completed first (a tight best early), then every other shift runs only while its partial distance stays
-// ≤ min(cutoff, best complete distance). Written once, inlined into each target's wrapper so that
-// __builtin_popcountll becomes the POPCNT instruction there.
-struct BoundedPlan {
-  int words, wps, sectors, steps;
-};
-
-constexpr int kStep = 16;  // words per step (1024 bits: 4 sectors of the 16 × 16 × 16 code)
-
-__attribute__((always_inline)) inline int popcount_step(const std::uint64_t* a, const std::uint64_t* b,
-                                                        const BoundedPlan& p, int t) {
-  const int w0 = t * kStep;
-  if (w0 + kStep <= p.words) {  // a full step: four independent sums over constant offsets
-    int d0 = 0, d1 = 0, d2 = 0, d3 = 0;
-    for (int w = w0; w < w0 + kStep; w += 4) {
-      d0 += __builtin_popcountll(a[w] ^ b[w]);
-      d1 += __builtin_popcountll(a[w + 1] ^ b[w + 1]);
-      d2 += __builtin_popcountll(a[w + 2] ^ b[w + 2]);
-      d3 += __builtin_popcountll(a[w + 3] ^ b[w + 3]);
-    }
-    return (d0 + d1) + (d2 + d3);
-  }
-  int d = 0;
-  for (int w = w0; w < p.words; ++w) d += __builtin_popcountll(a[w] ^ b[w]);
-  return d;
-}
-
-__attribute__((always_inline)) inline int bounded_scan(const std::uint64_t* a, const std::uint64_t* b2,
-                                                       const BoundedPlan& p, int cutoff, int* best_shift) {
-  std::array<int, 64> part;  // sectors ≤ 64 here (checked by the caller)
-  for (int s = 0; s < p.sectors; ++s) part[static_cast<std::size_t>(s)] = popcount_step(a, b2 + s * p.wps, p, 0);
-  const int first = static_cast<int>(std::min_element(part.begin(), part.begin() + p.sectors) - part.begin());
-  int best = INT_MAX, bs = -1, limit = cutoff;
-  auto finish = [&](int s) __attribute__((always_inline)) {
-    const std::uint64_t* b = b2 + s * p.wps;
-    int d = part[static_cast<std::size_t>(s)];
-    for (int t = 1; t < p.steps; ++t) {
-      if (d > limit) return;
-      d += popcount_step(a, b, p, t);
-    }
-    if (d > limit) return;
-    if (d < best || (d == best && s < bs)) {
-      best = d;
-      bs = s;
-      limit = std::min(limit, best);
-    }
-  };
-  finish(first);
-  for (int s = 0; s < p.sectors; ++s)
-    if (s != first) finish(s);
-  *best_shift = bs;
-  return best <= cutoff ? best : cutoff + 1;
-}
-
-int bounded_portable(const std::uint64_t* a, const std::uint64_t* b2, const BoundedPlan& p, int cutoff, int* best) {
-  return bounded_scan(a, b2, p, cutoff, best);
-}
-
-#if defined(__x86_64__)
-__attribute__((target("popcnt"))) int bounded_popcnt(const std::uint64_t* a, const std::uint64_t* b2,
-                                                     const BoundedPlan& p, int cutoff, int* best) {
-  return bounded_scan(a, b2, p, cutoff, best);
-}
-#endif
-
-using BoundedKernel = int (*)(const std::uint64_t*, const std::uint64_t*, const BoundedPlan&, int, int*);
-
 using ProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, int);
 
 int profile_l1_portable(const std::uint8_t* pa, const std::uint8_t* pb, int n) {
@@ -316,7 +247,6 @@ struct Dispatch {
   ProfileKernel profile = profile_l1_portable;                         // the profile lower bound's implementation
   WeightedProfileKernel weighted_profile = weighted_profile_portable;  // and the weighted one's
   WeightedShiftKernel weighted_shift = weighted_shift_portable;        // eq. 4.4 at one shift
-  BoundedKernel bounded = bounded_portable;                            // early-abandoning eq. 4.3
   const char* name = "portable";                                       // the shift kernel's name
   Dispatch() {
 #if defined(__x86_64__)
@@ -331,7 +261,6 @@ struct Dispatch {
       weighted_shift = weighted_shift_avx512;
       weighted_profile = weighted_profile_avx512;
     }
-    if (__builtin_cpu_supports("popcnt")) bounded = bounded_popcnt;
     if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vpopcntdq")) {
       kernel = shifts_avx512;
       name = "avx512-vpopcntdq";
@@ -358,21 +287,6 @@ void check_size(std::size_t got, const GarmentCodeLayout& l, const char* what) {
 
 void hamming_all_shifts(const std::uint64_t* a, const std::uint64_t* b2, const GarmentCodeLayout& layout, int* out) {
   dispatch().kernel(a, b2, layout.words(), layout.words_per_sector(), layout.sectors, out);
-}
-
-int bounded_rotation_invariant_hamming(const std::uint64_t* a, const std::uint64_t* b2, const GarmentCodeLayout& layout,
-                                       int cutoff, int* best_shift) {
-  const int sectors = layout.sectors, wps = layout.words_per_sector();
-  if (sectors > 64) {  // the plain scan
-    std::vector<int> d(static_cast<std::size_t>(sectors));
-    hamming_all_shifts(a, b2, layout, d.data());
-    const auto it = std::min_element(d.begin(), d.end());
-    *best_shift = static_cast<int>(it - d.begin());
-    return *it <= cutoff ? *it : cutoff + 1;
-  }
-  const int words = layout.words();
-  const BoundedPlan plan{words, wps, sectors, (words + kStep - 1) / kStep};
-  return dispatch().bounded(a, b2, plan, cutoff, best_shift);
 }
 
 const char* hamming_kernel_name() { return dispatch().name; }

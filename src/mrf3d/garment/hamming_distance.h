@@ -17,15 +17,6 @@ namespace mrf3d {
 // (2·words() words, see double_code), so that every shift reads one contiguous window.
 void hamming_all_shifts(const std::uint64_t* a, const std::uint64_t* b2, const GarmentCodeLayout& layout, int* out);
 
-// Eq. 4.3 with early abandoning, for a search that only needs distances up to `cutoff`. Inputs: a, b2 as in
-// hamming_all_shifts, cutoff ≥ 0. Output: if min_s ‖R_s a ⊕ b‖₁ ≤ cutoff, that minimum, and *best_shift = ŝ (ties:
-// the smallest s), exactly as hamming_all_shifts + argmin; otherwise some value > cutoff (*best_shift unspecified).
-// Each shift is scored 16 words at a time; a shift stops as soon as its partial distance exceeds the cutoff or the
-// best complete shift so far (the shift with the smallest first step is completed first), so a far code or a far
-// shift costs a fraction of the full Φ·words() scan.
-int bounded_rotation_invariant_hamming(const std::uint64_t* a, const std::uint64_t* b2, const GarmentCodeLayout& layout,
-                                       int cutoff, int* best_shift);
-
 // b followed by b again (the input of hamming_all_shifts).
 GarmentCode double_code(std::span<const std::uint64_t> b);
 

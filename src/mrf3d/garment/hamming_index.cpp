@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <atomic>
-#include <climits>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -153,20 +152,18 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         }
         computed = end - first;
       } else {
-        // The exact distance of slot i, offered to the heap; the Φ-shift scan (and the weighted sum) stop early
-        // once they cannot reach the k-th best. The weighted metric needs the exact ŝ of eq. 4.3, so there only the
-        // weighted sum is cut off.
+        // The exact distance of slot i, offered to the heap; the weighted sum stops once it cannot reach the k-th
+        // best. (An early-abandoning Φ-shift scan was measured no faster on real codes and slower on far ones.)
+        std::vector<int> d(static_cast<std::size_t>(sectors));
         auto score = [&](std::int64_t i) {
           ++computed;
           const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
+          hamming_all_shifts(a, q2.data(), layout_, d.data());
+          const int s = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
           const float worst = top.worst();
-          const int cutoff = weighted || !(worst < static_cast<float>(INT_MAX)) ? INT_MAX : static_cast<int>(worst);
-          int s = 0;
-          const int d = bounded_rotation_invariant_hamming(a, q2.data(), layout_, cutoff, &s);
-          if (d > cutoff) return;
           const float dist =
               weighted ? bounded_weighted_hamming_at_shift(a, query.data(), layout_, s, weights_.data(), worst)
-                       : static_cast<float>(d);
+                       : static_cast<float>(d[static_cast<std::size_t>(s)]);
           if (dist <= worst) top.push(Hit{dist, i, s});
         };
         // Bounds of the whole block first; the k codes with the smallest bounds are scored first (a tight k-th best

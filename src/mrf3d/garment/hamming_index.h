@@ -13,10 +13,8 @@
 // (weighted: with the smallest weight of each cell column), so a code whose bound already reaches the k-th best
 // distance found so far is skipped without the Φ-shift scan. Each block's bounds are computed first and its k
 // smallest-bound codes scored first, so the k-th best distance is tight early; the codes whose bound still admits
-// them are then scored in ascending (bound, slot) order until the first that cannot enter. The codes that are
-// scored abandon early (bounded_rotation_invariant_hamming, bounded_weighted_hamming_at_shift): a shift stops once
-// its partial distance exceeds the k-th best (plain) or the code's best shift, the weighted sum once it exceeds
-// the k-th best. The results
+// them are then scored in ascending (bound, slot) order until the first that cannot enter; a scored code's weighted
+// sum stops once it exceeds the k-th best (bounded_weighted_hamming_at_shift). The results
 // are those of the full scan (tested); only the work changes, and how much depends on the data (near nothing on
 // random codes, most of the database on garment codes, whose profiles differ). Profiles are derived: not stored
 // in the file.
