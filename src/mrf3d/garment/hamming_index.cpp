@@ -167,9 +167,10 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
           if (dist <= worst) top.push(Hit{dist, i, s});
         };
         // Bounds of the whole block first; the k codes with the smallest bounds are scored first (a tight k-th best
-        // early), then the codes that can still enter in ascending (bound, slot) order until one cannot: a code
-        // whose bound exceeds the k-th best cannot enter the heap, at equality only an earlier slot could, and
-        // that test only gets stricter as the heap improves.
+        // early), then every other code that can still enter, in slot order: a code whose bound exceeds the k-th
+        // best cannot enter the heap, and at equality only an earlier slot could. (Scoring the rest in ascending
+        // bound order was measured slower: on real shorts codes it scored 28 % of the codes instead of 21 %, and the
+        // sort cost more than it saved on garment-like and random databases.)
         std::vector<float> bound(static_cast<std::size_t>(end - first));
         for (std::int64_t i = first; i < end; ++i) {
           const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(np);
@@ -196,14 +197,8 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         seeds.resize(nseed);
         for (const std::int64_t i : seeds) score(i);
         std::sort(seeds.begin(), seeds.end());
-        std::vector<std::int64_t> rest;
         for (std::int64_t i = first; i < end; ++i)
-          if (!cannot_enter(i) && !std::binary_search(seeds.begin(), seeds.end(), i)) rest.push_back(i);
-        std::sort(rest.begin(), rest.end(), before);
-        for (const std::int64_t i : rest) {
-          if (cannot_enter(i)) break;
-          score(i);
-        }
+          if (!cannot_enter(i) && !std::binary_search(seeds.begin(), seeds.end(), i)) score(i);
       }
       exact += computed;
       partial[static_cast<std::size_t>(b)] = std::move(top.hits());

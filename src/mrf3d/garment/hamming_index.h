@@ -12,9 +12,9 @@
 // for 16×16×16 codes, sector_count_profile). The profile L1 distance bounds every shift's Hamming distance below
 // (weighted: with the smallest weight of each cell column), so a code whose bound already reaches the k-th best
 // distance found so far is skipped without the Φ-shift scan. Each block's bounds are computed first and its k
-// smallest-bound codes scored first, so the k-th best distance is tight early; the codes whose bound still admits
-// them are then scored in ascending (bound, slot) order until the first that cannot enter; a scored code's weighted
-// sum stops once it exceeds the k-th best (bounded_weighted_hamming_at_shift). The results
+// smallest-bound codes scored first, so the k-th best distance is tight early; every other code whose bound still
+// admits it is then scored in slot order; a scored code's weighted sum stops once it exceeds the k-th best
+// (bounded_weighted_hamming_at_shift). The results
 // are those of the full scan (tested); only the work changes, and how much depends on the data (near nothing on
 // random codes, most of the database on garment codes, whose profiles differ). Profiles are derived: not stored
 // in the file.
