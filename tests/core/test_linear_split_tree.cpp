@@ -271,6 +271,30 @@ TEST(LinearSplitTree, SaveLoadRoundTrip) {
   fs::remove_all(dir);
 }
 
+// The batch routing (rows interleaved in groups) reaches the same leaf as routing each row alone, for a row count
+// that is no multiple of the group and for rows with an outer stride.
+TEST(LinearSplitTree, BatchRoutingEqualsSingleRouting) {
+  Rng rng(15);
+  RowMatrixXf means = RowMatrixXf::NullaryExpr(6, 8, [&] { return gaussian_vector(1, rng)[0]; });
+  const Dataset data = gaussian_classes(means, 203, rng);
+  RandomObliqueSplitProposer proposer;
+  LinearSplitTree tree;
+  tree.train(data.x, data.labels, 6, proposer, LinearSplitTreeOptions{}, rng);
+  ASSERT_GT(tree.depth(), 2);
+  RowMatrixXf wide = RowMatrixXf::Zero(data.x.rows(), 11);
+  wide.leftCols(8) = data.x;
+  for (const Eigen::Index rows : {Eigen::Index{1}, Eigen::Index{7}, Eigen::Index{13}, data.x.rows()}) {
+    std::vector<std::int32_t> batch(static_cast<std::size_t>(rows)), strided(batch.size());
+    tree.leaf_indices(data.x.topRows(rows), batch);
+    tree.leaf_indices(wide.topLeftCorner(rows, 8), strided);
+    for (Eigen::Index i = 0; i < rows; ++i) {
+      const int single = tree.leaf_index(std::span<const float>(data.x.row(i).data(), 8));
+      EXPECT_EQ(batch[static_cast<std::size_t>(i)], single) << "row " << i;
+      EXPECT_EQ(strided[static_cast<std::size_t>(i)], single) << "row " << i;
+    }
+  }
+}
+
 TEST(LinearSplitTree, RejectsMalformedFiles) {
   Rng rng(6);
   RowMatrixXf means = RowMatrixXf::NullaryExpr(3, 4, [&] { return gaussian_vector(1, rng)[0]; });

@@ -23,6 +23,7 @@
 #include "mrf3d/restore/filter_sparse_cost_volume.h"
 #include "mrf3d/restore/gmm_split_proposer.h"
 #include "mrf3d/restore/grey_image.h"
+#include "mrf3d/restore/guided_filter.h"
 #include "mrf3d/restore/image_metrics.h"
 #include "mrf3d/restore/rescore_epll_shortlist.h"
 #include "mrf3d/restore/score_epll_component.h"
@@ -652,6 +653,59 @@ TEST(SparseCostVolume, TopLabelsExtendTheWinner) {
       EXPECT_TRUE(std::isinf(capped.costs[e]));
     }
   EXPECT_TRUE(padded);
+}
+
+// The pixel-wise top-m kernel (radius ≤ 2) against the guided filter run on every dense label slice: slot by slot
+// the costs agree with the reference's sorted costs, each listed label's cost is its reference cost (so near-ties
+// may swap, nothing else), and no label repeats; border pixels and a 1-pixel-high image included.
+TEST(SparseCostVolume, PixelWiseTopEqualsDenseGuidedFilter) {
+  Rng rng(21);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (const auto& [h, w, labels, radius, top] : {std::tuple{21, 26, 40, 1, 6}, std::tuple{17, 12, 25, 2, 8},
+                                                  std::tuple{9, 14, 7, 0, 3}, std::tuple{1, 30, 12, 1, 4}}) {
+    RowMatrixXf guide(h, w);
+    for (int i = 0; i < guide.size(); ++i) guide(i) = u(rng);
+    SparseCostVolume sparse;
+    sparse.num_labels = labels;
+    sparse.offsets.push_back(0);
+    RowMatrixXf dense = RowMatrixXf::Zero(labels, h * w);
+    std::uniform_int_distribution<int> pick(0, labels - 1), count(0, 4);
+    for (int i = 0; i < h * w; ++i) {
+      const int base = ((i / w) / 4 * 5 + (i % w) / 4) % labels;  // spatially coherent, like leaf classes
+      const int n = count(rng);
+      for (int e = 0; e < n; ++e) {
+        const int l = e == 0 ? base : pick(rng);
+        if (dense(l, i) != 0.0f) continue;
+        const float c = -u(rng) - 0.01f;
+        dense(l, i) = c;
+        sparse.labels.push_back(l);
+        sparse.costs.push_back(c);
+      }
+      sparse.offsets.push_back(static_cast<std::int32_t>(sparse.labels.size()));
+    }
+    const GuidedFilter filter(guide, radius, 1e-2f);
+    RowMatrixXf reference(labels, h * w);
+    for (int l = 0; l < labels; ++l) {
+      const RowMatrixXf slice = Eigen::Map<const RowMatrixXf>(dense.row(l).data(), h, w);
+      const RowMatrixXf q = filter.filter(slice);
+      reference.row(l) = Eigen::Map<const Eigen::RowVectorXf>(q.data(), h * w);
+    }
+    const CostVolumeTopLabels got = filter_sparse_cost_volume_top(guide, sparse, {radius, 1e-2f}, 32, 0, top);
+    for (int i = 0; i < h * w; ++i) {
+      std::vector<float> sorted(static_cast<std::size_t>(labels));
+      for (int l = 0; l < labels; ++l) sorted[static_cast<std::size_t>(l)] = reference(l, i);
+      std::sort(sorted.begin(), sorted.end());
+      std::set<int> seen;
+      for (int s = 0; s < top; ++s) {
+        const std::size_t e = static_cast<std::size_t>(i) * top + static_cast<std::size_t>(s);
+        const int l = got.labels[e];
+        ASSERT_GE(l, 0);
+        EXPECT_TRUE(seen.insert(l).second) << "label " << l << " twice at pixel " << i;
+        EXPECT_NEAR(got.costs[e], sorted[static_cast<std::size_t>(s)], 1e-5f) << "pixel " << i << " slot " << s;
+        EXPECT_NEAR(got.costs[e], reference(l, i), 1e-5f) << "pixel " << i << " slot " << s;
+      }
+    }
+  }
 }
 
 // Flat-tail rescoring on the fixture's prior (trained on DC-free patches): with no tail (r = d) it chooses what

@@ -55,16 +55,23 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
     const double beta = factor / var;
     // Only β and p, unless a shortlist is rescored (whitening and log-normalisers; the Wiener filters come from
     // the bank of the components in use).
-    EpllStage stage;
-    EpllFlatTailStage tail_stage;
-    if (top > 1) {
+    // From the cache when given (shared across images and calls), else prepared for this call.
+    std::shared_ptr<const EpllStage> scoring;
+    std::shared_ptr<const EpllFlatTailStage> tail_stage;
+    std::shared_ptr<const WienerBank> cached_bank;
+    {
       const auto t0 = std::chrono::steady_clock::now();
-      if (flat_tail)
-        tail_stage = prepare_epll_flat_tail_stage(gmm, beta, indexed.rescore_rank);
-      else
-        stage = prepare_epll_stage(gmm, beta, /*with_wiener=*/false);
+      if (top > 1 && flat_tail)
+        tail_stage = indexed.cache ? indexed.cache->flat_tail_stage(beta, indexed.rescore_rank)
+                                   : std::make_shared<const EpllFlatTailStage>(
+                                         prepare_epll_flat_tail_stage(gmm, beta, indexed.rescore_rank));
+      else if (top > 1)
+        scoring = indexed.cache ? indexed.cache->scoring_stage(beta)
+                                : std::make_shared<const EpllStage>(prepare_epll_stage(gmm, beta, false));
+      if (indexed.cache) cached_bank = indexed.cache->wiener_bank(beta, indexed.wiener_tolerance);
       diag.precompute_seconds += since(t0);
     }
+    EpllStage stage;  // β and p for on_z_step; the scoring factors live in `scoring`
     stage.beta = beta;
     stage.patch_size = p;
     for (int it = 0; it < options.iterations_per_beta; ++it) {
@@ -76,18 +83,21 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
       } else {
         index.search(patches, means, h - p + 1, beta, indexed.search, top, candidates);
         if (flat_tail)
-          rescore_epll_shortlist(patches, candidates, top, tail_stage, chosen);
+          rescore_epll_shortlist(patches, candidates, top, *tail_stage, chosen);
         else
-          rescore_epll_shortlist(patches, candidates, top, stage, chosen);
+          rescore_epll_shortlist(patches, candidates, top, *scoring, chosen);
       }
       diag.selection_seconds += since(t1);
       const auto t2 = std::chrono::steady_clock::now();
-      std::fill(used.begin(), used.end(), 0);
-      for (std::int32_t k : chosen) used[static_cast<std::size_t>(k)] = 1;
-      const WienerBank bank = prepare_wiener_bank(gmm, beta, used, indexed.wiener_tolerance);
+      WienerBank local_bank;
+      if (!cached_bank) {  // only the components in use
+        std::fill(used.begin(), used.end(), 0);
+        for (std::int32_t k : chosen) used[static_cast<std::size_t>(k)] = 1;
+        local_bank = prepare_wiener_bank(gmm, beta, used, indexed.wiener_tolerance);
+      }
       diag.precompute_seconds += since(t2);
       if (options.on_z_step) options.on_z_step(x, stage, chosen);
-      epll_z_step_by_component(h, w, patches, means, chosen, bank, patch_sum);
+      epll_z_step_by_component(h, w, patches, means, chosen, cached_bank ? *cached_bank : local_bank, patch_sum);
       diag.z_step_seconds += since(t0);
       t0 = std::chrono::steady_clock::now();
       x = epll_x_step(noisy, patch_sum, lambda, beta, p);

@@ -8,17 +8,19 @@
 
 #include "mrf3d/restore/epll_component_index.h"
 #include "mrf3d/restore/epll_denoise.h"
+#include "mrf3d/restore/epll_stage_cache.h"
 #include "mrf3d/restore/gaussian_mixture.h"
 
 namespace mrf3d {
 
 struct IndexedEpllOptions {
-  EpllIndexSearch search;          // index search (pairwise term on/off, filter radius, …)
-  double wiener_tolerance = 1e-3;  // Wiener directions with gain λ/(λ + 1/β) below this are dropped (0 = none)
-  int shortlist = 1;               // m: the index's m best components per patch are scored exactly (eq. 5.9) and
-                                   // the best kept (rescore_epll_shortlist.h); 1 = the index's top choice alone
-  int rescore_rank = 0;            // shortlist > 1: r exact eigen-directions per component in the rescoring, the
-                                   // rest flat (score_epll_component_flat_tail.h); 0 (or ≥ d) = exact eq. 5.9
+  EpllIndexSearch search;           // index search (pairwise term on/off, filter radius, …)
+  double wiener_tolerance = 1e-3;   // Wiener directions with gain λ/(λ + 1/β) below this are dropped (0 = none)
+  int shortlist = 1;                // m: the index's m best components per patch are scored exactly (eq. 5.9) and
+                                    // the best kept (rescore_epll_shortlist.h); 1 = the index's top choice alone
+  int rescore_rank = 0;             // shortlist > 1: r exact eigen-directions per component in the rescoring, the
+                                    // rest flat (score_epll_component_flat_tail.h); 0 (or ≥ d) = exact eq. 5.9
+  EpllStageCache* cache = nullptr;  // per-β factors shared across calls (built for gmm); nullptr = prepared here
 };
 
 // Inputs: as epll_denoise, plus the index (bound to gmm) and its options. options.select_components is ignored

@@ -5,6 +5,7 @@
 
 #include "mrf3d/restore/epll_component_index.h"
 #include "mrf3d/restore/epll_denoise_indexed.h"
+#include "mrf3d/restore/epll_stage_cache.h"
 #include "mrf3d/restore/epll_z_step_by_component.h"
 #include "mrf3d/restore/rescore_epll_shortlist.h"
 #include "mrf3d/util/error.h"
@@ -35,7 +36,8 @@ EpllComponentSelector indexed_selector(const EpllMethodContext& c, bool pairwise
   search.pairwise = pairwise;
   const GaussianMixture* prior = c.prior;
   const int rank = c.rescore_rank > 0 && c.rescore_rank < prior->dim() ? c.rescore_rank : 0;
-  return [index, search, shortlist, prior, rank](const Eigen::MatrixXf& x, const EpllStage& stage,
+  auto cache = std::make_shared<EpllStageCache>(*prior);
+  return [index, search, shortlist, rank, cache](const Eigen::MatrixXf& x, const EpllStage& stage,
                                                  std::vector<std::int32_t>& components) {
     RowMatrixXf patches;
     Eigen::VectorXf means;
@@ -46,9 +48,8 @@ EpllComponentSelector indexed_selector(const EpllMethodContext& c, bool pairwise
     } else {
       std::vector<std::int32_t> candidates;
       index->search(patches, means, ny, stage.beta, search, shortlist, candidates);
-      if (rank > 0)  // the flat-tail factors are cheap (K·r·d) next to the rescoring itself
-        rescore_epll_shortlist(patches, candidates, shortlist, prepare_epll_flat_tail_stage(*prior, stage.beta, rank),
-                               components);
+      if (rank > 0)
+        rescore_epll_shortlist(patches, candidates, shortlist, *cache->flat_tail_stage(stage.beta, rank), components);
       else
         rescore_epll_shortlist(patches, candidates, shortlist, stage, components);
     }
@@ -64,8 +65,11 @@ EpllDenoiser indexed_denoiser(const EpllMethodContext& c, bool pairwise, int sho
   indexed.shortlist = shortlist;
   indexed.rescore_rank = c.rescore_rank;
   const GaussianMixture* prior = c.prior;
-  return [index, indexed, prior](const Eigen::MatrixXf& noisy, float sigma, const EpllOptions& options,
-                                 EpllDiagnostics* diagnostics) {
+  // One cache per denoiser: every image and call of this method reuses the per-β factors.
+  auto cache = std::make_shared<EpllStageCache>(*prior);
+  indexed.cache = cache.get();
+  return [index, indexed, prior, cache](const Eigen::MatrixXf& noisy, float sigma, const EpllOptions& options,
+                                        EpllDiagnostics* diagnostics) {
     return epll_denoise_indexed(noisy, sigma, *prior, *index, options, indexed, diagnostics);
   };
 }

@@ -38,78 +38,127 @@ inline double box_sum(const std::vector<double>& sat, int cols, int y0, int y1, 
 }
 
 // Exact sparse filtering pixel by pixel for a small radius: the guided filter is the linear map q = W p with
-//   W_ij = (1/|ω_i|) Σ_{k ∈ ω_i, j ∈ ω_k} (1/|ω_k|) (1 + (I_i − μ_k)(I_j − μ_k) / (σ_k² + ε))
+//   W_ij = (1/|ω_i|) Σ_{k ∈ ω_i ∩ ω_j} (1/|ω_k|) (1 + (I_i − μ_k)(I_j − μ_k) / (σ_k² + ε))
 // (clipped windows, as box_filter), so a pixel's filtered cost of label l is Σ_j W_ij c_l(j) over the (4r+1)²
-// pixels j around it: (2r+1)⁴ weight terms plus one product per listed entry, instead of a filter pass per label
-// present near the tile. Labels listed nowhere near the pixel cost 0.
-void filter_top_by_pixel(const Eigen::Ref<const RowMatrixXf>& guide, const SparseCostVolume& costs, int r,
+// pixels j around it. Per pixel i, W_ij = SA_j + I_j SB_j with SA, SB the sums over k ∈ ω_i ∩ ω_j of
+//   A_k = (1 − (I_i − μ_k) v_k μ_k) / (|ω_i||ω_k|),  B_k = (I_i − μ_k) v_k / (|ω_i||ω_k|)   (v_k = 1/(σ_k² + ε)),
+// which are (2r+1)-wide box sums of the (2r+1)² grid of A, B, taken separably. The listed entries are then summed
+// into a per-label accumulator stamped with the pixel (no clearing, no branch on first touch), and the m best found
+// by counting ranks (branch-free). Labels listed nowhere near the pixel cost 0.
+template <int R>
+void filter_top_by_pixel(const Eigen::Ref<const RowMatrixXf>& guide, const SparseCostVolume& costs,
                          const RowMatrixXf& mean_guide, const RowMatrixXf& inv_var, int top, CostVolumeTopLabels& out) {
-  const int h = static_cast<int>(guide.rows()), w = static_cast<int>(guide.cols()), side = 4 * r + 1;
+  constexpr int K = 2 * R + 1, J = 4 * R + 1;
+  const int h = static_cast<int>(guide.rows()), w = static_cast<int>(guide.cols());
   const auto m = static_cast<std::size_t>(top);
   const int num_labels = costs.num_labels;
+  // 1/|ω_k| per pixel (clipped window), shared by every pixel i that has k in its window.
+  RowMatrixXf inv_count(h, w);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      inv_count(y, x) = 1.0f / static_cast<float>((std::min(h - 1, y + R) - std::max(0, y - R) + 1) *
+                                                  (std::min(w - 1, x + R) - std::max(0, x - R) + 1));
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 4), [&](const tbb::blocked_range<int>& rows) {
-    std::vector<float> weight(static_cast<std::size_t>(side) * side), acc(static_cast<std::size_t>(num_labels), 0.0f);
-    std::vector<std::uint8_t> seen(static_cast<std::size_t>(num_labels), 0);
-    std::vector<std::int32_t> touched;
-    std::vector<std::pair<float, std::int32_t>> ranked;
+    std::vector<float> acc(static_cast<std::size_t>(num_labels), 0.0f);
+    std::vector<std::uint32_t> stamp(static_cast<std::size_t>(num_labels), 0);
+    std::vector<std::int32_t> touched(static_cast<std::size_t>(num_labels) + 1);
+    std::vector<float> touched_cost(static_cast<std::size_t>(num_labels) + 1), best_cost(m + 1);
+    std::vector<std::int32_t> best_label(m + 1);
+    std::uint32_t cur = 0;
+    float ka[K][K], kb[K][K], ra[K][J], rb[K][J], sa[J][J], sb[J][J];
     for (int y = rows.begin(); y < rows.end(); ++y)
       for (int x = 0; x < w; ++x) {
-        std::fill(weight.begin(), weight.end(), 0.0f);
         const float gi = guide(y, x);
-        const int ky0 = std::max(0, y - r), ky1 = std::min(h - 1, y + r), kx0 = std::max(0, x - r),
-                  kx1 = std::min(w - 1, x + r);
-        const float inv_i = 1.0f / static_cast<float>((ky1 - ky0 + 1) * (kx1 - kx0 + 1));
-        for (int ky = ky0; ky <= ky1; ++ky)
-          for (int kx = kx0; kx <= kx1; ++kx) {
-            const int jy0 = std::max(0, ky - r), jy1 = std::min(h - 1, ky + r), jx0 = std::max(0, kx - r),
-                      jx1 = std::min(w - 1, kx + r);
-            const float mu = mean_guide(ky, kx);
-            const float base = inv_i / static_cast<float>((jy1 - jy0 + 1) * (jx1 - jx0 + 1));
-            const float slope = base * (gi - mu) * inv_var(ky, kx);
-            for (int jy = jy0; jy <= jy1; ++jy) {
-              float* wrow = weight.data() + static_cast<std::size_t>(jy - y + 2 * r) * side + (2 * r - x);
-              for (int jx = jx0; jx <= jx1; ++jx) wrow[jx] += base + slope * (guide(jy, jx) - mu);
+        const float inv_i = inv_count(y, x);
+        // A_k, B_k on the k grid (0 outside the image).
+        const bool inside = y >= R && y < h - R && x >= R && x < w - R;
+        for (int dy = 0; dy < K; ++dy)
+          for (int dx = 0; dx < K; ++dx) {
+            const int ky = y + dy - R, kx = x + dx - R;
+            if (!inside && (ky < 0 || ky >= h || kx < 0 || kx >= w)) {
+              ka[dy][dx] = kb[dy][dx] = 0.0f;
+              continue;
             }
+            const float mu = mean_guide(ky, kx);
+            const float base = inv_i * inv_count(ky, kx);
+            const float t = base * (gi - mu) * inv_var(ky, kx);
+            ka[dy][dx] = base - t * mu;
+            kb[dy][dx] = t;
           }
-        touched.clear();
-        for (int jy = std::max(0, y - 2 * r); jy <= std::min(h - 1, y + 2 * r); ++jy)
-          for (int jx = std::max(0, x - 2 * r); jx <= std::min(w - 1, x + 2 * r); ++jx) {
-            const float wj = weight[static_cast<std::size_t>(jy - y + 2 * r) * side + (jx - x + 2 * r)];
+        // Box sums over k ∈ ω_i ∩ ω_j: j offset c (0 … 4R) meets k offsets d ∈ [c − 2R, c] ∩ [0, 2R].
+        for (int dy = 0; dy < K; ++dy)
+          for (int cx = 0; cx < J; ++cx) {
+            float s_a = 0.0f, s_b = 0.0f;
+            for (int dx = std::max(0, cx - 2 * R); dx <= std::min(2 * R, cx); ++dx) {
+              s_a += ka[dy][dx];
+              s_b += kb[dy][dx];
+            }
+            ra[dy][cx] = s_a;
+            rb[dy][cx] = s_b;
+          }
+        for (int cy = 0; cy < J; ++cy)
+          for (int cx = 0; cx < J; ++cx) {
+            float s_a = 0.0f, s_b = 0.0f;
+            for (int dy = std::max(0, cy - 2 * R); dy <= std::min(2 * R, cy); ++dy) {
+              s_a += ra[dy][cx];
+              s_b += rb[dy][cx];
+            }
+            sa[cy][cx] = s_a;
+            sb[cy][cx] = s_b;
+          }
+        // Sum the listed entries of the (4R+1)² neighbours into the stamped accumulator.
+        ++cur;
+        std::size_t count = 0;
+        const int jy0 = std::max(0, y - 2 * R), jy1 = std::min(h - 1, y + 2 * R);
+        const int jx0 = std::max(0, x - 2 * R), jx1 = std::min(w - 1, x + 2 * R);
+        for (int jy = jy0; jy <= jy1; ++jy)
+          for (int jx = jx0; jx <= jx1; ++jx) {
+            const int cy = jy - y + 2 * R, cx = jx - x + 2 * R;
+            const float wj = sa[cy][cx] + guide(jy, jx) * sb[cy][cx];
             const std::size_t j = static_cast<std::size_t>(jy) * w + jx;
             for (std::int32_t e = costs.offsets[j]; e < costs.offsets[j + 1]; ++e) {
+              // Branch-free: a stale accumulator (finite) is multiplied by 0 on the pixel's first touch.
               const auto l = static_cast<std::size_t>(costs.labels[static_cast<std::size_t>(e)]);
-              if (!seen[l]) {
-                seen[l] = 1;
-                touched.push_back(static_cast<std::int32_t>(l));
-              }
-              acc[l] += wj * costs.costs[static_cast<std::size_t>(e)];
+              const std::uint32_t seen = stamp[l] == cur;
+              touched[count] = static_cast<std::int32_t>(l);
+              count += 1 - seen;
+              acc[l] = acc[l] * static_cast<float>(seen) + wj * costs.costs[static_cast<std::size_t>(e)];
+              stamp[l] = cur;
             }
           }
-        ranked.clear();
-        for (std::int32_t l : touched) ranked.emplace_back(acc[static_cast<std::size_t>(l)], l);
-        const std::size_t keep = std::min(m, ranked.size());
-        std::partial_sort(ranked.begin(), ranked.begin() + static_cast<std::ptrdiff_t>(keep), ranked.end());
+        // The m best touched labels by (cost, label): each one's rank is the number of touched labels before it
+        // (a total order, labels being distinct), counted without branches; ranks ≥ m land in a spare slot.
+        for (std::size_t t = 0; t < count; ++t) {
+          touched_cost[t] = acc[static_cast<std::size_t>(touched[t])];
+        }
+        for (std::size_t t = 0; t < count; ++t) {
+          const float q = touched_cost[t];
+          const std::int32_t l = touched[t];
+          std::uint32_t rank = 0;
+          for (std::size_t u = 0; u < count; ++u)
+            rank += static_cast<std::uint32_t>(touched_cost[u] < q) |
+                    (static_cast<std::uint32_t>(touched_cost[u] == q) & static_cast<std::uint32_t>(touched[u] < l));
+          const std::size_t at = std::min<std::size_t>(rank, m);
+          best_cost[at] = q;
+          best_label[at] = l;
+        }
+        const std::size_t kept = std::min(m, count);
         // Merge with the lowest untouched labels (cost 0) by (cost, label).
         const std::size_t o = (static_cast<std::size_t>(y) * w + x) * m;
         std::size_t a = 0;
         std::int32_t u = 0;
         for (std::size_t slot = 0; slot < m; ++slot) {
-          while (u < num_labels && seen[static_cast<std::size_t>(u)]) ++u;
-          const bool has_a = a < keep, has_u = u < num_labels;
+          while (u < num_labels && stamp[static_cast<std::size_t>(u)] == cur) ++u;
+          const bool has_a = a < kept, has_u = u < num_labels;
           if (!has_a && !has_u) break;
-          const bool take_u =
-              has_u && (!has_a || ranked[a].first > 0.0f || (ranked[a].first == 0.0f && u < ranked[a].second));
+          const bool take_u = has_u && (!has_a || best_cost[a] > 0.0f || (best_cost[a] == 0.0f && u < best_label[a]));
           if (take_u) {
             out.costs[o + slot] = 0.0f;
             out.labels[o + slot] = u++;
           } else {
-            out.costs[o + slot] = ranked[a].first;
-            out.labels[o + slot] = ranked[a++].second;
+            out.costs[o + slot] = best_cost[a];
+            out.labels[o + slot] = best_label[a++];
           }
-        }
-        for (std::int32_t l : touched) {
-          acc[static_cast<std::size_t>(l)] = 0.0f;
-          seen[static_cast<std::size_t>(l)] = 0;
         }
       }
   });
@@ -176,7 +225,9 @@ CostVolumeTopLabels filter_sparse_cost_volume_top(const Eigen::Ref<const RowMatr
   out.costs.assign(n * m, std::numeric_limits<float>::infinity());
   // Small radius, no per-tile cap: pixel by pixel (same result up to float rounding, far fewer operations).
   if (max_tile_labels == 0 && r <= 2) {
-    filter_top_by_pixel(guide, costs, r, mean_guide, inv_var, top, out);
+    if (r == 0) filter_top_by_pixel<0>(guide, costs, mean_guide, inv_var, top, out);
+    if (r == 1) filter_top_by_pixel<1>(guide, costs, mean_guide, inv_var, top, out);
+    if (r == 2) filter_top_by_pixel<2>(guide, costs, mean_guide, inv_var, top, out);
     return out;
   }
   const int tiles_y = (h + tile - 1) / tile, tiles_x = (w + tile - 1) / tile;
