@@ -12,8 +12,9 @@
 namespace mrf3d {
 
 namespace {
-constexpr int kBlock = 256;  // patches per matrix product
-}
+constexpr int kBlock = 256;             // patches per matrix product
+constexpr Eigen::Index kChunk = 16384;  // patches filtered together (4 MB at d = 64)
+}  // namespace
 
 void extract_grid_patches(const Eigen::MatrixXf& x, int p, RowMatrixXf& patches, Eigen::VectorXf& means) {
   const int h = static_cast<int>(x.rows()), w = static_cast<int>(x.cols());
@@ -96,52 +97,52 @@ void epll_z_step_by_component(int height, int width, RowMatrixXf& patches, const
     throw Error("EPLL z-step: " + std::to_string(patches.rows()) + " patches, " + std::to_string(means.size()) +
                 " means and " + std::to_string(components.size()) + " components for " + std::to_string(n) +
                 " patch positions");
-  // Counting sort of the patches by component.
-  std::vector<std::int32_t> begin(static_cast<std::size_t>(k_count) + 1, 0), order(static_cast<std::size_t>(n));
-  for (std::int32_t k : components) {
+  for (std::int32_t k : components)
     if (k < 0 || k >= k_count)
       throw Error("EPLL z-step: component " + std::to_string(k) + " out of range 0-" + std::to_string(k_count - 1));
-    ++begin[static_cast<std::size_t>(k) + 1];
-  }
-  for (int k = 0; k < k_count; ++k) {
-    const bool ready = bank.full[k].size() > 0 || bank.basis[k].size() > 0;
-    if (begin[static_cast<std::size_t>(k) + 1] > 0 && !ready)
-      throw Error("EPLL z-step: component " + std::to_string(k) + " has no prepared Wiener filter");
-    begin[static_cast<std::size_t>(k) + 1] += begin[static_cast<std::size_t>(k)];
-  }
   {
-    std::vector<std::int32_t> fill(begin.begin(), begin.end() - 1);
-    for (Eigen::Index i = 0; i < n; ++i)
-      order[static_cast<std::size_t>(fill[static_cast<std::size_t>(components[static_cast<std::size_t>(i)])]++)] =
-          static_cast<std::int32_t>(i);
+    std::vector<std::uint8_t> in_use(static_cast<std::size_t>(k_count), 0);
+    for (std::int32_t k : components) in_use[static_cast<std::size_t>(k)] = 1;
+    for (int k = 0; k < k_count; ++k)
+      if (in_use[static_cast<std::size_t>(k)] && bank.full[k].size() == 0 && bank.basis[k].size() == 0)
+        throw Error("EPLL z-step: component " + std::to_string(k) + " has no prepared Wiener filter");
   }
-  // Blocks of at most kBlock patches of one component.
-  struct Block {
-    std::int32_t k, start, count;
-  };
-  std::vector<Block> blocks;
-  for (int k = 0; k < k_count; ++k)
-    for (std::int32_t s = begin[static_cast<std::size_t>(k)]; s < begin[static_cast<std::size_t>(k) + 1]; s += kBlock)
-      blocks.push_back({k, s, std::min<std::int32_t>(kBlock, begin[static_cast<std::size_t>(k) + 1] - s)});
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 4),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      Eigen::MatrixXf in(d, kBlock), out(d, kBlock), mid;
-                      for (std::size_t bi = r.begin(); bi < r.end(); ++bi) {
-                        const Block& blk = blocks[bi];
-                        const std::int32_t* idx = order.data() + blk.start;
-                        for (int j = 0; j < blk.count; ++j)
-                          std::memcpy(in.col(j).data(), patches.data() + Eigen::Index{idx[j]} * d, sizeof(float) * d);
-                        const auto k = static_cast<std::size_t>(blk.k);
-                        if (bank.full[k].size() > 0) {
-                          out.leftCols(blk.count).noalias() = bank.full[k] * in.leftCols(blk.count);
-                        } else {
-                          mid.noalias() = bank.scaled[k] * in.leftCols(blk.count);
-                          out.leftCols(blk.count).noalias() = bank.basis[k] * mid;
-                        }
-                        for (int j = 0; j < blk.count; ++j)
-                          std::memcpy(patches.data() + Eigen::Index{idx[j]} * d, out.col(j).data(), sizeof(float) * d);
-                      }
-                    });
+  // Chunks of kChunk patches (cache-resident while gathered and written back), chunks in parallel; inside a chunk
+  // the patches are counting-sorted by component and filtered in blocks of at most kBlock (one GEMM each).
+  const Eigen::Index chunks = (n + kChunk - 1) / kChunk;
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, chunks, 1), [&](const tbb::blocked_range<Eigen::Index>& cr) {
+    Eigen::MatrixXf in(d, kBlock), out(d, kBlock), mid;
+    std::vector<std::int32_t> begin(static_cast<std::size_t>(k_count) + 1), fill, order;
+    for (Eigen::Index c = cr.begin(); c < cr.end(); ++c) {
+      const Eigen::Index i0 = c * kChunk, i1 = std::min(n, i0 + kChunk);
+      std::fill(begin.begin(), begin.end(), 0);
+      for (Eigen::Index i = i0; i < i1; ++i)
+        ++begin[static_cast<std::size_t>(components[static_cast<std::size_t>(i)]) + 1];
+      for (int k = 0; k < k_count; ++k) begin[static_cast<std::size_t>(k) + 1] += begin[static_cast<std::size_t>(k)];
+      order.resize(static_cast<std::size_t>(i1 - i0));
+      fill.assign(begin.begin(), begin.end() - 1);
+      for (Eigen::Index i = i0; i < i1; ++i)
+        order[static_cast<std::size_t>(fill[static_cast<std::size_t>(components[static_cast<std::size_t>(i)])]++)] =
+            static_cast<std::int32_t>(i);
+      for (int k = 0; k < k_count; ++k)
+        for (std::int32_t b0 = begin[static_cast<std::size_t>(k)]; b0 < begin[static_cast<std::size_t>(k) + 1];
+             b0 += kBlock) {
+          const int count = std::min<std::int32_t>(kBlock, begin[static_cast<std::size_t>(k) + 1] - b0);
+          const std::int32_t* idx = order.data() + b0;
+          for (int j = 0; j < count; ++j)
+            std::memcpy(in.col(j).data(), patches.data() + Eigen::Index{idx[j]} * d, sizeof(float) * d);
+          const auto kk = static_cast<std::size_t>(k);
+          if (bank.full[kk].size() > 0) {
+            out.leftCols(count).noalias() = bank.full[kk] * in.leftCols(count);
+          } else {
+            mid.noalias() = bank.scaled[kk] * in.leftCols(count);
+            out.leftCols(count).noalias() = bank.basis[kk] * mid;
+          }
+          for (int j = 0; j < count; ++j)
+            std::memcpy(patches.data() + Eigen::Index{idx[j]} * d, out.col(j).data(), sizeof(float) * d);
+        }
+    }
+  });
   // Sum back: bands of p patch columns, bands two apart at once (disjoint pixel columns), fixed order inside.
   patch_sum.setZero(height, width);
   const int bands = (nx + p - 1) / p;

@@ -14,7 +14,8 @@
 namespace mrf3d {
 
 namespace {
-constexpr std::int32_t kBlock = 256;  // (patch, candidate) pairs per matrix product
+constexpr std::int32_t kBlock = 256;   // (patch, candidate) pairs per matrix product
+constexpr Eigen::Index kChunk = 4096;  // patches whose pairs are sorted and scored together
 
 // The shared body: `score(k, block, squared_norms, scores, work)` scores one component for a block of patches
 // (squared_norms: the block's ‖c‖², filled only when need_norms).
@@ -32,47 +33,47 @@ void rescore(const RowMatrixXf& patches, const std::vector<std::int32_t>& candid
   if (candidates.size() != pairs)
     throw Error("EPLL shortlist: " + std::to_string(candidates.size()) + " candidates for " + std::to_string(n) +
                 " patches × " + std::to_string(top));
-  // Counting sort of the pairs by component.
-  std::vector<std::int32_t> begin(static_cast<std::size_t>(k_count) + 1, 0);
   for (std::size_t e = 0; e < pairs; ++e) {
     const std::int32_t k = candidates[e];
     if (k < -1 || k >= k_count)
       throw Error("EPLL shortlist: candidate " + std::to_string(k) + " of patch " + std::to_string(e / top) +
                   " out of range 0-" + std::to_string(k_count - 1));
-    if (k >= 0) ++begin[static_cast<std::size_t>(k) + 1];
   }
-  for (int k = 0; k < k_count; ++k) begin[static_cast<std::size_t>(k) + 1] += begin[static_cast<std::size_t>(k)];
-  std::vector<std::int32_t> order(static_cast<std::size_t>(begin.back()));
-  {
-    std::vector<std::int32_t> fill(begin.begin(), begin.end() - 1);
-    for (std::size_t e = 0; e < pairs; ++e)
-      if (candidates[e] >= 0)
-        order[static_cast<std::size_t>(fill[static_cast<std::size_t>(candidates[e])]++)] = static_cast<std::int32_t>(e);
-  }
-  struct Block {
-    std::int32_t k, start, count;  // component, first entry of `order`, entries
-  };
-  std::vector<Block> blocks;
-  for (int k = 0; k < k_count; ++k)
-    for (std::int32_t s = begin[static_cast<std::size_t>(k)]; s < begin[static_cast<std::size_t>(k) + 1]; s += kBlock)
-      blocks.push_back({k, s, std::min<std::int32_t>(kBlock, begin[static_cast<std::size_t>(k) + 1] - s)});
-  // Score of every pair (pair-major like candidates).
+  // Chunks of kChunk patches (≈ 1 MB of d = 64 patches, cache-resident while their pairs are gathered), chunks in
+  // parallel; inside a chunk the pairs are counting-sorted by component and scored in blocks of kBlock.
   std::vector<float> score(pairs, -std::numeric_limits<float>::infinity());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 4),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      Eigen::MatrixXf in(d, kBlock), work;
-                      Eigen::RowVectorXf s(kBlock), sq(kBlock);
-                      for (std::size_t bi = r.begin(); bi < r.end(); ++bi) {
-                        const Block& blk = blocks[bi];
-                        const std::int32_t* idx = order.data() + blk.start;
-                        for (int j = 0; j < blk.count; ++j)
-                          std::memcpy(in.col(j).data(), patches.data() + Eigen::Index{idx[j] / top} * d,
-                                      sizeof(float) * static_cast<std::size_t>(d));
-                        if (need_norms) sq.head(blk.count) = in.leftCols(blk.count).colwise().squaredNorm();
-                        score_component(blk.k, in.leftCols(blk.count), sq.head(blk.count), s.head(blk.count), work);
-                        for (int j = 0; j < blk.count; ++j) score[static_cast<std::size_t>(idx[j])] = s(j);
-                      }
-                    });
+  const Eigen::Index chunks = (n + kChunk - 1) / kChunk;
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, chunks, 1), [&](const tbb::blocked_range<Eigen::Index>& cr) {
+    Eigen::MatrixXf in(d, kBlock), work;
+    Eigen::RowVectorXf s(kBlock), sq(kBlock);
+    std::vector<std::int32_t> begin(static_cast<std::size_t>(k_count) + 1), fill, order;
+    for (Eigen::Index c = cr.begin(); c < cr.end(); ++c) {
+      const std::size_t e0 = static_cast<std::size_t>(c * kChunk) * static_cast<std::size_t>(top);
+      const std::size_t e1 = static_cast<std::size_t>(std::min(n, (c + 1) * kChunk)) * static_cast<std::size_t>(top);
+      std::fill(begin.begin(), begin.end(), 0);
+      for (std::size_t e = e0; e < e1; ++e)
+        if (candidates[e] >= 0) ++begin[static_cast<std::size_t>(candidates[e]) + 1];
+      for (int k = 0; k < k_count; ++k) begin[static_cast<std::size_t>(k) + 1] += begin[static_cast<std::size_t>(k)];
+      order.resize(static_cast<std::size_t>(begin.back()));
+      fill.assign(begin.begin(), begin.end() - 1);
+      for (std::size_t e = e0; e < e1; ++e)
+        if (candidates[e] >= 0)
+          order[static_cast<std::size_t>(fill[static_cast<std::size_t>(candidates[e])]++)] =
+              static_cast<std::int32_t>(e);
+      for (int k = 0; k < k_count; ++k)
+        for (std::int32_t b0 = begin[static_cast<std::size_t>(k)]; b0 < begin[static_cast<std::size_t>(k) + 1];
+             b0 += kBlock) {
+          const int count = std::min<std::int32_t>(kBlock, begin[static_cast<std::size_t>(k) + 1] - b0);
+          const std::int32_t* idx = order.data() + b0;
+          for (int j = 0; j < count; ++j)
+            std::memcpy(in.col(j).data(), patches.data() + Eigen::Index{idx[j] / top} * d,
+                        sizeof(float) * static_cast<std::size_t>(d));
+          if (need_norms) sq.head(count) = in.leftCols(count).colwise().squaredNorm();
+          score_component(k, in.leftCols(count), sq.head(count), s.head(count), work);
+          for (int j = 0; j < count; ++j) score[static_cast<std::size_t>(idx[j])] = s(j);
+        }
+    }
+  });
   chosen.resize(static_cast<std::size_t>(n));
   for (Eigen::Index i = 0; i < n; ++i) {
     const std::size_t e0 = static_cast<std::size_t>(i) * static_cast<std::size_t>(top);
