@@ -25,7 +25,7 @@ void register_denoise(Registration r) {
   struct Args {
     std::string in, out, prior, method = "exact", index;
     double sigma = 0, lambda_factor = 0;
-    int shortlist = 8, rescore_rank = 0;
+    int shortlist = 8, rescore_rank = kDefaultEpllRescoreRank;
     bool add_noise = false, no_pairwise = false;
   };
   auto args = std::make_shared<Args>();
@@ -42,7 +42,8 @@ void register_denoise(Registration r) {
                   "indexed-shortlist: index candidates per patch scored exactly, the best kept (default 8)")
       ->check(CLI::Range(1, 100000));
   sub->add_option("--rescore-rank", args->rescore_rank,
-                  "indexed-shortlist: flat-tail rescoring with r exact eigen-directions per component (0 = exact)")
+                  "indexed-shortlist: flat-tail rescoring with r exact eigen-directions per component (0 = exact; "
+                  "default 8)")
       ->check(CLI::Range(0, 100000));
   sub->add_option("--lambda-factor", args->lambda_factor,
                   "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")

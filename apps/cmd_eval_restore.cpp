@@ -244,9 +244,9 @@ void register_eval_restore(Registration r) {
     std::vector<std::size_t> sizes{5000, 20000, 50000};
     std::size_t patches_per_tree = 50000;
     int train_limit = 10;
-    EpllIndexSearch search;             // indexed methods
-    std::vector<int> shortlists{8};     // indexed-shortlist: m per run; --diagnose: the top-m coverage columns
-    std::vector<int> rescore_ranks{0};  // indexed-shortlist: flat-tail rank r per run (0 = exact rescoring)
+    EpllIndexSearch search;          // indexed methods
+    std::vector<int> shortlists{8};  // indexed-shortlist: m per run; --diagnose: the top-m coverage columns
+    std::vector<int> rescore_ranks;  // indexed-shortlist: flat-tail rank r per run (0 = exact; empty = the default)
   };
   auto args = std::make_shared<Args>();
   CLI::App& eval = command_group(r.root, "eval", "Measured evaluations on public data");
@@ -287,7 +287,7 @@ void register_eval_restore(Registration r) {
           ->check(CLI::Range(1, 100000));
   sub->add_option("--rescore-rank", args->rescore_ranks,
                   "indexed-shortlist: flat-tail rescoring with r exact eigen-directions per component, comma-separated "
-                  "for one run each per m (0 = exact rescoring, the default)")
+                  "for one run each per m (0 = exact rescoring; default 8 for denoising, 0 for deblurring)")
       ->delimiter(',')
       ->check(CLI::Range(0, 100000));
   sub->add_flag("--diagnose", args->diagnose,
@@ -329,9 +329,10 @@ void register_eval_restore(Registration r) {
       std::vector<EpllComponentSelector> selectors;
       std::vector<EpllDenoiser> denoisers;
       // "indexed-shortlist" runs once per --shortlist m (labelled "indexed-shortlist-m<M>" when several).
-      // and per --rescore-rank r ("-r<R>" where a rank other than 0 is asked for).
+      // and per --rescore-rank r ("-r<R>" where a rank other than 0 runs, e.g. the denoising default 8).
       if (args->shortlists.empty()) throw UsageError("--shortlist: no size given");
-      if (args->rescore_ranks.empty()) throw UsageError("--rescore-rank: no rank given");
+      const int default_rank = deblur ? 0 : kDefaultEpllRescoreRank;
+      if (args->rescore_ranks.empty()) args->rescore_ranks = {default_rank};
       const bool rank_labels = args->rescore_ranks.size() > 1 || args->rescore_ranks[0] != 0;
       std::vector<std::string> labels;
       for (const std::string& m : args->methods) {

@@ -209,7 +209,8 @@ TEST(EvalRestoreCli, DenoiseAndDeblurWithCsvAndPlot) {
 }
 
 // The indexed-shortlist method through the CLI: an index trained by mrf3d gmm index, eval restore with one run per
-// --shortlist m (m = 1 is the indexed method, m = K exact selection), mrf3d denoise accepting the method.
+// --shortlist m (m = 1 is the indexed method, m = K exact selection with exact rescoring, --rescore-rank 0), the
+// denoising default (flat-tail rank 8) labelled as such, mrf3d denoise accepting the method.
 TEST(EvalRestoreCli, IndexedShortlistMethods) {
   if (!have_data()) GTEST_SKIP() << "shared images not found";
   const fs::path dir = mrf3d::test::fresh_temp_dir("eval_restore_shortlist");
@@ -223,7 +224,8 @@ TEST(EvalRestoreCli, IndexedShortlistMethods) {
                     "--sigmas", "25", "--patches-per-tree", "2000", "--depth", "6", "--out", index, "--json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   r = run_cli({"eval", "restore", "--images", (dir / "images").string(), "--sigma", "25", "--prior", cli_prior(),
-               "--index", index, "--methods", "exact,indexed,indexed-shortlist", "--shortlist", "1,5", "--json"});
+               "--index", index, "--methods", "exact,indexed,indexed-shortlist", "--shortlist", "1,5", "--rescore-rank",
+               "0", "--json"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto res = nlohmann::json::parse(r.out);
   ASSERT_EQ(res["methods"].size(), 4u);
@@ -233,6 +235,10 @@ TEST(EvalRestoreCli, IndexedShortlistMethods) {
   EXPECT_EQ(m["indexed-shortlist-m1"]["psnr"], m["indexed"]["psnr"]);
   // K = 5 candidates: exact EPLL's choices; only the indexed z-step's low-rank Wiener filters differ (gain < 1e-3).
   EXPECT_NEAR(m["indexed-shortlist-m5"]["psnr"].get<double>(), m["exact"]["psnr"].get<double>(), 0.02) << r.out;
+  r = run_cli({"eval", "restore", "--images", (dir / "images").string(), "--sigma", "25", "--prior", cli_prior(),
+               "--index", index, "--methods", "indexed-shortlist", "--shortlist", "2", "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["methods"][0], "indexed-shortlist-r8");
   // m larger than K, or 0: usage errors.
   EXPECT_EQ(run_cli({"eval", "restore", "--images", (dir / "images").string(), "--prior", cli_prior(), "--index", index,
                      "--methods", "indexed-shortlist", "--shortlist", "6"})

@@ -413,6 +413,7 @@ TEST_F(EpllIndexFixture, MethodTableLoadsTheIndexBesideThePrior) {
     EXPECT_EQ((a - b).cwiseAbs().maxCoeff(), 0.0f);
     IndexedEpllOptions o;
     o.shortlist = 3;
+    o.rescore_rank = kDefaultEpllRescoreRank;  // the method's default rescoring (flat tail since round 2)
     const Eigen::MatrixXf direct = epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, o);
     EpllMethodContext three = context;
     three.shortlist = 3;

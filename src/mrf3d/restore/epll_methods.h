@@ -27,6 +27,11 @@ namespace mrf3d {
 enum class EpllTask { kDenoise, kDeblur };
 
 // What a method may use to build its selector.
+// Default flat-tail rank of indexed-shortlist's rescoring for denoising: m = 8 with r = 8 stayed within 0.1 dB of
+// exact EPLL on the Set12 crops of data/priors/README.md (01–03 at σ = 15, 25, 50; 04–06 at σ = 25) at about twice
+// the speed of exact rescoring. Deblurring keeps exact rescoring (0): not measured there.
+inline constexpr int kDefaultEpllRescoreRank = 8;
+
 struct EpllMethodContext {
   const GaussianMixture* prior = nullptr;  // the patch prior, not null
   std::filesystem::path prior_path;        // its file (a method's own data, e.g. index trees, lies beside it)
@@ -34,8 +39,8 @@ struct EpllMethodContext {
   std::filesystem::path index_path;        // indexed methods: index file; empty = default_epll_index_path(prior_path)
   EpllIndexSearch search;                  // indexed methods: search options (pairwise is set by the method)
   int shortlist = 8;                       // indexed-shortlist: m index candidates per patch rescored exactly
-  int rescore_rank = 0;                    // indexed-shortlist: flat-tail rescoring with r exact directions
-                                           // (score_epll_component_flat_tail.h); 0 = exact rescoring
+  int rescore_rank = kDefaultEpllRescoreRank;  // indexed-shortlist: flat-tail rescoring with r exact directions
+                                               // (score_epll_component_flat_tail.h); 0 = exact rescoring
 };
 
 // Denoises `noisy` (σ on the prior's scale) with the method's selection; fills diagnostics when not null.
