@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <string>
 
@@ -42,13 +43,18 @@ inline double box_sum(const std::vector<double>& sat, int cols, int y0, int y1, 
 // (clipped windows, as box_filter), so a pixel's filtered cost of label l is Σ_j W_ij c_l(j) over the (4r+1)²
 // pixels j around it. Per pixel i, W_ij = SA_j + I_j SB_j with SA, SB the sums over k ∈ ω_i ∩ ω_j of
 //   A_k = (1 − (I_i − μ_k) v_k μ_k) / (|ω_i||ω_k|),  B_k = (I_i − μ_k) v_k / (|ω_i||ω_k|)   (v_k = 1/(σ_k² + ε)),
-// which are (2r+1)-wide box sums of the (2r+1)² grid of A, B, taken separably. The listed entries are then summed
-// into a per-label accumulator stamped with the pixel (no clearing, no branch on first touch), and the m best found
-// by counting ranks (branch-free). Labels listed nowhere near the pixel cost 0.
+// which are (2r+1)-wide box sums of the (2r+1)² grid of A, B, taken separably. Pixels go in groups of G along a
+// row, whose windows share most neighbours: each listed entry of the group's neighbours is read once and added to
+// a G-lane per-label accumulator (lane p: pixel p's weight, 0 outside its window) stamped with the group (no
+// clearing, branch-free), with a lane mask of the pixels whose window lists the label. Per pixel the labels of its
+// mask are ranked by counting (branch-free), the m best kept. Labels listed nowhere near a pixel cost 0.
+// G = 4 float lanes (GCC / Clang vector extension: one SSE / NEON register, scalar code elsewhere).
+using Lanes = float __attribute__((vector_size(16)));
+
 template <int R>
 void filter_top_by_pixel(const Eigen::Ref<const RowMatrixXf>& guide, const SparseCostVolume& costs,
                          const RowMatrixXf& mean_guide, const RowMatrixXf& inv_var, int top, CostVolumeTopLabels& out) {
-  constexpr int K = 2 * R + 1, J = 4 * R + 1;
+  constexpr int K = 2 * R + 1, J = 4 * R + 1, G = 4, U = J + G - 1;  // U: the group's neighbour columns
   const int h = static_cast<int>(guide.rows()), w = static_cast<int>(guide.cols());
   const auto m = static_cast<std::size_t>(top);
   const int num_labels = costs.num_labels;
@@ -59,105 +65,144 @@ void filter_top_by_pixel(const Eigen::Ref<const RowMatrixXf>& guide, const Spars
       inv_count(y, x) = 1.0f / static_cast<float>((std::min(h - 1, y + R) - std::max(0, y - R) + 1) *
                                                   (std::min(w - 1, x + R) - std::max(0, x - R) + 1));
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 4), [&](const tbb::blocked_range<int>& rows) {
-    std::vector<float> acc(static_cast<std::size_t>(num_labels), 0.0f);
-    std::vector<std::uint32_t> stamp(static_cast<std::size_t>(num_labels), 0);
-    std::vector<std::int32_t> touched(static_cast<std::size_t>(num_labels) + 1);
-    std::vector<float> touched_cost(static_cast<std::size_t>(num_labels) + 1), best_cost(m + 1);
+    const auto labels = static_cast<std::size_t>(num_labels);
+    std::vector<float> acc(labels * G, 0.0f);
+    std::vector<std::uint32_t> stamp(labels, 0);
+    std::vector<std::uint32_t> lanes(labels, 0);
+    std::vector<std::int32_t> touched(labels + 1), cand(labels + 1);
+    std::vector<float> cand_cost(labels + 1), best_cost(m + 1);
     std::vector<std::int32_t> best_label(m + 1);
     std::uint32_t cur = 0;
     float ka[K][K], kb[K][K], ra[K][J], rb[K][J], sa[J][J], sb[J][J];
+    alignas(16) float wu[J][U][G];
+    std::uint32_t lane_mask[U];
     for (int y = rows.begin(); y < rows.end(); ++y)
-      for (int x = 0; x < w; ++x) {
-        const float gi = guide(y, x);
-        const float inv_i = inv_count(y, x);
-        // A_k, B_k on the k grid (0 outside the image).
-        const bool inside = y >= R && y < h - R && x >= R && x < w - R;
-        for (int dy = 0; dy < K; ++dy)
-          for (int dx = 0; dx < K; ++dx) {
-            const int ky = y + dy - R, kx = x + dx - R;
-            if (!inside && (ky < 0 || ky >= h || kx < 0 || kx >= w)) {
-              ka[dy][dx] = kb[dy][dx] = 0.0f;
-              continue;
+      for (int x0 = 0; x0 < w; x0 += G) {
+        const int g = std::min(G, w - x0);
+        std::fill(&wu[0][0][0], &wu[0][0][0] + J * U * G, 0.0f);
+        for (int u = 0; u < U; ++u) {
+          lane_mask[u] = 0;
+          for (int p = 0; p < g; ++p)
+            if (u - p >= 0 && u - p < J) lane_mask[u] |= 1u << p;
+        }
+        for (int p = 0; p < g; ++p) {
+          const int x = x0 + p;
+          const float gi = guide(y, x);
+          const float inv_i = inv_count(y, x);
+          // A_k, B_k on the k grid (0 outside the image).
+          const bool inside = y >= R && y < h - R && x >= R && x < w - R;
+          for (int dy = 0; dy < K; ++dy)
+            for (int dx = 0; dx < K; ++dx) {
+              const int ky = y + dy - R, kx = x + dx - R;
+              if (!inside && (ky < 0 || ky >= h || kx < 0 || kx >= w)) {
+                ka[dy][dx] = kb[dy][dx] = 0.0f;
+                continue;
+              }
+              const float mu = mean_guide(ky, kx);
+              const float base = inv_i * inv_count(ky, kx);
+              const float t = base * (gi - mu) * inv_var(ky, kx);
+              ka[dy][dx] = base - t * mu;
+              kb[dy][dx] = t;
             }
-            const float mu = mean_guide(ky, kx);
-            const float base = inv_i * inv_count(ky, kx);
-            const float t = base * (gi - mu) * inv_var(ky, kx);
-            ka[dy][dx] = base - t * mu;
-            kb[dy][dx] = t;
-          }
-        // Box sums over k ∈ ω_i ∩ ω_j: j offset c (0 … 4R) meets k offsets d ∈ [c − 2R, c] ∩ [0, 2R].
-        for (int dy = 0; dy < K; ++dy)
-          for (int cx = 0; cx < J; ++cx) {
-            float s_a = 0.0f, s_b = 0.0f;
-            for (int dx = std::max(0, cx - 2 * R); dx <= std::min(2 * R, cx); ++dx) {
-              s_a += ka[dy][dx];
-              s_b += kb[dy][dx];
+          // Box sums over k ∈ ω_i ∩ ω_j: j offset c (0 … 4R) meets k offsets d ∈ [c − 2R, c] ∩ [0, 2R].
+          for (int dy = 0; dy < K; ++dy)
+            for (int cx = 0; cx < J; ++cx) {
+              float s_a = 0.0f, s_b = 0.0f;
+              for (int dx = std::max(0, cx - 2 * R); dx <= std::min(2 * R, cx); ++dx) {
+                s_a += ka[dy][dx];
+                s_b += kb[dy][dx];
+              }
+              ra[dy][cx] = s_a;
+              rb[dy][cx] = s_b;
             }
-            ra[dy][cx] = s_a;
-            rb[dy][cx] = s_b;
-          }
-        for (int cy = 0; cy < J; ++cy)
-          for (int cx = 0; cx < J; ++cx) {
-            float s_a = 0.0f, s_b = 0.0f;
-            for (int dy = std::max(0, cy - 2 * R); dy <= std::min(2 * R, cy); ++dy) {
-              s_a += ra[dy][cx];
-              s_b += rb[dy][cx];
+          for (int cy = 0; cy < J; ++cy)
+            for (int cx = 0; cx < J; ++cx) {
+              float s_a = 0.0f, s_b = 0.0f;
+              for (int dy = std::max(0, cy - 2 * R); dy <= std::min(2 * R, cy); ++dy) {
+                s_a += ra[dy][cx];
+                s_b += rb[dy][cx];
+              }
+              sa[cy][cx] = s_a;
+              sb[cy][cx] = s_b;
             }
-            sa[cy][cx] = s_a;
-            sb[cy][cx] = s_b;
+          for (int cy = 0; cy < J; ++cy) {
+            const int jy = y + cy - 2 * R;
+            if (jy < 0 || jy >= h) continue;
+            for (int cx = 0; cx < J; ++cx) {
+              const int jx = x + cx - 2 * R;
+              if (jx >= 0 && jx < w) wu[cy][cx + p][p] = sa[cy][cx] + guide(jy, jx) * sb[cy][cx];
+            }
           }
-        // Sum the listed entries of the (4R+1)² neighbours into the stamped accumulator.
+        }
+        // Sum the listed entries of the group's neighbours into the stamped G-lane accumulator.
         ++cur;
         std::size_t count = 0;
         const int jy0 = std::max(0, y - 2 * R), jy1 = std::min(h - 1, y + 2 * R);
-        const int jx0 = std::max(0, x - 2 * R), jx1 = std::min(w - 1, x + 2 * R);
+        const int jx0 = std::max(0, x0 - 2 * R), jx1 = std::min(w - 1, x0 + g - 1 + 2 * R);
         for (int jy = jy0; jy <= jy1; ++jy)
           for (int jx = jx0; jx <= jx1; ++jx) {
-            const int cy = jy - y + 2 * R, cx = jx - x + 2 * R;
-            const float wj = sa[cy][cx] + guide(jy, jx) * sb[cy][cx];
+            const int cy = jy - y + 2 * R, ux = jx - x0 + 2 * R;
+            const float* wj = wu[cy][ux];
+            const std::uint32_t mask = lane_mask[ux];
             const std::size_t j = static_cast<std::size_t>(jy) * w + jx;
             for (std::int32_t e = costs.offsets[j]; e < costs.offsets[j + 1]; ++e) {
-              // Branch-free: a stale accumulator (finite) is multiplied by 0 on the pixel's first touch.
+              // A stale accumulator (finite) is multiplied by 0 on the group's first touch.
               const auto l = static_cast<std::size_t>(costs.labels[static_cast<std::size_t>(e)]);
               const std::uint32_t seen = stamp[l] == cur;
               touched[count] = static_cast<std::int32_t>(l);
               count += 1 - seen;
-              acc[l] = acc[l] * static_cast<float>(seen) + wj * costs.costs[static_cast<std::size_t>(e)];
+              const float keep = static_cast<float>(seen), c = costs.costs[static_cast<std::size_t>(e)];
+              Lanes a, wl;
+              std::memcpy(&a, acc.data() + l * G, sizeof a);
+              std::memcpy(&wl, wj, sizeof wl);
+              a = a * keep + wl * c;
+              std::memcpy(acc.data() + l * G, &a, sizeof a);
+              lanes[l] = (lanes[l] & (0u - seen)) | mask;
               stamp[l] = cur;
             }
           }
-        // The m best touched labels by (cost, label): each one's rank is the number of touched labels before it
-        // (a total order, labels being distinct), counted without branches; ranks ≥ m land in a spare slot.
-        for (std::size_t t = 0; t < count; ++t) {
-          touched_cost[t] = acc[static_cast<std::size_t>(touched[t])];
-        }
-        for (std::size_t t = 0; t < count; ++t) {
-          const float q = touched_cost[t];
-          const std::int32_t l = touched[t];
-          std::uint32_t rank = 0;
-          for (std::size_t u = 0; u < count; ++u)
-            rank += static_cast<std::uint32_t>(touched_cost[u] < q) |
-                    (static_cast<std::uint32_t>(touched_cost[u] == q) & static_cast<std::uint32_t>(touched[u] < l));
-          const std::size_t at = std::min<std::size_t>(rank, m);
-          best_cost[at] = q;
-          best_label[at] = l;
-        }
-        const std::size_t kept = std::min(m, count);
-        // Merge with the lowest untouched labels (cost 0) by (cost, label).
-        const std::size_t o = (static_cast<std::size_t>(y) * w + x) * m;
-        std::size_t a = 0;
-        std::int32_t u = 0;
-        for (std::size_t slot = 0; slot < m; ++slot) {
-          while (u < num_labels && stamp[static_cast<std::size_t>(u)] == cur) ++u;
-          const bool has_a = a < kept, has_u = u < num_labels;
-          if (!has_a && !has_u) break;
-          const bool take_u = has_u && (!has_a || best_cost[a] > 0.0f || (best_cost[a] == 0.0f && u < best_label[a]));
-          if (take_u) {
-            out.costs[o + slot] = 0.0f;
-            out.labels[o + slot] = u++;
-          } else {
-            out.costs[o + slot] = best_cost[a];
-            out.labels[o + slot] = best_label[a++];
+        for (int p = 0; p < g; ++p) {
+          // Pixel p's labels (those its window lists), then their ranks in (cost, label) order: the number of
+          // labels before each (a total order, labels being distinct); ranks ≥ m land in a spare slot.
+          std::size_t n = 0;
+          for (std::size_t t = 0; t < count; ++t) {
+            const std::int32_t l = touched[t];
+            cand[n] = l;
+            cand_cost[n] = acc[static_cast<std::size_t>(l) * G + static_cast<std::size_t>(p)];
+            n += (lanes[static_cast<std::size_t>(l)] >> p) & 1u;
+          }
+          for (std::size_t t = 0; t < n; ++t) {
+            const float q = cand_cost[t];
+            const std::int32_t l = cand[t];
+            std::uint32_t rank = 0;
+            for (std::size_t u = 0; u < n; ++u)
+              rank += static_cast<std::uint32_t>(cand_cost[u] < q) |
+                      (static_cast<std::uint32_t>(cand_cost[u] == q) & static_cast<std::uint32_t>(cand[u] < l));
+            const std::size_t at = std::min<std::size_t>(rank, m);
+            best_cost[at] = q;
+            best_label[at] = l;
+          }
+          const std::size_t kept = std::min(m, n);
+          // Merge with the lowest labels pixel p does not list (cost 0) by (cost, label).
+          const std::size_t o = (static_cast<std::size_t>(y) * w + x0 + p) * m;
+          std::size_t a = 0;
+          std::int32_t u = 0;
+          auto listed = [&](std::int32_t l) {
+            const auto li = static_cast<std::size_t>(l);
+            return stamp[li] == cur && ((lanes[li] >> p) & 1u);
+          };
+          for (std::size_t slot = 0; slot < m; ++slot) {
+            while (u < num_labels && listed(u)) ++u;
+            const bool has_a = a < kept, has_u = u < num_labels;
+            if (!has_a && !has_u) break;
+            const bool take_u = has_u && (!has_a || best_cost[a] > 0.0f || (best_cost[a] == 0.0f && u < best_label[a]));
+            if (take_u) {
+              out.costs[o + slot] = 0.0f;
+              out.labels[o + slot] = u++;
+            } else {
+              out.costs[o + slot] = best_cost[a];
+              out.labels[o + slot] = best_label[a++];
+            }
           }
         }
       }
