@@ -37,8 +37,9 @@ struct SparseCostVolume {
 // Output: per pixel the label of least filtered cost (ties → lowest label) and that cost. Tiles run in parallel
 // (TBB); the result does not depend on the thread count. With radius ≤ 2 and max_tile_labels = 0 the tiles are not
 // used: each pixel sums its (4r+1)² neighbours' listed entries with the guided filter's explicit weights (the same
-// linear map, its weights from separable box sums of the window grid: O((4r+1)² + entries) per pixel instead of a
-// filter pass per label present near a tile; equal up to float rounding).
+// linear map, its weights from separable box sums of the window grid, 4 pixels of a row sharing one pass over
+// their neighbours' entries: O((4r+1)² + entries) per pixel instead of a filter pass per label present near a
+// tile; equal up to float rounding).
 // Throws mrf3d::Error on a malformed volume (offset count, decreasing offsets, label out of range, non-finite
 // cost), invalid options, tile < 1 or max_tile_labels < 0.
 CostVolumeLabels filter_sparse_cost_volume(const Eigen::Ref<const RowMatrixXf>& guide, const SparseCostVolume& costs,
