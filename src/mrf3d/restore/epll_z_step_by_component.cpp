@@ -7,6 +7,7 @@
 #include <cstring>
 #include <string>
 
+#include "mrf3d/restore/group_by_component.h"
 #include "mrf3d/util/error.h"
 
 namespace mrf3d {
@@ -115,15 +116,8 @@ void epll_z_step_by_component(int height, int width, RowMatrixXf& patches, const
     std::vector<std::int32_t> begin(static_cast<std::size_t>(k_count) + 1), fill, order;
     for (Eigen::Index c = cr.begin(); c < cr.end(); ++c) {
       const Eigen::Index i0 = c * kChunk, i1 = std::min(n, i0 + kChunk);
-      std::fill(begin.begin(), begin.end(), 0);
-      for (Eigen::Index i = i0; i < i1; ++i)
-        ++begin[static_cast<std::size_t>(components[static_cast<std::size_t>(i)]) + 1];
-      for (int k = 0; k < k_count; ++k) begin[static_cast<std::size_t>(k) + 1] += begin[static_cast<std::size_t>(k)];
-      order.resize(static_cast<std::size_t>(i1 - i0));
-      fill.assign(begin.begin(), begin.end() - 1);
-      for (Eigen::Index i = i0; i < i1; ++i)
-        order[static_cast<std::size_t>(fill[static_cast<std::size_t>(components[static_cast<std::size_t>(i)])]++)] =
-            static_cast<std::int32_t>(i);
+      group_by_component(components, static_cast<std::size_t>(i0), static_cast<std::size_t>(i1), k_count, begin, fill,
+                         order);
       for (int k = 0; k < k_count; ++k)
         for (std::int32_t b0 = begin[static_cast<std::size_t>(k)]; b0 < begin[static_cast<std::size_t>(k) + 1];
              b0 += kBlock) {

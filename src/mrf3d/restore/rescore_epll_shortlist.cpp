@@ -7,6 +7,7 @@
 #include <limits>
 #include <string>
 
+#include "mrf3d/restore/group_by_component.h"
 #include "mrf3d/restore/score_epll_component.h"
 #include "mrf3d/restore/score_epll_component_flat_tail.h"
 #include "mrf3d/util/error.h"
@@ -50,16 +51,7 @@ void rescore(const RowMatrixXf& patches, const std::vector<std::int32_t>& candid
     for (Eigen::Index c = cr.begin(); c < cr.end(); ++c) {
       const std::size_t e0 = static_cast<std::size_t>(c * kChunk) * static_cast<std::size_t>(top);
       const std::size_t e1 = static_cast<std::size_t>(std::min(n, (c + 1) * kChunk)) * static_cast<std::size_t>(top);
-      std::fill(begin.begin(), begin.end(), 0);
-      for (std::size_t e = e0; e < e1; ++e)
-        if (candidates[e] >= 0) ++begin[static_cast<std::size_t>(candidates[e]) + 1];
-      for (int k = 0; k < k_count; ++k) begin[static_cast<std::size_t>(k) + 1] += begin[static_cast<std::size_t>(k)];
-      order.resize(static_cast<std::size_t>(begin.back()));
-      fill.assign(begin.begin(), begin.end() - 1);
-      for (std::size_t e = e0; e < e1; ++e)
-        if (candidates[e] >= 0)
-          order[static_cast<std::size_t>(fill[static_cast<std::size_t>(candidates[e])]++)] =
-              static_cast<std::int32_t>(e);
+      group_by_component(candidates, e0, e1, k_count, begin, fill, order);
       for (int k = 0; k < k_count; ++k)
         for (std::int32_t b0 = begin[static_cast<std::size_t>(k)]; b0 < begin[static_cast<std::size_t>(k) + 1];
              b0 += kBlock) {
