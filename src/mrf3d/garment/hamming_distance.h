@@ -3,7 +3,8 @@
 //   eq. 4.3  D(a, b) = min_s ‖R_s a ⊕ b‖₁ over the Φ sector shifts s, where R_s a = rotate_sectors(a, s);
 //   eq. 4.4  D_w(a, b) = wᵀ(R_ŝ a ⊕ b) with ŝ the shift that minimises eq. 4.3 (ties: the smallest s).
 // With the sector-major layout of garment_code.h a shift is a word offset: each shift costs words() XORs and
-// popcounts (AVX-512 VPOPCNTQ where the CPU has it, else the POPCNT instruction; chosen at run time).
+// popcounts (AVX-512 VPOPCNTQ where the CPU has it, else the POPCNT instruction; chosen at run time). The weighted
+// sum and the profile bounds have AVX-512 and AVX2 kernels.
 // `a` is the code that is turned (a database entry); `b` stays fixed (the query), so weights are in b's frame.
 #include <cstdint>
 #include <span>
@@ -32,6 +33,12 @@ int hamming_at_shift(std::span<const std::uint64_t> a, std::span<const std::uint
 // (padding bits are never set, so their weights do not matter). Throws mrf3d::Error on a size mismatch.
 float weighted_hamming_at_shift(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,
                                 const GarmentCodeLayout& layout, int shift, std::span<const float> weights);
+
+// weighted_hamming_at_shift (no size checks; a, b: layout.words() words) with early abandoning: the same value when
+// it is ≤ cutoff, otherwise some value > cutoff (the partial sum that passed it; weights are non-negative, so partial
+// sums only grow).
+float bounded_weighted_hamming_at_shift(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& layout,
+                                        int shift, const float* weights, float cutoff);
 
 // Eq. 4.4 at the shift ŝ of eq. 4.3; *best_shift (if given) = ŝ.
 float weighted_rotation_invariant_hamming(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,
