@@ -41,7 +41,7 @@ for cat in ring table; do
   echo "-- query: a 3-view noisy scan of ${cat}3 (a $cat not in the index)"
   "$MRF3D" retrieve --index "$OUT/shapes.idx" "$OUT/${cat}3_scan.ply" --top 5
 done
-echo "-- query: the milk-carton scan of step 1 (no carton in the index; the nearest category is box)"
+echo "-- query: the milk-carton scan of step 1 (no carton in the index; box would be the right answer — the RTF unary still misses it, see issue 4)"
 "$MRF3D" retrieve --index "$OUT/shapes.idx" "$OUT/milk_scan.ply" --top 5
 echo
 echo "Outputs are in $OUT/ (PLY meshes open in MeshLab or Open3D)."
