@@ -512,6 +512,17 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
   return f;
 }
 
+// Features from samples thinned on a grid of side `side` (thinned further from `dense`); a grid that gives more
+// than max_samples or fewer than min_samples falls back to that many samples by the count rule.
+SisiFeatures features_from_grid_samples(const Points3f& samples, const Points3f& dense, float side,
+                                        const SisiOptions& options, const std::string& source) {
+  if (samples.rows() > options.max_samples || samples.rows() < options.min_samples)
+    return features_from_samples(
+        thin_to_uniform(dense, samples.rows() > options.max_samples ? options.max_samples : options.min_samples), dense,
+        options, source);
+  return features_from_samples(samples, dense, options, source, side);
+}
+
 }  // namespace
 
 SisiFeatures compute_sisi_features(const TriangleMesh& mesh, const SisiOptions& options, Rng& rng,
@@ -545,12 +556,7 @@ SisiFeatures compute_sisi_features(const TriangleMesh& mesh, const SisiOptions& 
                  static_cast<double>(options.max_samples));
 
   const Points3f dense = sample_surface(mesh, static_cast<int>(std::ceil(os * std::max(expected, 50.0))), rng);
-  const Points3f samples = thin_on_grid(dense, side);
-  if (samples.rows() > options.max_samples || samples.rows() < options.min_samples)
-    return features_from_samples(
-        thin_to_uniform(dense, samples.rows() > options.max_samples ? options.max_samples : options.min_samples), dense,
-        options, source);
-  return features_from_samples(samples, dense, options, source, side);
+  return features_from_grid_samples(thin_on_grid(dense, side), dense, side, options, source);
 }
 
 SisiFeatures compute_sisi_features(const PointCloud& cloud, const SisiOptions& options, Rng& /*rng*/,
@@ -570,12 +576,7 @@ SisiFeatures compute_sisi_features(const PointCloud& cloud, const SisiOptions& o
   const float v = static_cast<float>(options.spacing) * point_set_diameter(cloud.points());
   if (!(v > 0)) throw InputError(source, "", "point cloud too small for features: all points coincide");
   const Points3f dense = thin_on_grid(cloud.points(), v / std::sqrt(static_cast<float>(os)));
-  const Points3f samples = thin_on_grid(dense, v);
-  if (samples.rows() > options.max_samples || samples.rows() < options.min_samples)
-    return features_from_samples(
-        thin_to_uniform(dense, samples.rows() > options.max_samples ? options.max_samples : options.min_samples), dense,
-        options, source);
-  return features_from_samples(samples, dense, options, source, v);
+  return features_from_grid_samples(thin_on_grid(dense, v), dense, v, options, source);
 }
 
 }  // namespace mrf3d
