@@ -62,6 +62,11 @@ if(MRF3D_SANITIZE)
 endif()
 if(MRF3D_NATIVE)
   add_compile_options(-march=native)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # GCC 12 flags Eigen's 256-bit unaligned loads of fixed-size vectors (e.g. a 3-vector into a 6-vector block in
+    # icp.cpp) as partly out of bounds under AVX: a false positive that stopped the -march=native build on AVX2.
+    list(APPEND MRF3D_WARNINGS -Wno-array-bounds)
+  endif()
 endif()
 
 file(GLOB_RECURSE MRF3D_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/mrf3d/*.cpp)
