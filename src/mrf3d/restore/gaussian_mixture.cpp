@@ -160,7 +160,10 @@ GaussianMixture make_gaussian_mixture(Eigen::VectorXd weights, std::vector<Eigen
     if (!((c - c.transpose()).cwiseAbs().maxCoeff() <= 1e-6 * scale))
       throw InputError(source, at, "covariance is not symmetric");
   }
-  const double total = weights.sum();
+  // A plain left-to-right sum, not Eigen's vectorised one: its order (so the last bits of the normalised weights,
+  // and the prior's fingerprint that binds an index file to it) would differ between SSE2 and AVX builds.
+  double total = 0;
+  for (Eigen::Index k = 0; k < k_count; ++k) total += weights(k);
   if (!(total > 0)) throw InputError(source, "", "weights sum to zero");
   GaussianMixture gmm;
   gmm.weights = weights / total;
