@@ -8,7 +8,8 @@ namespace mrf3d::test {
 
 std::filesystem::path shared_data();  // $MRF3D_DATA (default ../shared/data beside the repository)
 std::filesystem::path repo_root();    // $MRF3D_REPO, the source tree (embedded data under data/)
-std::filesystem::path fresh_temp_dir(const std::string& name);  // an empty folder under the system temp dir
+// An empty folder under the system temp dir, removed when the test process exits (MRF3D_KEEP_TEST_FILES=1 keeps it).
+std::filesystem::path fresh_temp_dir(const std::string& name);
 
 struct CliResult {
   int exit_code;    // process exit status
