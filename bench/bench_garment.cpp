@@ -126,7 +126,8 @@ double cpu_seconds() {
 }
 
 struct ScanFigures {
-  double exact_fraction;         // share of the codes that got the full Φ-shift distance (1 without pruning)
+  double exact_fraction;         // share of the codes that got an exact distance at some shift (1 without pruning)
+  double shift_fraction;         // share of the code × shift pairs whose exact distance was computed
   double codes_per_s;            // database codes scanned per wall second (all Φ shifts each)
   double code_shifts_per_s;      // codes × shifts per wall second
   double codes_per_cpu_s;        // codes per CPU second (= per core, whatever the machine's load)
@@ -148,6 +149,8 @@ ScanFigures scan(const HammingIndex& index, const std::vector<std::uint64_t>& qu
   const double codes = static_cast<double>(index.ntotal()) * static_cast<double>(nq);
   const double sectors = index.layout().sectors;
   return {static_cast<double>(stats.exact) / static_cast<double>(std::max<std::int64_t>(stats.scanned, 1)),
+          static_cast<double>(stats.shifts) /
+              (static_cast<double>(std::max<std::int64_t>(stats.scanned, 1)) * index.layout().sectors),
           codes / s,
           codes * sectors / s,
           codes / c,
@@ -205,6 +208,8 @@ int run_garment_bench(const GarmentBenchOptions& o) {
                              {"metric", m == HammingMetric::plain ? "plain" : "weighted"},
                              {"pruning", prune},
                              {"exact_fraction", f.exact_fraction},
+                         {"exact_shift_fraction", f.shift_fraction},
+                             {"exact_shift_fraction", f.shift_fraction},
                              {"codes_per_s", f.codes_per_s},
                              {"code_shifts_per_s", f.code_shifts_per_s},
                              {"codes_per_cpu_s", f.codes_per_cpu_s},
@@ -262,6 +267,7 @@ int run_garment_bench(const GarmentBenchOptions& o) {
                          {"metric", m == HammingMetric::plain ? "plain" : "weighted"},
                          {"pruning", prune},
                          {"exact_fraction", f.exact_fraction},
+                         {"exact_shift_fraction", f.shift_fraction},
                          {"codes_per_s", f.codes_per_s},
                          {"codes_per_cpu_s", f.codes_per_cpu_s},
                          {"code_shifts_per_cpu_s", f.code_shifts_per_cpu_s},

@@ -47,6 +47,27 @@ __attribute__((target("popcnt"))) void shifts_popcnt(const std::uint64_t* a, con
   }
 }
 
+using WordsKernel = int (*)(const std::uint64_t*, const std::uint64_t*, int);
+
+int words_portable(const std::uint64_t* a, const std::uint64_t* b, int words) {
+  int d = 0;
+  for (int w = 0; w < words; ++w) d += std::popcount(a[w] ^ b[w]);
+  return d;
+}
+
+__attribute__((target("popcnt"))) int words_popcnt(const std::uint64_t* a, const std::uint64_t* b, int words) {
+  long long d0 = 0, d1 = 0, d2 = 0, d3 = 0;
+  int w = 0;
+  for (; w + 4 <= words; w += 4) {
+    d0 += __builtin_popcountll(a[w] ^ b[w]);
+    d1 += __builtin_popcountll(a[w + 1] ^ b[w + 1]);
+    d2 += __builtin_popcountll(a[w + 2] ^ b[w + 2]);
+    d3 += __builtin_popcountll(a[w + 3] ^ b[w + 3]);
+  }
+  for (; w < words; ++w) d0 += __builtin_popcountll(a[w] ^ b[w]);
+  return static_cast<int>(d0 + d1 + d2 + d3);
+}
+
 __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts_avx512(const std::uint64_t* a, const std::uint64_t* b2,
                                                                       int words, int wps, int sectors, int* out) {
   if (words % 8 != 0) {
@@ -75,6 +96,10 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts_avx512(const std:
 #endif
 
 using ProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, int);
+
+void word_popcounts_portable(const std::uint64_t* code, int words, std::uint8_t* out) {
+  for (int w = 0; w < words; ++w) out[w] = static_cast<std::uint8_t>(std::popcount(code[w]));
+}
 
 int profile_l1_portable(const std::uint8_t* pa, const std::uint8_t* pb, int n) {
   int sum = 0;  // GCC turns this loop into PSADBW at -O2 and above
@@ -132,15 +157,18 @@ __attribute__((target("avx2"))) int weighted_profile_avx2(const std::uint8_t* pa
   return sum;
 }
 
+__attribute__((target("avx2"))) inline int lane_sum_avx2(__m256i acc) {
+  const __m128i h = _mm_add_epi64(_mm256_castsi256_si128(acc), _mm256_extracti128_si256(acc, 1));
+  return static_cast<int>(_mm_cvtsi128_si64(_mm_add_epi64(h, _mm_unpackhi_epi64(h, h))));
+}
+
 __attribute__((target("avx2"))) int profile_l1_avx2(const std::uint8_t* pa, const std::uint8_t* pb, int n) {
   __m256i acc = _mm256_setzero_si256();
   int j = 0;
   for (; j + 32 <= n; j += 32)
     acc = _mm256_add_epi64(acc, _mm256_sad_epu8(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(pa + j)),
                                                 _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pb + j))));
-  alignas(32) std::int64_t lanes[4];
-  _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), acc);
-  int sum = static_cast<int>(lanes[0] + lanes[1] + lanes[2] + lanes[3]);
+  int sum = lane_sum_avx2(acc);  // (a store and four loads stalled on store forwarding)
   for (; j < n; ++j) sum += std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j]));
   return sum;
 }
@@ -156,6 +184,57 @@ __attribute__((target("avx512f,avx512bw"))) int profile_l1_avx512(const std::uin
   int sum = static_cast<int>(lanes[0] + lanes[1] + lanes[2] + lanes[3] + lanes[4] + lanes[5] + lanes[6] + lanes[7]);
   for (; j < n; ++j) sum += std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j]));
   return sum;
+}
+#endif
+
+using AllShiftsBoundKernel = void (*)(const std::uint8_t*, const std::uint8_t*, int, int, int, int*);
+
+void count_bounds_portable(const std::uint8_t* ca, const std::uint8_t* cq2, int n, int stride, int shifts, int* out) {
+  for (int s = 0; s < shifts; ++s) out[s] = profile_l1_portable(ca, cq2 + static_cast<std::ptrdiff_t>(s) * stride, n);
+}
+
+using BytePopcountKernel = void (*)(const std::uint64_t*, int, std::uint8_t*);
+
+void byte_popcounts_portable(const std::uint64_t* code, int words, std::uint8_t* out) {
+  for (int w = 0; w < words; ++w)
+    for (int b = 0; b < 8; ++b)
+      out[8 * w + b] = static_cast<std::uint8_t>(std::popcount(static_cast<unsigned>((code[w] >> (8 * b)) & 0xff)));
+}
+
+#if defined(__x86_64__)
+__attribute__((target("popcnt"))) void word_popcounts_popcnt(const std::uint64_t* code, int words, std::uint8_t* out) {
+  for (int w = 0; w < words; ++w) out[w] = static_cast<std::uint8_t>(__builtin_popcountll(code[w]));
+}
+
+// Nibble lookup (VPSHUFB): the popcount of every byte.
+__attribute__((target("avx2"))) void byte_popcounts_avx2(const std::uint64_t* code, int words, std::uint8_t* out) {
+  const __m256i table = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2,
+                                         2, 3, 2, 3, 3, 4);
+  const __m256i low = _mm256_set1_epi8(0x0f);
+  int w = 0;
+  for (; w + 4 <= words; w += 4) {
+    const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(code + w));
+    const __m256i c = _mm256_add_epi8(_mm256_shuffle_epi8(table, _mm256_and_si256(v, low)),
+                                      _mm256_shuffle_epi8(table, _mm256_and_si256(_mm256_srli_epi16(v, 4), low)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 8 * w), c);
+  }
+  byte_popcounts_portable(code + w, words - w, out + 8 * w);
+}
+
+// All shifts of one code: a's counts stay in registers when they fit 64 bytes (word counts of 16 × 16 × 16 codes).
+__attribute__((target("avx2"))) void count_bounds_avx2(const std::uint8_t* ca, const std::uint8_t* cq2, int n,
+                                                       int stride, int shifts, int* out) {
+  if (n == 64) {
+    const __m256i a0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ca));
+    const __m256i a1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ca + 32));
+    for (int s = 0; s < shifts; ++s) {
+      const std::uint8_t* q = cq2 + static_cast<std::ptrdiff_t>(s) * stride;
+      out[s] = lane_sum_avx2(_mm256_add_epi64(_mm256_sad_epu8(a0, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q))),
+                                      _mm256_sad_epu8(a1, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + 32)))));
+    }
+    return;
+  }
+  for (int s = 0; s < shifts; ++s) out[s] = profile_l1_avx2(ca, cq2 + static_cast<std::ptrdiff_t>(s) * stride, n);
 }
 #endif
 
@@ -247,6 +326,10 @@ struct Dispatch {
   ProfileKernel profile = profile_l1_portable;                         // the profile lower bound's implementation
   WeightedProfileKernel weighted_profile = weighted_profile_portable;  // and the weighted one's
   WeightedShiftKernel weighted_shift = weighted_shift_portable;        // eq. 4.4 at one shift
+  WordsKernel words = words_portable;                                  // one shift's plain distance
+  AllShiftsBoundKernel count_bounds = count_bounds_portable;           // count bounds of every shift
+  BytePopcountKernel byte_popcounts = byte_popcounts_portable;         // per-byte popcounts
+  BytePopcountKernel word_popcounts = word_popcounts_portable;         // per-word popcounts
   const char* name = "portable";                                       // the shift kernel's name
   Dispatch() {
 #if defined(__x86_64__)
@@ -267,6 +350,14 @@ struct Dispatch {
     } else if (__builtin_cpu_supports("popcnt")) {
       kernel = shifts_popcnt;
       name = "popcnt";
+    }
+    if (__builtin_cpu_supports("popcnt")) {
+      words = words_popcnt;
+      word_popcounts = word_popcounts_popcnt;
+    }
+    if (__builtin_cpu_supports("avx2")) {
+      count_bounds = count_bounds_avx2;
+      byte_popcounts = byte_popcounts_avx2;
     }
 #endif
   }
@@ -310,6 +401,21 @@ void sector_count_profile(const std::uint64_t* code, const GarmentCodeLayout& la
       const int j = w * 64 + 8 * k;
       for (int b = 0; b < 8 && j + b < n; ++b) out[j + b] = static_cast<std::uint8_t>(acc >> (8 * b));
     }
+}
+
+int hamming_words(const std::uint64_t* a, const std::uint64_t* b, int words) { return dispatch().words(a, b, words); }
+
+void word_popcounts(const std::uint64_t* code, int words, std::uint8_t* out) {
+  dispatch().word_popcounts(code, words, out);
+}
+
+void byte_popcounts(const std::uint64_t* code, int words, std::uint8_t* out) {
+  dispatch().byte_popcounts(code, words, out);
+}
+
+void count_bounds_all_shifts(const std::uint8_t* ca, const std::uint8_t* cq2, int n, int stride, int shifts,
+                             int* out) {
+  dispatch().count_bounds(ca, cq2, n, stride, shifts, out);
 }
 
 int profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, int n) { return dispatch().profile(pa, pb, n); }

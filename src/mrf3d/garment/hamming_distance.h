@@ -58,6 +58,21 @@ int profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, int n);
 // where the CPU has it.
 int weighted_profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, const std::uint8_t* wq, int n);
 
+// ‖a ⊕ b‖₁ over `words` words (one shift of hamming_all_shifts: b = b2 + s·words_per_sector()). POPCNT kernel.
+int hamming_words(const std::uint64_t* a, const std::uint64_t* b, int words);
+
+// Per-shift count bounds (cheap filters before a shift's exact distance): out[i] = popcount of word i
+// (word_popcounts, `words` entries) or of byte i (byte_popcounts, 8·words entries) of the code. For any two codes
+// and any chunk, ‖x ⊕ y‖₁ over the chunk ≥ |popcount x − popcount y|, so profile_lower_bound of a's counts against
+// the doubled query's counts at offset s·words_per_sector() (words) or 8·s·words_per_sector() (bytes) bounds
+// ‖R_s a ⊕ b‖₁ below for that shift s; weighted_profile_lower_bound with per-chunk minimum weights bounds eq. 4.4
+// at that shift. Byte counts are the tighter (and 8× dearer) of the two.
+void word_popcounts(const std::uint64_t* code, int words, std::uint8_t* out);
+void byte_popcounts(const std::uint64_t* code, int words, std::uint8_t* out);
+
+// out[s] = profile_lower_bound(ca, cq2 + s·stride, n) for s = 0 … shifts−1 (one call for a code's every shift).
+void count_bounds_all_shifts(const std::uint8_t* ca, const std::uint8_t* cq2, int n, int stride, int shifts, int* out);
+
 // Which kernel hamming_all_shifts uses on this CPU: "avx512-vpopcntdq", "popcnt" or "portable".
 const char* hamming_kernel_name();
 

@@ -71,6 +71,12 @@ void HammingIndex::append_profiles(std::size_t added) {
   if (!profiles_usable()) return;
   const std::size_t w = static_cast<std::size_t>(words()), p = static_cast<std::size_t>(layout_.bits_per_sector());
   const std::size_t first = ids_.size() - added;
+  word_counts_.resize(ids_.size() * w);
+  byte_counts_.resize(ids_.size() * w * 8);
+  for (std::size_t i = first; i < ids_.size(); ++i) {
+    word_popcounts(codes_.data() + i * w, static_cast<int>(w), word_counts_.data() + i * w);
+    byte_popcounts(codes_.data() + i * w, static_cast<int>(w), byte_counts_.data() + i * w * 8);
+  }
   profiles_.resize(ids_.size() * p);
   for (std::size_t i = first; i < ids_.size(); ++i)
     sector_count_profile(codes_.data() + i * w, layout_, profiles_.data() + i * p);
@@ -89,6 +95,9 @@ void HammingIndex::set_weights(std::vector<float> weights) {
   // ≤ Σ_j min_φ w_φj · |pa_j − pb_j| ≤ eq. 4.4 at any shift.
   quantised_min_weights_.clear();
   weight_bound_scale_ = 0;
+  word_min_weights2_.clear();
+  byte_min_weights2_.clear();
+  word_weight_scale_ = byte_weight_scale_ = 0;
   if (!weights_.empty()) {
     const int p = layout_.bits_per_sector(), wps = layout_.words_per_sector();
     std::vector<float> wmin(static_cast<std::size_t>(p), std::numeric_limits<float>::infinity());
@@ -105,6 +114,30 @@ void HammingIndex::set_weights(std::vector<float> weights) {
         quantised_min_weights_[static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(
             std::clamp(std::floor(wmin[static_cast<std::size_t>(j)] / weight_bound_scale_), 0.0f, 127.0f));
     }
+    // Per query word and byte: the smallest weight of its real bits (padding bits are never set), quantised the
+    // same way, written twice.
+    auto chunk_min_weights = [&](int bits_per_chunk, std::vector<std::uint8_t>& out, float& scale) {
+      const std::size_t chunks = static_cast<std::size_t>(words()) * 64 / static_cast<std::size_t>(bits_per_chunk);
+      std::vector<float> m(chunks, std::numeric_limits<float>::infinity());
+      for (std::size_t c = 0; c < chunks; ++c)
+        for (int b = 0; b < bits_per_chunk; ++b) {
+          const std::size_t bit = c * static_cast<std::size_t>(bits_per_chunk) + static_cast<std::size_t>(b);
+          if (static_cast<int>(bit % (static_cast<std::size_t>(wps) * 64)) < p) m[c] = std::min(m[c], weights_[bit]);
+        }
+      float hi = 0;
+      for (float& v : m) {
+        if (!std::isfinite(v)) v = 0;  // a chunk of padding only: never differs
+        hi = std::max(hi, v);
+      }
+      out.assign(2 * chunks, 0);
+      scale = hi / 127.0f;
+      if (hi > 0)
+        for (std::size_t c = 0; c < chunks; ++c)
+          out[c] = out[c + chunks] =
+              static_cast<std::uint8_t>(std::clamp(std::floor(m[c] / scale), 0.0f, 127.0f));
+    };
+    chunk_min_weights(64, word_min_weights2_, word_weight_scale_);
+    chunk_min_weights(8, byte_min_weights2_, byte_weight_scale_);
   }
 }
 
@@ -128,17 +161,25 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   const bool weighted = metric == HammingMetric::weighted;
   const int np = layout_.bits_per_sector();
   std::vector<std::uint8_t> qp(static_cast<std::size_t>(np));
+  const int wps = layout_.words_per_sector(), iw = static_cast<int>(w);
+  std::vector<std::uint8_t> qwc2(2 * w), qbc2(16 * w);  // the query's word and byte popcounts, written twice
   GarmentCode q2(2 * w);
   std::vector<std::vector<Hit>> partial(static_cast<std::size_t>(blocks));
-  std::atomic<std::int64_t> exact{0};
+  std::atomic<std::int64_t> exact{0}, shifts_done{0};
   for (std::size_t q = 0; q < nq; ++q) {
     const std::span<const std::uint64_t> query = queries.subspan(q * w, w);
     std::copy(query.begin(), query.end(), q2.begin());
     std::copy(query.begin(), query.end(), q2.begin() + static_cast<std::ptrdiff_t>(w));
-    if (prune) sector_count_profile(query.data(), layout_, qp.data());
+    if (prune) {
+      sector_count_profile(query.data(), layout_, qp.data());
+      word_popcounts(query.data(), iw, qwc2.data());
+      std::copy(qwc2.begin(), qwc2.begin() + iw, qwc2.begin() + iw);
+      byte_popcounts(query.data(), iw, qbc2.data());
+      std::copy(qbc2.begin(), qbc2.begin() + 8 * iw, qbc2.begin() + 8 * iw);
+    }
     auto run_block = [&](std::int64_t b) {
       TopK top(k);
-      std::int64_t computed = 0;
+      std::int64_t computed = 0, shifts_computed = 0;
       const std::int64_t first = b * block, end = std::min(n, (b + 1) * block);
       if (!prune) {  // the plain full scan (the reference the pruned search must equal)
         std::vector<int> d(static_cast<std::size_t>(sectors));
@@ -152,19 +193,67 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         }
         computed = end - first;
       } else {
-        // The exact distance of slot i, offered to the heap; the weighted sum stops once it cannot reach the k-th
-        // best. (An early-abandoning Φ-shift scan was measured no faster on real codes and slower on far ones.)
-        std::vector<int> d(static_cast<std::size_t>(sectors));
-        auto score = [&](std::int64_t i) {
-          ++computed;
-          const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
-          hamming_all_shifts(a, q2.data(), layout_, d.data());
-          const int s = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
+        // The exact distance of slot i, offered to the heap, through the per-shift count ladder (header). The
+        // weighted sum stops once it cannot reach the k-th best. (An early-abandoning Φ-shift scan was measured no
+        // faster on real codes and slower on far ones.)
+        std::vector<int> lbw(static_cast<std::size_t>(sectors));
+        auto admits = [&](float lb, std::int64_t i) {
           const float worst = top.worst();
-          const float dist =
-              weighted ? bounded_weighted_hamming_at_shift(a, query.data(), layout_, s, weights_.data(), worst)
-                       : static_cast<float>(d[static_cast<std::size_t>(s)]);
-          if (dist <= worst) top.push(Hit{dist, i, s});
+          return lb < worst || (lb == worst && i < top.worst_slot());
+        };
+        auto score = [&](std::int64_t i) {
+          const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
+          const std::uint8_t* wa = word_counts_.data() + static_cast<std::size_t>(i) * w;
+          const std::uint8_t* ba = byte_counts_.data() + static_cast<std::size_t>(i) * w * 8;
+          count_bounds_all_shifts(wa, qwc2.data(), iw, wps, sectors, lbw.data());
+          if (weighted) {
+            // Skipped unless some shift's weighted count bound admits the code (whichever shift ŝ is, eq. 4.4 at
+            // ŝ is at least that shift's bound).
+            bool any = false;
+            for (int s = 0; s < sectors && !any; ++s) {
+              const float lw = word_weight_scale_ *
+                               static_cast<float>(weighted_profile_lower_bound(
+                                   wa, qwc2.data() + s * wps, word_min_weights2_.data() + s * wps, iw)) *
+                               (1.0f - 1e-5f);  // margin for float rounding against the exact sum
+              if (!admits(lw, i)) continue;
+              const float lb = byte_weight_scale_ *
+                               static_cast<float>(weighted_profile_lower_bound(
+                                   ba, qbc2.data() + 8 * s * wps, byte_min_weights2_.data() + 8 * s * wps, 8 * iw)) *
+                               (1.0f - 1e-5f);
+              any = admits(lb, i);
+            }
+            if (!any) return;
+          }
+          // Plain: the largest distance that still admits the code into the heap (the heap changes only after
+          // the cascade; plain distances are whole numbers, exact as floats).
+          int lim = std::numeric_limits<int>::max();
+          if (!weighted && std::isfinite(top.worst()))
+            lim = static_cast<int>(top.worst()) - (i < top.worst_slot() ? 0 : 1);
+          int best = std::numeric_limits<int>::max(), arg = -1;  // the code's minimum so far and its shift
+          // Shift s can still change the code's (minimum, smallest shift) only when its bound is below the minimum
+          // or equal to it at a smaller shift; for the plain metric it must also be ≤ lim.
+          auto consider = [&](int s) {
+            const int cap = std::min(lim, s < arg ? best : best - 1);
+            if (lbw[static_cast<std::size_t>(s)] > cap) return;
+            if (profile_lower_bound(ba, qbc2.data() + 8 * s * wps, 8 * iw) > cap) return;
+            ++shifts_computed;
+            const int h = hamming_words(a, q2.data() + static_cast<std::ptrdiff_t>(s) * wps, iw);
+            if (h < best || (h == best && s < arg)) {
+              best = h;
+              arg = s;
+            }
+          };
+          const int s0 = static_cast<int>(std::min_element(lbw.begin(), lbw.end()) - lbw.begin());
+          consider(s0);
+          for (int s = 0; s < sectors; ++s)
+            if (s != s0) consider(s);
+          if (arg < 0) return;  // plain: no shift admits the code
+          ++computed;
+          const float worst = top.worst();
+          const float dist = weighted ? bounded_weighted_hamming_at_shift(a, query.data(), layout_, arg,
+                                                                          weights_.data(), worst)
+                                      : static_cast<float>(best);
+          if (dist <= worst) top.push(Hit{dist, i, arg});
         };
         // Bounds of the whole block first; the k codes with the smallest bounds are scored first (a tight k-th best
         // early), then every other code that can still enter, in slot order: a code whose bound exceeds the k-th
@@ -195,12 +284,16 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         const std::size_t nseed = std::min(kk, seeds.size());
         std::partial_sort(seeds.begin(), seeds.begin() + static_cast<std::ptrdiff_t>(nseed), seeds.end(), before);
         seeds.resize(nseed);
-        for (const std::int64_t i : seeds) score(i);
-        std::sort(seeds.begin(), seeds.end());
+        std::vector<char> seeded(bound.size(), 0);
+        for (const std::int64_t i : seeds) {
+          score(i);
+          seeded[static_cast<std::size_t>(i - first)] = 1;
+        }
         for (std::int64_t i = first; i < end; ++i)
-          if (!cannot_enter(i) && !std::binary_search(seeds.begin(), seeds.end(), i)) score(i);
+          if (!seeded[static_cast<std::size_t>(i - first)] && !cannot_enter(i)) score(i);
       }
       exact += computed;
+      shifts_done += prune ? shifts_computed : computed * sectors;
       partial[static_cast<std::size_t>(b)] = std::move(top.hits());
     };
     if (blocks == 1)
@@ -226,6 +319,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   if (stats) {
     stats->scanned = static_cast<std::int64_t>(nq) * n;
     stats->exact = exact.load();
+    stats->shifts = shifts_done.load();
   }
 }
 
@@ -233,6 +327,8 @@ void HammingIndex::reset() {
   codes_.clear();
   ids_.clear();
   profiles_.clear();
+  word_counts_.clear();
+  byte_counts_.clear();
 }
 
 void HammingIndex::save(const std::filesystem::path& path) const {

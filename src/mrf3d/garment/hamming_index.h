@@ -13,11 +13,18 @@
 // (weighted: with the smallest weight of each cell column), so a code whose bound already reaches the k-th best
 // distance found so far is skipped without the Φ-shift scan. Each block's bounds are computed first and its k
 // smallest-bound codes scored first, so the k-th best distance is tight early; every other code whose bound still
-// admits it is then scored in slot order; a scored code's weighted sum stops once it exceeds the k-th best
-// (bounded_weighted_hamming_at_shift). The results
-// are those of the full scan (tested); only the work changes, and how much depends on the data (near nothing on
-// random codes, most of the database on garment codes, whose profiles differ). Profiles are derived: not stored
-// in the file.
+// admits it is then scored in slot order. Scoring a code is a cascade per shift (a count ladder): the bound from
+// per-word popcounts at every shift (64 bytes per shift, word_popcounts), then for a shift that bound admits the one
+// from per-byte popcounts (byte_popcounts), then the exact distance of that shift (hamming_words). The shift with
+// the smallest word bound goes first, so the code's own minimum is tight early; a shift is skipped when its bound
+// exceeds the code's minimum so far (it cannot be ŝ) or, for the plain metric, the k-th best (the code could not
+// enter). The weighted metric needs the exact ŝ, so its shifts are only skipped against the code's own minimum; a
+// code is skipped when no shift's weighted count bound admits it; a scored code's weighted sum stops once it
+// exceeds the k-th best (bounded_weighted_hamming_at_shift). The results are those of the full scan (tested); only
+// the work changes, and how much depends on the data (near nothing on random codes, most of the database on
+// garment codes). Profiles and counts are derived: not stored in the file. (A pivot / triangle-inequality bound
+// was evaluated on real shorts codes and dropped: nearest-neighbour distances are ~450 bits against a median of
+// ~800 between codes, so |d(q,p) − d(p,x)| prunes almost nothing the profile bound leaves.)
 //
 // File format "mrf3d.hamming-index" version 1 (util/binary_file.h container, CRC-32): layout (3 × i32), ntotal
 // (u64), codes (u64 array), ids (i64 array), weights (f32 array, empty = none), metadata (string).
@@ -34,7 +41,8 @@ namespace mrf3d {
 // What one search did (for benchmarks).
 struct HammingSearchStats {
   std::int64_t scanned = 0;  // query × stored-code pairs considered
-  std::int64_t exact = 0;    // of which got the full Φ-shift distance (the rest were pruned by their bound)
+  std::int64_t exact = 0;    // of which got an exact distance at one shift or more (the rest were pruned by a bound)
+  std::int64_t shifts = 0;   // single-shift exact distances computed (the full scan: scanned × Φ)
 };
 
 enum class HammingMetric {
@@ -94,6 +102,12 @@ class HammingIndex {
   std::vector<std::uint8_t> profiles_;               // ntotal × bits_per_sector sector counts (empty when Φ > 255)
   std::vector<std::uint8_t> quantised_min_weights_;  // per cell column: min weight over the sectors / scale, ≤ 127
   float weight_bound_scale_ = 0;                     // the weight of one quantisation step
+  std::vector<std::uint8_t> word_counts_;            // ntotal × words: popcount per word (per-shift bound)
+  std::vector<std::uint8_t> byte_counts_;            // ntotal × 8·words: popcount per byte (tighter per-shift bound)
+  // Per query word / byte (the query's frame), the smallest weight of its real bits, quantised down to 7 bits, the
+  // array written twice (a shift reads a window, as the doubled query does); and each one's quantisation step.
+  std::vector<std::uint8_t> word_min_weights2_, byte_min_weights2_;
+  float word_weight_scale_ = 0, byte_weight_scale_ = 0;
   bool pruning_ = true;                              // skip codes whose profile bound reaches the k-th best
 
   bool profiles_usable() const noexcept;    // Φ ≤ 255 (counts fit a byte)
