@@ -187,6 +187,70 @@ __attribute__((target("avx512f,avx512bw"))) int profile_l1_avx512(const std::uin
 }
 #endif
 
+#if defined(__x86_64__)
+// Every shift by nibble lookup (VPSHUFB) on 256-bit XORs, byte counts summed by VPSADBW; measured against the
+// scalar POPCNT kernel on this AVX2 host in bench_garment (full scan rows).
+__attribute__((target("avx2,popcnt"))) void shifts_avx2(const std::uint64_t* a, const std::uint64_t* b2, int words,
+                                                        int wps, int sectors, int* out) {
+  if (words % 4 != 0) {
+    shifts_popcnt(a, b2, words, wps, sectors, out);
+    return;
+  }
+  const __m256i table = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2,
+                                         2, 3, 2, 3, 3, 4);
+  const __m256i low = _mm256_set1_epi8(0x0f), zero = _mm256_setzero_si256();
+#define MRF3D_NIBBLE_COUNT(x)                                               \
+  _mm256_add_epi8(_mm256_shuffle_epi8(table, _mm256_and_si256((x), low)), \
+                  _mm256_shuffle_epi8(table, _mm256_and_si256(_mm256_srli_epi16((x), 4), low)))
+  // Four shifts per pass share the loads of a; byte counters take ≤ 8 per vector, so flush every 31 vectors.
+  int s = 0;
+  for (; s + 4 <= sectors; s += 4) {
+    const std::uint64_t* b = b2 + static_cast<std::ptrdiff_t>(s) * wps;
+    const std::ptrdiff_t o = wps;
+    __m256i t0 = zero, t1 = zero, t2 = zero, t3 = zero, c0 = zero, c1 = zero, c2 = zero, c3 = zero;
+    int pending = 0;
+    for (int w = 0; w < words; w += 4) {
+      const __m256i x = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + w));
+      c0 = _mm256_add_epi8(c0, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + w)))));
+      c1 = _mm256_add_epi8(
+          c1, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + o + w)))));
+      c2 = _mm256_add_epi8(
+          c2, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 2 * o + w)))));
+      c3 = _mm256_add_epi8(
+          c3, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 3 * o + w)))));
+      if (++pending == 31 || w + 4 >= words) {
+        t0 = _mm256_add_epi64(t0, _mm256_sad_epu8(c0, zero));
+        t1 = _mm256_add_epi64(t1, _mm256_sad_epu8(c1, zero));
+        t2 = _mm256_add_epi64(t2, _mm256_sad_epu8(c2, zero));
+        t3 = _mm256_add_epi64(t3, _mm256_sad_epu8(c3, zero));
+        c0 = c1 = c2 = c3 = zero;
+        pending = 0;
+      }
+    }
+    out[s] = lane_sum_avx2(t0);
+    out[s + 1] = lane_sum_avx2(t1);
+    out[s + 2] = lane_sum_avx2(t2);
+    out[s + 3] = lane_sum_avx2(t3);
+  }
+  for (; s < sectors; ++s) {
+    const std::uint64_t* b = b2 + static_cast<std::ptrdiff_t>(s) * wps;
+    __m256i t = zero, c = zero;
+    int pending = 0;
+    for (int w = 0; w < words; w += 4) {
+      c = _mm256_add_epi8(c, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + w)),
+                                                    _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + w)))));
+      if (++pending == 31 || w + 4 >= words) {
+        t = _mm256_add_epi64(t, _mm256_sad_epu8(c, zero));
+        c = zero;
+        pending = 0;
+      }
+    }
+    out[s] = lane_sum_avx2(t);
+  }
+#undef MRF3D_NIBBLE_COUNT
+}
+#endif
+
 using AllShiftsBoundKernel = void (*)(const std::uint8_t*, const std::uint8_t*, int, int, int, int*);
 
 void count_bounds_portable(const std::uint8_t* ca, const std::uint8_t* cq2, int n, int stride, int shifts, int* out) {
@@ -347,6 +411,9 @@ struct Dispatch {
     if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vpopcntdq")) {
       kernel = shifts_avx512;
       name = "avx512-vpopcntdq";
+    } else if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt") && !std::getenv("MRF3D_POPCNT")) {
+      kernel = shifts_avx2;
+      name = "avx2-pshufb";
     } else if (__builtin_cpu_supports("popcnt")) {
       kernel = shifts_popcnt;
       name = "popcnt";

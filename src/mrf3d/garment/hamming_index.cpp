@@ -18,6 +18,10 @@ namespace mrf3d {
 
 namespace {
 
+// The plain search's shift ladder runs when a code's smallest word bound is at least this share of the cutoff
+// (measured on real shorts codes: 0.5 ≈ 0.3 < 0.7 < 0.8 < 0.9 in time; lower sends random codes to the ladder).
+constexpr double kLadderRatio = 0.5;
+
 struct Hit {
   float distance;     // plain or weighted
   std::int64_t slot;  // position in the index (insertion order)
@@ -95,9 +99,6 @@ void HammingIndex::set_weights(std::vector<float> weights) {
   // ≤ Σ_j min_φ w_φj · |pa_j − pb_j| ≤ eq. 4.4 at any shift.
   quantised_min_weights_.clear();
   weight_bound_scale_ = 0;
-  word_min_weights2_.clear();
-  byte_min_weights2_.clear();
-  word_weight_scale_ = byte_weight_scale_ = 0;
   if (!weights_.empty()) {
     const int p = layout_.bits_per_sector(), wps = layout_.words_per_sector();
     std::vector<float> wmin(static_cast<std::size_t>(p), std::numeric_limits<float>::infinity());
@@ -114,30 +115,6 @@ void HammingIndex::set_weights(std::vector<float> weights) {
         quantised_min_weights_[static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(
             std::clamp(std::floor(wmin[static_cast<std::size_t>(j)] / weight_bound_scale_), 0.0f, 127.0f));
     }
-    // Per query word and byte: the smallest weight of its real bits (padding bits are never set), quantised the
-    // same way, written twice.
-    auto chunk_min_weights = [&](int bits_per_chunk, std::vector<std::uint8_t>& out, float& scale) {
-      const std::size_t chunks = static_cast<std::size_t>(words()) * 64 / static_cast<std::size_t>(bits_per_chunk);
-      std::vector<float> m(chunks, std::numeric_limits<float>::infinity());
-      for (std::size_t c = 0; c < chunks; ++c)
-        for (int b = 0; b < bits_per_chunk; ++b) {
-          const std::size_t bit = c * static_cast<std::size_t>(bits_per_chunk) + static_cast<std::size_t>(b);
-          if (static_cast<int>(bit % (static_cast<std::size_t>(wps) * 64)) < p) m[c] = std::min(m[c], weights_[bit]);
-        }
-      float hi = 0;
-      for (float& v : m) {
-        if (!std::isfinite(v)) v = 0;  // a chunk of padding only: never differs
-        hi = std::max(hi, v);
-      }
-      out.assign(2 * chunks, 0);
-      scale = hi / 127.0f;
-      if (hi > 0)
-        for (std::size_t c = 0; c < chunks; ++c)
-          out[c] = out[c + chunks] =
-              static_cast<std::uint8_t>(std::clamp(std::floor(m[c] / scale), 0.0f, 127.0f));
-    };
-    chunk_min_weights(64, word_min_weights2_, word_weight_scale_);
-    chunk_min_weights(8, byte_min_weights2_, byte_weight_scale_);
   }
 }
 
@@ -193,63 +170,59 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         }
         computed = end - first;
       } else {
-        // The exact distance of slot i, offered to the heap, through the per-shift count ladder (header). The
+        // The exact distance of slot i, offered to the heap. Plain metric: through the per-shift count ladder
+        // (header) when it pays; weighted: the Φ-shift kernel (ŝ must be exact whatever the cutoff), and the
         // weighted sum stops once it cannot reach the k-th best. (An early-abandoning Φ-shift scan was measured no
         // faster on real codes and slower on far ones.)
-        std::vector<int> lbw(static_cast<std::size_t>(sectors));
-        auto admits = [&](float lb, std::int64_t i) {
-          const float worst = top.worst();
-          return lb < worst || (lb == worst && i < top.worst_slot());
-        };
+        std::vector<int> lbw(static_cast<std::size_t>(sectors)), d(static_cast<std::size_t>(sectors));
         auto score = [&](std::int64_t i) {
           const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
-          const std::uint8_t* wa = word_counts_.data() + static_cast<std::size_t>(i) * w;
-          const std::uint8_t* ba = byte_counts_.data() + static_cast<std::size_t>(i) * w * 8;
-          count_bounds_all_shifts(wa, qwc2.data(), iw, wps, sectors, lbw.data());
-          if (weighted) {
-            // Skipped unless some shift's weighted count bound admits the code (whichever shift ŝ is, eq. 4.4 at
-            // ŝ is at least that shift's bound).
-            bool any = false;
-            for (int s = 0; s < sectors && !any; ++s) {
-              const float lw = word_weight_scale_ *
-                               static_cast<float>(weighted_profile_lower_bound(
-                                   wa, qwc2.data() + s * wps, word_min_weights2_.data() + s * wps, iw)) *
-                               (1.0f - 1e-5f);  // margin for float rounding against the exact sum
-              if (!admits(lw, i)) continue;
-              const float lb = byte_weight_scale_ *
-                               static_cast<float>(weighted_profile_lower_bound(
-                                   ba, qbc2.data() + 8 * s * wps, byte_min_weights2_.data() + 8 * s * wps, 8 * iw)) *
-                               (1.0f - 1e-5f);
-              any = admits(lb, i);
-            }
-            if (!any) return;
-          }
-          // Plain: the largest distance that still admits the code into the heap (the heap changes only after
-          // the cascade; plain distances are whole numbers, exact as floats).
-          int lim = std::numeric_limits<int>::max();
-          if (!weighted && std::isfinite(top.worst()))
-            lim = static_cast<int>(top.worst()) - (i < top.worst_slot() ? 0 : 1);
           int best = std::numeric_limits<int>::max(), arg = -1;  // the code's minimum so far and its shift
-          // Shift s can still change the code's (minimum, smallest shift) only when its bound is below the minimum
-          // or equal to it at a smaller shift; for the plain metric it must also be ≤ lim.
-          auto consider = [&](int s) {
-            const int cap = std::min(lim, s < arg ? best : best - 1);
-            if (lbw[static_cast<std::size_t>(s)] > cap) return;
-            if (profile_lower_bound(ba, qbc2.data() + 8 * s * wps, 8 * iw) > cap) return;
-            ++shifts_computed;
-            const int h = hamming_words(a, q2.data() + static_cast<std::ptrdiff_t>(s) * wps, iw);
-            if (h < best || (h == best && s < arg)) {
-              best = h;
-              arg = s;
-            }
+          auto all_shifts = [&] {
+            hamming_all_shifts(a, q2.data(), layout_, d.data());
+            arg = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
+            best = d[static_cast<std::size_t>(arg)];
+            shifts_computed += sectors;
           };
-          const int s0 = static_cast<int>(std::min_element(lbw.begin(), lbw.end()) - lbw.begin());
-          consider(s0);
-          for (int s = 0; s < sectors; ++s)
-            if (s != s0) consider(s);
-          if (arg < 0) return;  // plain: no shift admits the code
-          ++computed;
+          // The largest plain distance that still admits the code into the heap (the heap changes only after
+          // scoring; plain distances are whole numbers, exact as floats); none while the heap is not full.
           const float worst = top.worst();
+          const int lim = std::isfinite(worst) ? static_cast<int>(worst) - (i < top.worst_slot() ? 0 : 1)
+                                               : std::numeric_limits<int>::max();
+          if (weighted || lim == std::numeric_limits<int>::max()) {
+            all_shifts();
+          } else {
+            const std::uint8_t* ba = byte_counts_.data() + static_cast<std::size_t>(i) * w * 8;
+            count_bounds_all_shifts(word_counts_.data() + static_cast<std::size_t>(i) * w, qwc2.data(), iw, wps,
+                                    sectors, lbw.data());
+            const int s0 = static_cast<int>(std::min_element(lbw.begin(), lbw.end()) - lbw.begin());
+            const int lb0 = lbw[static_cast<std::size_t>(s0)];
+            if (lb0 > lim) return;  // no shift admits the code
+            if (lb0 < kLadderRatio * lim) {
+              // Word bounds far below the cutoff (random-like codes): the ladder would reject few shifts and cost
+              // more than the Φ-shift kernel (measured 1.8× slower on random codes).
+              all_shifts();
+            } else {
+              // Shift s can still change the code's (minimum, smallest shift) only when its bound is below the
+              // minimum or equal to it at a smaller shift, and it must be ≤ lim. The smallest word bound first.
+              auto consider = [&](int s) {
+                const int cap = std::min(lim, s < arg ? best : best - 1);
+                if (lbw[static_cast<std::size_t>(s)] > cap) return;
+                if (profile_lower_bound(ba, qbc2.data() + 8 * s * wps, 8 * iw) > cap) return;
+                ++shifts_computed;
+                const int h = hamming_words(a, q2.data() + static_cast<std::ptrdiff_t>(s) * wps, iw);
+                if (h < best || (h == best && s < arg)) {
+                  best = h;
+                  arg = s;
+                }
+              };
+              consider(s0);
+              for (int s = 0; s < sectors; ++s)
+                if (s != s0) consider(s);
+              if (arg < 0) return;  // no shift admits the code
+            }
+          }
+          ++computed;
           const float dist = weighted ? bounded_weighted_hamming_at_shift(a, query.data(), layout_, arg,
                                                                           weights_.data(), worst)
                                       : static_cast<float>(best);

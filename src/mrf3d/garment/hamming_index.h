@@ -104,10 +104,6 @@ class HammingIndex {
   float weight_bound_scale_ = 0;                     // the weight of one quantisation step
   std::vector<std::uint8_t> word_counts_;            // ntotal × words: popcount per word (per-shift bound)
   std::vector<std::uint8_t> byte_counts_;            // ntotal × 8·words: popcount per byte (tighter per-shift bound)
-  // Per query word / byte (the query's frame), the smallest weight of its real bits, quantised down to 7 bits, the
-  // array written twice (a shift reads a window, as the doubled query does); and each one's quantisation step.
-  std::vector<std::uint8_t> word_min_weights2_, byte_min_weights2_;
-  float word_weight_scale_ = 0, byte_weight_scale_ = 0;
   bool pruning_ = true;                              // skip codes whose profile bound reaches the k-th best
 
   bool profiles_usable() const noexcept;    // Φ ≤ 255 (counts fit a byte)
