@@ -208,7 +208,7 @@ int run_garment_bench(const GarmentBenchOptions& o) {
                              {"metric", m == HammingMetric::plain ? "plain" : "weighted"},
                              {"pruning", prune},
                              {"exact_fraction", f.exact_fraction},
-                         {"exact_shift_fraction", f.shift_fraction},
+                             {"exact_shift_fraction", f.shift_fraction},
                              {"exact_shift_fraction", f.shift_fraction},
                              {"codes_per_s", f.codes_per_s},
                              {"code_shifts_per_s", f.code_shifts_per_s},

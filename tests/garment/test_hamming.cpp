@@ -56,8 +56,11 @@ TEST(GarmentHamming, SectorShiftedCopyHasDistanceZero) {
 }
 
 TEST(GarmentHamming, KernelMatchesBitByBitReference) {
-  // The default layout (4 words per sector) and one with padding and an odd word count (3 × 5 × 7).
-  for (const GarmentCodeLayout l : {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}, GarmentCodeLayout{16, 9, 5}}) {
+  // The default layout (4 words per sector), one with padding and an odd word count (3 × 5 × 7), and two that take
+  // the AVX2 kernel's other paths: sectors not a multiple of 4 (16 × 32 × 6) and more than 31 vectors per code,
+  // where its byte counters are flushed (64 × 32 × 5).
+  for (const GarmentCodeLayout l : {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}, GarmentCodeLayout{16, 9, 5},
+                                    GarmentCodeLayout{16, 32, 6}, GarmentCodeLayout{64, 32, 5}}) {
     Rng rng(2);
     for (int trial = 0; trial < 5; ++trial) {
       const GarmentCode a = random_code(l, rng), b = random_code(l, rng, 0.3);
@@ -281,6 +284,131 @@ TEST(GarmentHamming, ProfileBoundNeverExceedsAnyShift) {
     sector_count_profile(codes[0].data(), l, pa.data());
     sector_count_profile(rotate_sectors(codes[0], l, 3).data(), l, pb.data());
     EXPECT_EQ(pa, pb);
+  }
+}
+
+TEST(GarmentHamming, CountBoundsNeverExceedTheShiftDistance) {
+  for (const GarmentCodeLayout l : {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}, GarmentCodeLayout{16, 32, 6}}) {
+    Rng rng(21);
+    std::vector<GarmentCode> codes = star_codes(l, 5, rng);
+    for (int i = 0; i < 4; ++i) codes.push_back(random_code(l, rng, 0.2 + 0.2 * i));
+    const int w = l.words(), wps = l.words_per_sector();
+    std::vector<std::uint8_t> wa(static_cast<std::size_t>(w)), ba(8 * wa.size()), wb2(2 * wa.size()),
+        bb2(8 * wb2.size());
+    std::vector<int> all(static_cast<std::size_t>(l.sectors));
+    for (std::size_t i = 0; i < codes.size(); ++i)
+      for (std::size_t j = 0; j < codes.size(); ++j) {
+        const GarmentCode b2 = double_code(codes[j]);
+        word_popcounts(codes[i].data(), w, wa.data());
+        byte_popcounts(codes[i].data(), w, ba.data());
+        word_popcounts(b2.data(), 2 * w, wb2.data());
+        byte_popcounts(b2.data(), 2 * w, bb2.data());
+        count_bounds_all_shifts(wa.data(), wb2.data(), w, wps, l.sectors, all.data());
+        for (int s = 0; s < l.sectors; ++s) {
+          const int ref = reference_distance(codes[i], codes[j], l, s);
+          const int word_bound = profile_lower_bound(wa.data(), wb2.data() + s * wps, w);
+          const int byte_bound = profile_lower_bound(ba.data(), bb2.data() + 8 * s * wps, 8 * w);
+          EXPECT_EQ(all[static_cast<std::size_t>(s)], word_bound) << "shift " << s;
+          EXPECT_LE(word_bound, byte_bound);  // a word's count difference is at most the sum of its bytes'
+          EXPECT_LE(byte_bound, ref) << i << " vs " << j << " shift " << s;
+          EXPECT_EQ(hamming_words(codes[i].data(), b2.data() + s * wps, w), ref);
+        }
+      }
+    // Per-byte counts of a hand-made word.
+    GarmentCode c(static_cast<std::size_t>(w), 0);
+    c[0] = 0xff00000000000f01ull;
+    byte_popcounts(c.data(), w, ba.data());
+    word_popcounts(c.data(), w, wa.data());
+    EXPECT_EQ(ba[0], 1);
+    EXPECT_EQ(ba[1], 4);
+    EXPECT_EQ(ba[7], 8);
+    EXPECT_EQ(wa[0], 13);
+  }
+}
+
+// Near-duplicate poses (the real databases: one grasp point under several materials) give codes whose profile
+// bounds are all close; the per-shift ladder must still return the full scan's results.
+TEST(HammingIndex, PrunedSearchEqualsFullScanWithNearDuplicates) {
+  for (const GarmentCodeLayout l : {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}}) {
+    Rng rng(31);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    HammingIndex index(l);
+    std::vector<GarmentCode> db;
+    std::vector<std::pair<std::vector<float>, float>> bodies;  // profile, wobble
+    for (int body = 0; body < 40; ++body) {
+      std::vector<float> profile(static_cast<std::size_t>(l.layers));
+      for (float& r : profile) r = 2.0f + u(rng) * static_cast<float>(l.rings - 2);
+      const float wobble = 0.2f + 0.2f * u(rng);
+      bodies.emplace_back(profile, wobble);
+      // Variants: the same body with its wobble turned by a fraction of a sector (nearly the same profile, so the
+      // profile bound cannot tell them apart) and a few flipped cells; the first variant twice (ties).
+      for (int variant = 0; variant < 5; ++variant) {
+        GarmentCode c = star_code(l, profile, wobble, 6.2831853f * u(rng));
+        if (variant == 4) c = db[db.size() - 4];
+        for (int f = 0; f < variant; ++f) {
+          const int s = static_cast<int>(rng() % static_cast<std::uint64_t>(l.sectors));
+          const int layer = static_cast<int>(rng() % static_cast<std::uint64_t>(l.layers));
+          const int ring = static_cast<int>(rng() % static_cast<std::uint64_t>(l.rings));
+          c[l.word(layer, ring, s)] ^= std::uint64_t{1} << l.bit(layer, ring);
+        }
+        const std::int64_t id = static_cast<std::int64_t>(db.size());
+        index.add(c, std::span(&id, 1));
+        db.push_back(std::move(c));
+      }
+    }
+    for (int i = 0; i < 10; ++i) {  // random codes: the Φ-shift kernel path of the ladder
+      const std::int64_t id = 900 + i;
+      index.add(random_code(l, rng), std::span(&id, 1));
+    }
+    std::vector<std::uint64_t> queries;
+    for (int q = 0; q < 16; ++q) {  // another variant of a database body (not in the database), turned
+      const auto& [profile, wobble] = bodies[static_cast<std::size_t>(q * 2)];
+      GarmentCode c = rotate_sectors(star_code(l, profile, wobble, 6.2831853f * u(rng)), l, 3 * q);
+      for (int f = 0; f < q; ++f) c[static_cast<std::size_t>(rng() % c.size())] ^= std::uint64_t{1} << (rng() % 8);
+      queries.insert(queries.end(), c.begin(), c.end());
+    }
+    const GarmentCode r = random_code(l, rng);
+    queries.insert(queries.end(), r.begin(), r.end());
+    const std::size_t nq = queries.size() / static_cast<std::size_t>(l.words());
+    // Tied weights, then weights per bit (untied: every sector its own).
+    std::uniform_real_distribution<float> uw(0.1f, 2.0f);
+    for (const bool tied : {true, false}) {
+      std::vector<float> weights(static_cast<std::size_t>(l.words()) * 64, 0.0f);
+      for (int j = 0; j < l.bits_per_sector(); ++j) {
+        const float v = uw(rng);
+        for (int s = 0; s < l.sectors; ++s)
+          weights[static_cast<std::size_t>(s * l.words_per_sector() * 64 + j)] = tied ? v : uw(rng);
+      }
+      index.set_weights(weights);
+      for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
+        for (const int k : {1, 5}) {
+          std::vector<float> d0(nq * k), d1(nq * k);
+          std::vector<std::int64_t> l0(nq * k), l1(nq * k);
+          std::vector<int> s0(nq * k), s1(nq * k);
+          HammingSearchStats full, pruned;
+          index.set_pruning(false);
+          index.search(queries, k, d0, l0, m, s0, &full);
+          index.set_pruning(true);
+          index.search(queries, k, d1, l1, m, s1, &pruned);
+          const std::string what = std::string(m == HammingMetric::plain ? "plain" : "weighted") +
+                                   " k=" + std::to_string(k) + " layers=" + std::to_string(l.layers);
+          EXPECT_EQ(d0, d1) << what;
+          EXPECT_EQ(l0, l1) << what;
+          EXPECT_EQ(s0, s1) << what;
+          EXPECT_EQ(full.shifts, full.scanned * l.sectors) << what;
+          EXPECT_LE(pruned.shifts, pruned.exact * l.sectors) << what;
+        }
+      // Coverage: on the garment-like queries (not the random one, whose candidates all take the Φ-shift kernel)
+      // the plain search's ladder ran, skipping shifts of the codes it scored, so the equalities above test it.
+      const std::size_t nstar = nq - 1;
+      std::vector<float> d(nstar);
+      std::vector<std::int64_t> lab(nstar);
+      HammingSearchStats st;
+      index.search(std::span(queries).subspan(0, nstar * static_cast<std::size_t>(l.words())), 1, d, lab,
+                   HammingMetric::plain, {}, &st);
+      EXPECT_GT(st.exact, static_cast<std::int64_t>(nstar));  // more than the seeds (an empty heap: all shifts)
+      EXPECT_LT(st.shifts, st.exact * l.sectors) << "layers=" << l.layers;
+    }
   }
 }
 

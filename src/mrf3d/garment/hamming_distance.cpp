@@ -196,10 +196,10 @@ __attribute__((target("avx2,popcnt"))) void shifts_avx2(const std::uint64_t* a, 
     shifts_popcnt(a, b2, words, wps, sectors, out);
     return;
   }
-  const __m256i table = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2,
-                                         2, 3, 2, 3, 3, 4);
+  const __m256i table =
+      _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4);
   const __m256i low = _mm256_set1_epi8(0x0f), zero = _mm256_setzero_si256();
-#define MRF3D_NIBBLE_COUNT(x)                                               \
+#define MRF3D_NIBBLE_COUNT(x)                                             \
   _mm256_add_epi8(_mm256_shuffle_epi8(table, _mm256_and_si256((x), low)), \
                   _mm256_shuffle_epi8(table, _mm256_and_si256(_mm256_srli_epi16((x), 4), low)))
   // Four shifts per pass share the loads of a; byte counters take ≤ 8 per vector, so flush every 31 vectors.
@@ -211,13 +211,14 @@ __attribute__((target("avx2,popcnt"))) void shifts_avx2(const std::uint64_t* a, 
     int pending = 0;
     for (int w = 0; w < words; w += 4) {
       const __m256i x = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + w));
-      c0 = _mm256_add_epi8(c0, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + w)))));
+      c0 = _mm256_add_epi8(
+          c0, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + w)))));
       c1 = _mm256_add_epi8(
           c1, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + o + w)))));
-      c2 = _mm256_add_epi8(
-          c2, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 2 * o + w)))));
-      c3 = _mm256_add_epi8(
-          c3, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 3 * o + w)))));
+      c2 = _mm256_add_epi8(c2, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(
+                                   x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 2 * o + w)))));
+      c3 = _mm256_add_epi8(c3, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(
+                                   x, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + 3 * o + w)))));
       if (++pending == 31 || w + 4 >= words) {
         t0 = _mm256_add_epi64(t0, _mm256_sad_epu8(c0, zero));
         t1 = _mm256_add_epi64(t1, _mm256_sad_epu8(c1, zero));
@@ -237,8 +238,9 @@ __attribute__((target("avx2,popcnt"))) void shifts_avx2(const std::uint64_t* a, 
     __m256i t = zero, c = zero;
     int pending = 0;
     for (int w = 0; w < words; w += 4) {
-      c = _mm256_add_epi8(c, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + w)),
-                                                    _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + w)))));
+      c = _mm256_add_epi8(
+          c, MRF3D_NIBBLE_COUNT(_mm256_xor_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + w)),
+                                                 _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + w)))));
       if (++pending == 31 || w + 4 >= words) {
         t = _mm256_add_epi64(t, _mm256_sad_epu8(c, zero));
         c = zero;
@@ -272,8 +274,8 @@ __attribute__((target("popcnt"))) void word_popcounts_popcnt(const std::uint64_t
 
 // Nibble lookup (VPSHUFB): the popcount of every byte.
 __attribute__((target("avx2"))) void byte_popcounts_avx2(const std::uint64_t* code, int words, std::uint8_t* out) {
-  const __m256i table = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2,
-                                         2, 3, 2, 3, 3, 4);
+  const __m256i table =
+      _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4);
   const __m256i low = _mm256_set1_epi8(0x0f);
   int w = 0;
   for (; w + 4 <= words; w += 4) {
@@ -293,8 +295,9 @@ __attribute__((target("avx2"))) void count_bounds_avx2(const std::uint8_t* ca, c
     const __m256i a1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ca + 32));
     for (int s = 0; s < shifts; ++s) {
       const std::uint8_t* q = cq2 + static_cast<std::ptrdiff_t>(s) * stride;
-      out[s] = lane_sum_avx2(_mm256_add_epi64(_mm256_sad_epu8(a0, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q))),
-                                      _mm256_sad_epu8(a1, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + 32)))));
+      out[s] = lane_sum_avx2(
+          _mm256_add_epi64(_mm256_sad_epu8(a0, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q))),
+                           _mm256_sad_epu8(a1, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + 32)))));
     }
     return;
   }
@@ -411,7 +414,7 @@ struct Dispatch {
     if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vpopcntdq")) {
       kernel = shifts_avx512;
       name = "avx512-vpopcntdq";
-    } else if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt") && !std::getenv("MRF3D_POPCNT")) {
+    } else if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt")) {
       kernel = shifts_avx2;
       name = "avx2-pshufb";
     } else if (__builtin_cpu_supports("popcnt")) {
@@ -480,8 +483,7 @@ void byte_popcounts(const std::uint64_t* code, int words, std::uint8_t* out) {
   dispatch().byte_popcounts(code, words, out);
 }
 
-void count_bounds_all_shifts(const std::uint8_t* ca, const std::uint8_t* cq2, int n, int stride, int shifts,
-                             int* out) {
+void count_bounds_all_shifts(const std::uint8_t* ca, const std::uint8_t* cq2, int n, int stride, int shifts, int* out) {
   dispatch().count_bounds(ca, cq2, n, stride, shifts, out);
 }
 

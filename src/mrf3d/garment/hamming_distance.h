@@ -73,7 +73,7 @@ void byte_popcounts(const std::uint64_t* code, int words, std::uint8_t* out);
 // out[s] = profile_lower_bound(ca, cq2 + s·stride, n) for s = 0 … shifts−1 (one call for a code's every shift).
 void count_bounds_all_shifts(const std::uint8_t* ca, const std::uint8_t* cq2, int n, int stride, int shifts, int* out);
 
-// Which kernel hamming_all_shifts uses on this CPU: "avx512-vpopcntdq", "popcnt" or "portable".
+// Which kernel hamming_all_shifts uses on this CPU: "avx512-vpopcntdq", "avx2-pshufb", "popcnt" or "portable".
 const char* hamming_kernel_name();
 
 }  // namespace mrf3d

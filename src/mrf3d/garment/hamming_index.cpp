@@ -18,8 +18,8 @@ namespace mrf3d {
 
 namespace {
 
-// The plain search's shift ladder runs when a code's smallest word bound is at least this share of the cutoff
-// (measured on real shorts codes: 0.5 ≈ 0.3 < 0.7 < 0.8 < 0.9 in time; lower sends random codes to the ladder).
+// The plain search's shift ladder runs when the byte bound of a code's most promising shift is at least this share
+// of the cutoff; below it (random-like codes, bounds far under the cutoff) the Φ-shift kernel is cheaper.
 constexpr double kLadderRatio = 0.5;
 
 struct Hit {
@@ -198,17 +198,19 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
             const int s0 = static_cast<int>(std::min_element(lbw.begin(), lbw.end()) - lbw.begin());
             const int lb0 = lbw[static_cast<std::size_t>(s0)];
             if (lb0 > lim) return;  // no shift admits the code
-            if (lb0 < kLadderRatio * lim) {
-              // Word bounds far below the cutoff (random-like codes): the ladder would reject few shifts and cost
+            const int bb0 = profile_lower_bound(ba, qbc2.data() + 8 * s0 * wps, 8 * iw);
+            if (bb0 < kLadderRatio * lim) {
+              // Bounds far below the cutoff (random-like codes): the ladder would reject few shifts and cost
               // more than the Φ-shift kernel (measured 1.8× slower on random codes).
               all_shifts();
             } else {
               // Shift s can still change the code's (minimum, smallest shift) only when its bound is below the
               // minimum or equal to it at a smaller shift, and it must be ≤ lim. The smallest word bound first.
-              auto consider = [&](int s) {
+              auto consider = [&](int s, int byte_bound) {
                 const int cap = std::min(lim, s < arg ? best : best - 1);
                 if (lbw[static_cast<std::size_t>(s)] > cap) return;
-                if (profile_lower_bound(ba, qbc2.data() + 8 * s * wps, 8 * iw) > cap) return;
+                if (byte_bound < 0) byte_bound = profile_lower_bound(ba, qbc2.data() + 8 * s * wps, 8 * iw);
+                if (byte_bound > cap) return;
                 ++shifts_computed;
                 const int h = hamming_words(a, q2.data() + static_cast<std::ptrdiff_t>(s) * wps, iw);
                 if (h < best || (h == best && s < arg)) {
@@ -216,16 +218,24 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
                   arg = s;
                 }
               };
-              consider(s0);
-              for (int s = 0; s < sectors; ++s)
-                if (s != s0) consider(s);
+              consider(s0, bb0);
+              // The other shifts whose word bound can pass (≤ min(lim, best): a superset of those consider
+              // takes), gathered without a branch per shift.
+              const int cap = std::min(lim, best);
+              int* const passing = d.data();
+              int np = 0;
+              for (int s = 0; s < sectors; ++s) {
+                passing[np] = s;
+                np += (lbw[static_cast<std::size_t>(s)] <= cap) & (s != s0);
+              }
+              for (int j = 0; j < np; ++j) consider(passing[j], -1);
               if (arg < 0) return;  // no shift admits the code
             }
           }
           ++computed;
-          const float dist = weighted ? bounded_weighted_hamming_at_shift(a, query.data(), layout_, arg,
-                                                                          weights_.data(), worst)
-                                      : static_cast<float>(best);
+          const float dist =
+              weighted ? bounded_weighted_hamming_at_shift(a, query.data(), layout_, arg, weights_.data(), worst)
+                       : static_cast<float>(best);
           if (dist <= worst) top.push(Hit{dist, i, arg});
         };
         // Bounds of the whole block first; the k codes with the smallest bounds are scored first (a tight k-th best
