@@ -3,8 +3,8 @@
 //   eq. 4.3  D(a, b) = min_s ‖R_s a ⊕ b‖₁ over the Φ sector shifts s, where R_s a = rotate_sectors(a, s);
 //   eq. 4.4  D_w(a, b) = wᵀ(R_ŝ a ⊕ b) with ŝ the shift that minimises eq. 4.3 (ties: the smallest s).
 // With the sector-major layout of garment_code.h a shift is a word offset: each shift costs words() XORs and
-// popcounts (AVX-512 VPOPCNTQ where the CPU has it, else the POPCNT instruction; chosen at run time). The weighted
-// sum and the profile bounds have AVX-512 and AVX2 kernels.
+// popcounts (AVX-512 VPOPCNTQ where the CPU has it, else an AVX2 nibble lookup, else the POPCNT instruction; chosen
+// at run time). The weighted sum and the profile bounds have AVX-512 and AVX2 kernels.
 // `a` is the code that is turned (a database entry); `b` stays fixed (the query), so weights are in b's frame.
 #include <cstdint>
 #include <span>

@@ -21,6 +21,9 @@ namespace {
 // The plain search's shift ladder runs when the byte bound of a code's most promising shift is at least this share
 // of the cutoff; below it (random-like codes, bounds far under the cutoff) the Φ-shift kernel is cheaper.
 constexpr double kLadderRatio = 0.5;
+// The same test first on the profile bound (already at hand), before any per-shift bound is computed: random codes
+// then lose ~5 % to pruning instead of ~25 % (measured, 5 000 random codes).
+constexpr float kProfileRatio = 0.5f;
 
 struct Hit {
   float distance;     // plain or weighted
@@ -175,6 +178,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         // weighted sum stops once it cannot reach the k-th best. (An early-abandoning Φ-shift scan was measured no
         // faster on real codes and slower on far ones.)
         std::vector<int> lbw(static_cast<std::size_t>(sectors)), d(static_cast<std::size_t>(sectors));
+        std::vector<float> bound(static_cast<std::size_t>(end - first));  // profile bounds, filled below
         auto score = [&](std::int64_t i) {
           const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
           int best = std::numeric_limits<int>::max(), arg = -1;  // the code's minimum so far and its shift
@@ -189,7 +193,8 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
           const float worst = top.worst();
           const int lim = std::isfinite(worst) ? static_cast<int>(worst) - (i < top.worst_slot() ? 0 : 1)
                                                : std::numeric_limits<int>::max();
-          if (weighted || lim == std::numeric_limits<int>::max()) {
+          if (weighted || lim == std::numeric_limits<int>::max() ||
+              bound[static_cast<std::size_t>(i - first)] < kProfileRatio * static_cast<float>(lim)) {
             all_shifts();
           } else {
             const std::uint8_t* ba = byte_counts_.data() + static_cast<std::size_t>(i) * w * 8;
@@ -243,7 +248,6 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         // best cannot enter the heap, and at equality only an earlier slot could. (Scoring the rest in ascending
         // bound order was measured slower: on real shorts codes it scored 28 % of the codes instead of 21 %, and the
         // sort cost more than it saved on garment-like and random databases.)
-        std::vector<float> bound(static_cast<std::size_t>(end - first));
         for (std::int64_t i = first; i < end; ++i) {
           const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(np);
           bound[static_cast<std::size_t>(i - first)] =

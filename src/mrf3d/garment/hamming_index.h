@@ -13,18 +13,21 @@
 // (weighted: with the smallest weight of each cell column), so a code whose bound already reaches the k-th best
 // distance found so far is skipped without the Φ-shift scan. Each block's bounds are computed first and its k
 // smallest-bound codes scored first, so the k-th best distance is tight early; every other code whose bound still
-// admits it is then scored in slot order. Scoring a code is a cascade per shift (a count ladder): the bound from
-// per-word popcounts at every shift (64 bytes per shift, word_popcounts), then for a shift that bound admits the one
-// from per-byte popcounts (byte_popcounts), then the exact distance of that shift (hamming_words). The shift with
-// the smallest word bound goes first, so the code's own minimum is tight early; a shift is skipped when its bound
-// exceeds the code's minimum so far (it cannot be ŝ) or, for the plain metric, the k-th best (the code could not
-// enter). The weighted metric needs the exact ŝ, so its shifts are only skipped against the code's own minimum; a
-// code is skipped when no shift's weighted count bound admits it; a scored code's weighted sum stops once it
-// exceeds the k-th best (bounded_weighted_hamming_at_shift). The results are those of the full scan (tested); only
-// the work changes, and how much depends on the data (near nothing on random codes, most of the database on
-// garment codes). Profiles and counts are derived: not stored in the file. (A pivot / triangle-inequality bound
-// was evaluated on real shorts codes and dropped: nearest-neighbour distances are ~450 bits against a median of
-// ~800 between codes, so |d(q,p) − d(p,x)| prunes almost nothing the profile bound leaves.)
+// admits it is then scored in slot order. Plain metric, once the heap is full: a candidate goes through a per-shift
+// ladder — the bounds of every shift from per-word popcounts (word_popcounts, 64 bytes a shift), then for a shift
+// they admit the bound from per-byte popcounts (byte_popcounts), then that shift's exact distance (hamming_words);
+// the shift with the smallest word bound first, so the code's own minimum is tight early. A shift is skipped when a
+// bound exceeds the k-th best (the code could not enter) or the code's minimum so far (it cannot be ŝ; at equality
+// only a smaller shift can). When the profile bound, or the byte bound of that first shift, is below half the cutoff
+// (random-like codes), the ladder would reject little and the Φ-shift kernel is used instead. Weighted metric: ŝ must
+// be exact whatever the cutoff, so a candidate gets the Φ-shift kernel, and its weighted sum stops once it exceeds the
+// k-th best (bounded_weighted_hamming_at_shift). The results are those of the full scan (tested); only the work
+// changes, and how much depends on the data (near nothing on random codes, most of the database on garment codes).
+// Profiles and popcounts are derived: not stored in the file (about 1.6 × the codes' memory together). Evaluated on
+// real shorts codes and dropped: a pivot (triangle-inequality) bound — nearest-neighbour distances are ~450 bits
+// against a median of ~800 between codes, so |d(q,p) − d(p,x)| leaves 45 of the profile bound's 53 candidates even with
+// 32 pivots; and per-shift weighted count bounds (per-word / per-byte smallest weight), which pruned no code the
+// weighted profile bound kept.
 //
 // File format "mrf3d.hamming-index" version 1 (util/binary_file.h container, CRC-32): layout (3 × i32), ntotal
 // (u64), codes (u64 array), ids (i64 array), weights (f32 array, empty = none), metadata (string).
