@@ -3,8 +3,8 @@
 //   eq. 4.3  D(a, b) = min_s ‖R_s a ⊕ b‖₁ over the Φ sector shifts s, where R_s a = rotate_sectors(a, s);
 //   eq. 4.4  D_w(a, b) = wᵀ(R_ŝ a ⊕ b) with ŝ the shift that minimises eq. 4.3 (ties: the smallest s).
 // With the sector-major layout of garment_code.h a shift is a word offset: each shift costs words() XORs and
-// popcounts (AVX-512 VPOPCNTQ where the CPU has it, else the POPCNT instruction; chosen at run time). The weighted
-// sum and the profile bounds have AVX-512 and AVX2 kernels.
+// popcounts (AVX-512 VPOPCNTQ where the CPU has it, else an AVX2 nibble lookup, else the POPCNT instruction; chosen
+// at run time). The weighted sum and the profile bounds have AVX-512 and AVX2 kernels.
 // `a` is the code that is turned (a database entry); `b` stays fixed (the query), so weights are in b's frame.
 #include <cstdint>
 #include <span>
@@ -58,7 +58,22 @@ int profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, int n);
 // where the CPU has it.
 int weighted_profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, const std::uint8_t* wq, int n);
 
-// Which kernel hamming_all_shifts uses on this CPU: "avx512-vpopcntdq", "popcnt" or "portable".
+// ‖a ⊕ b‖₁ over `words` words (one shift of hamming_all_shifts: b = b2 + s·words_per_sector()). POPCNT kernel.
+int hamming_words(const std::uint64_t* a, const std::uint64_t* b, int words);
+
+// Per-shift count bounds (cheap filters before a shift's exact distance): out[i] = popcount of word i
+// (word_popcounts, `words` entries) or of byte i (byte_popcounts, 8·words entries) of the code. For any two codes
+// and any chunk, ‖x ⊕ y‖₁ over the chunk ≥ |popcount x − popcount y|, so profile_lower_bound of a's counts against
+// the doubled query's counts at offset s·words_per_sector() (words) or 8·s·words_per_sector() (bytes) bounds
+// ‖R_s a ⊕ b‖₁ below for that shift s; weighted_profile_lower_bound with per-chunk minimum weights bounds eq. 4.4
+// at that shift. Byte counts are the tighter (and 8× dearer) of the two.
+void word_popcounts(const std::uint64_t* code, int words, std::uint8_t* out);
+void byte_popcounts(const std::uint64_t* code, int words, std::uint8_t* out);
+
+// out[s] = profile_lower_bound(ca, cq2 + s·stride, n) for s = 0 … shifts−1 (one call for a code's every shift).
+void count_bounds_all_shifts(const std::uint8_t* ca, const std::uint8_t* cq2, int n, int stride, int shifts, int* out);
+
+// Which kernel hamming_all_shifts uses on this CPU: "avx512-vpopcntdq", "avx2-pshufb", "popcnt" or "portable".
 const char* hamming_kernel_name();
 
 }  // namespace mrf3d

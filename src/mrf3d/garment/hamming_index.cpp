@@ -18,6 +18,13 @@ namespace mrf3d {
 
 namespace {
 
+// The plain search's shift ladder runs when the byte bound of a code's most promising shift is at least this share
+// of the cutoff; below it (random-like codes, bounds far under the cutoff) the Φ-shift kernel is cheaper.
+constexpr double kLadderRatio = 0.5;
+// The same test first on the profile bound (already at hand), before any per-shift bound is computed: random codes
+// then lose ~5 % to pruning instead of ~25 % (measured, 5 000 random codes).
+constexpr float kProfileRatio = 0.5f;
+
 struct Hit {
   float distance;     // plain or weighted
   std::int64_t slot;  // position in the index (insertion order)
@@ -71,6 +78,12 @@ void HammingIndex::append_profiles(std::size_t added) {
   if (!profiles_usable()) return;
   const std::size_t w = static_cast<std::size_t>(words()), p = static_cast<std::size_t>(layout_.bits_per_sector());
   const std::size_t first = ids_.size() - added;
+  word_counts_.resize(ids_.size() * w);
+  byte_counts_.resize(ids_.size() * w * 8);
+  for (std::size_t i = first; i < ids_.size(); ++i) {
+    word_popcounts(codes_.data() + i * w, static_cast<int>(w), word_counts_.data() + i * w);
+    byte_popcounts(codes_.data() + i * w, static_cast<int>(w), byte_counts_.data() + i * w * 8);
+  }
   profiles_.resize(ids_.size() * p);
   for (std::size_t i = first; i < ids_.size(); ++i)
     sector_count_profile(codes_.data() + i * w, layout_, profiles_.data() + i * p);
@@ -128,17 +141,25 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   const bool weighted = metric == HammingMetric::weighted;
   const int np = layout_.bits_per_sector();
   std::vector<std::uint8_t> qp(static_cast<std::size_t>(np));
+  const int wps = layout_.words_per_sector(), iw = static_cast<int>(w);
+  std::vector<std::uint8_t> qwc2(2 * w), qbc2(16 * w);  // the query's word and byte popcounts, written twice
   GarmentCode q2(2 * w);
   std::vector<std::vector<Hit>> partial(static_cast<std::size_t>(blocks));
-  std::atomic<std::int64_t> exact{0};
+  std::atomic<std::int64_t> exact{0}, shifts_done{0};
   for (std::size_t q = 0; q < nq; ++q) {
     const std::span<const std::uint64_t> query = queries.subspan(q * w, w);
     std::copy(query.begin(), query.end(), q2.begin());
     std::copy(query.begin(), query.end(), q2.begin() + static_cast<std::ptrdiff_t>(w));
-    if (prune) sector_count_profile(query.data(), layout_, qp.data());
+    if (prune) {
+      sector_count_profile(query.data(), layout_, qp.data());
+      word_popcounts(query.data(), iw, qwc2.data());
+      std::copy(qwc2.begin(), qwc2.begin() + iw, qwc2.begin() + iw);
+      byte_popcounts(query.data(), iw, qbc2.data());
+      std::copy(qbc2.begin(), qbc2.begin() + 8 * iw, qbc2.begin() + 8 * iw);
+    }
     auto run_block = [&](std::int64_t b) {
       TopK top(k);
-      std::int64_t computed = 0;
+      std::int64_t computed = 0, shifts_computed = 0;
       const std::int64_t first = b * block, end = std::min(n, (b + 1) * block);
       if (!prune) {  // the plain full scan (the reference the pruned search must equal)
         std::vector<int> d(static_cast<std::size_t>(sectors));
@@ -152,26 +173,81 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         }
         computed = end - first;
       } else {
-        // The exact distance of slot i, offered to the heap; the weighted sum stops once it cannot reach the k-th
-        // best. (An early-abandoning Φ-shift scan was measured no faster on real codes and slower on far ones.)
-        std::vector<int> d(static_cast<std::size_t>(sectors));
+        // The exact distance of slot i, offered to the heap. Plain metric: through the per-shift count ladder
+        // (header) when it pays; weighted: the Φ-shift kernel (ŝ must be exact whatever the cutoff), and the
+        // weighted sum stops once it cannot reach the k-th best. (An early-abandoning Φ-shift scan was measured no
+        // faster on real codes and slower on far ones.)
+        std::vector<int> lbw(static_cast<std::size_t>(sectors)), d(static_cast<std::size_t>(sectors));
+        std::vector<float> bound(static_cast<std::size_t>(end - first));  // profile bounds, filled below
         auto score = [&](std::int64_t i) {
-          ++computed;
           const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
-          hamming_all_shifts(a, q2.data(), layout_, d.data());
-          const int s = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
+          int best = std::numeric_limits<int>::max(), arg = -1;  // the code's minimum so far and its shift
+          auto all_shifts = [&] {
+            hamming_all_shifts(a, q2.data(), layout_, d.data());
+            arg = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
+            best = d[static_cast<std::size_t>(arg)];
+            shifts_computed += sectors;
+          };
+          // The largest plain distance that still admits the code into the heap (the heap changes only after
+          // scoring; plain distances are whole numbers, exact as floats); none while the heap is not full.
           const float worst = top.worst();
+          const int lim = std::isfinite(worst) ? static_cast<int>(worst) - (i < top.worst_slot() ? 0 : 1)
+                                               : std::numeric_limits<int>::max();
+          if (weighted || lim == std::numeric_limits<int>::max() ||
+              bound[static_cast<std::size_t>(i - first)] < kProfileRatio * static_cast<float>(lim)) {
+            all_shifts();
+          } else {
+            const std::uint8_t* ba = byte_counts_.data() + static_cast<std::size_t>(i) * w * 8;
+            count_bounds_all_shifts(word_counts_.data() + static_cast<std::size_t>(i) * w, qwc2.data(), iw, wps,
+                                    sectors, lbw.data());
+            const int s0 = static_cast<int>(std::min_element(lbw.begin(), lbw.end()) - lbw.begin());
+            const int lb0 = lbw[static_cast<std::size_t>(s0)];
+            if (lb0 > lim) return;  // no shift admits the code
+            const int bb0 = profile_lower_bound(ba, qbc2.data() + 8 * s0 * wps, 8 * iw);
+            if (bb0 < kLadderRatio * lim) {
+              // Bounds far below the cutoff (random-like codes): the ladder would reject few shifts and cost
+              // more than the Φ-shift kernel (measured 1.8× slower on random codes).
+              all_shifts();
+            } else {
+              // Shift s can still change the code's (minimum, smallest shift) only when its bound is below the
+              // minimum or equal to it at a smaller shift, and it must be ≤ lim. The smallest word bound first.
+              auto consider = [&](int s, int byte_bound) {
+                const int cap = std::min(lim, s < arg ? best : best - 1);
+                if (lbw[static_cast<std::size_t>(s)] > cap) return;
+                if (byte_bound < 0) byte_bound = profile_lower_bound(ba, qbc2.data() + 8 * s * wps, 8 * iw);
+                if (byte_bound > cap) return;
+                ++shifts_computed;
+                const int h = hamming_words(a, q2.data() + static_cast<std::ptrdiff_t>(s) * wps, iw);
+                if (h < best || (h == best && s < arg)) {
+                  best = h;
+                  arg = s;
+                }
+              };
+              consider(s0, bb0);
+              // The other shifts whose word bound can pass (≤ min(lim, best): a superset of those consider
+              // takes), gathered without a branch per shift.
+              const int cap = std::min(lim, best);
+              int* const passing = d.data();
+              int np = 0;
+              for (int s = 0; s < sectors; ++s) {
+                passing[np] = s;
+                np += (lbw[static_cast<std::size_t>(s)] <= cap) & (s != s0);
+              }
+              for (int j = 0; j < np; ++j) consider(passing[j], -1);
+              if (arg < 0) return;  // no shift admits the code
+            }
+          }
+          ++computed;
           const float dist =
-              weighted ? bounded_weighted_hamming_at_shift(a, query.data(), layout_, s, weights_.data(), worst)
-                       : static_cast<float>(d[static_cast<std::size_t>(s)]);
-          if (dist <= worst) top.push(Hit{dist, i, s});
+              weighted ? bounded_weighted_hamming_at_shift(a, query.data(), layout_, arg, weights_.data(), worst)
+                       : static_cast<float>(best);
+          if (dist <= worst) top.push(Hit{dist, i, arg});
         };
         // Bounds of the whole block first; the k codes with the smallest bounds are scored first (a tight k-th best
         // early), then every other code that can still enter, in slot order: a code whose bound exceeds the k-th
         // best cannot enter the heap, and at equality only an earlier slot could. (Scoring the rest in ascending
         // bound order was measured slower: on real shorts codes it scored 28 % of the codes instead of 21 %, and the
         // sort cost more than it saved on garment-like and random databases.)
-        std::vector<float> bound(static_cast<std::size_t>(end - first));
         for (std::int64_t i = first; i < end; ++i) {
           const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(np);
           bound[static_cast<std::size_t>(i - first)] =
@@ -195,12 +271,16 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         const std::size_t nseed = std::min(kk, seeds.size());
         std::partial_sort(seeds.begin(), seeds.begin() + static_cast<std::ptrdiff_t>(nseed), seeds.end(), before);
         seeds.resize(nseed);
-        for (const std::int64_t i : seeds) score(i);
-        std::sort(seeds.begin(), seeds.end());
+        std::vector<char> seeded(bound.size(), 0);
+        for (const std::int64_t i : seeds) {
+          score(i);
+          seeded[static_cast<std::size_t>(i - first)] = 1;
+        }
         for (std::int64_t i = first; i < end; ++i)
-          if (!cannot_enter(i) && !std::binary_search(seeds.begin(), seeds.end(), i)) score(i);
+          if (!seeded[static_cast<std::size_t>(i - first)] && !cannot_enter(i)) score(i);
       }
       exact += computed;
+      shifts_done += prune ? shifts_computed : computed * sectors;
       partial[static_cast<std::size_t>(b)] = std::move(top.hits());
     };
     if (blocks == 1)
@@ -226,6 +306,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   if (stats) {
     stats->scanned = static_cast<std::int64_t>(nq) * n;
     stats->exact = exact.load();
+    stats->shifts = shifts_done.load();
   }
 }
 
@@ -233,6 +314,8 @@ void HammingIndex::reset() {
   codes_.clear();
   ids_.clear();
   profiles_.clear();
+  word_counts_.clear();
+  byte_counts_.clear();
 }
 
 void HammingIndex::save(const std::filesystem::path& path) const {

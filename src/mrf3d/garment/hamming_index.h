@@ -13,11 +13,21 @@
 // (weighted: with the smallest weight of each cell column), so a code whose bound already reaches the k-th best
 // distance found so far is skipped without the Φ-shift scan. Each block's bounds are computed first and its k
 // smallest-bound codes scored first, so the k-th best distance is tight early; every other code whose bound still
-// admits it is then scored in slot order; a scored code's weighted sum stops once it exceeds the k-th best
-// (bounded_weighted_hamming_at_shift). The results
-// are those of the full scan (tested); only the work changes, and how much depends on the data (near nothing on
-// random codes, most of the database on garment codes, whose profiles differ). Profiles are derived: not stored
-// in the file.
+// admits it is then scored in slot order. Plain metric, once the heap is full: a candidate goes through a per-shift
+// ladder — the bounds of every shift from per-word popcounts (word_popcounts, 64 bytes a shift), then for a shift
+// they admit the bound from per-byte popcounts (byte_popcounts), then that shift's exact distance (hamming_words);
+// the shift with the smallest word bound first, so the code's own minimum is tight early. A shift is skipped when a
+// bound exceeds the k-th best (the code could not enter) or the code's minimum so far (it cannot be ŝ; at equality
+// only a smaller shift can). When the profile bound, or the byte bound of that first shift, is below half the cutoff
+// (random-like codes), the ladder would reject little and the Φ-shift kernel is used instead. Weighted metric: ŝ must
+// be exact whatever the cutoff, so a candidate gets the Φ-shift kernel, and its weighted sum stops once it exceeds the
+// k-th best (bounded_weighted_hamming_at_shift). The results are those of the full scan (tested); only the work
+// changes, and how much depends on the data (near nothing on random codes, most of the database on garment codes).
+// Profiles and popcounts are derived: not stored in the file (about 1.6 × the codes' memory together). Evaluated on
+// real shorts codes and dropped: a pivot (triangle-inequality) bound — nearest-neighbour distances are ~450 bits
+// against a median of ~800 between codes, so |d(q,p) − d(p,x)| leaves 45 of the profile bound's 53 candidates even with
+// 32 pivots; and per-shift weighted count bounds (per-word / per-byte smallest weight), which pruned no code the
+// weighted profile bound kept.
 //
 // File format "mrf3d.hamming-index" version 1 (util/binary_file.h container, CRC-32): layout (3 × i32), ntotal
 // (u64), codes (u64 array), ids (i64 array), weights (f32 array, empty = none), metadata (string).
@@ -34,7 +44,8 @@ namespace mrf3d {
 // What one search did (for benchmarks).
 struct HammingSearchStats {
   std::int64_t scanned = 0;  // query × stored-code pairs considered
-  std::int64_t exact = 0;    // of which got the full Φ-shift distance (the rest were pruned by their bound)
+  std::int64_t exact = 0;    // of which got an exact distance at one shift or more (the rest were pruned by a bound)
+  std::int64_t shifts = 0;   // single-shift exact distances computed (the full scan: scanned × Φ)
 };
 
 enum class HammingMetric {
@@ -94,6 +105,8 @@ class HammingIndex {
   std::vector<std::uint8_t> profiles_;               // ntotal × bits_per_sector sector counts (empty when Φ > 255)
   std::vector<std::uint8_t> quantised_min_weights_;  // per cell column: min weight over the sectors / scale, ≤ 127
   float weight_bound_scale_ = 0;                     // the weight of one quantisation step
+  std::vector<std::uint8_t> word_counts_;            // ntotal × words: popcount per word (per-shift bound)
+  std::vector<std::uint8_t> byte_counts_;            // ntotal × 8·words: popcount per byte (tighter per-shift bound)
   bool pruning_ = true;                              // skip codes whose profile bound reaches the k-th best
 
   bool profiles_usable() const noexcept;    // Φ ≤ 255 (counts fit a byte)
