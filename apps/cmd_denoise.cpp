@@ -25,7 +25,7 @@ void register_denoise(Registration r) {
   struct Args {
     std::string in, out, prior, method = "exact", index;
     double sigma = 0, lambda_factor = 0;
-    int shortlist = 8, rescore_rank = kDefaultEpllRescoreRank;
+    int shortlist = 8, rescore_rank = kDefaultEpllRescoreRank, zstep_rank = 0;
     bool add_noise = false, no_pairwise = false;
   };
   auto args = std::make_shared<Args>();
@@ -45,6 +45,10 @@ void register_denoise(Registration r) {
                   "indexed-shortlist: flat-tail rescoring with r exact eigen-directions per component (0 = exact; "
                   "default 8)")
       ->check(CLI::Range(0, 100000));
+  sub->add_option("--zstep-rank", args->zstep_rank,
+                  "indexed methods: flat-tail Wiener z-step with r exact eigen-directions per component (0 = full "
+                  "filter; default 0)")
+      ->check(CLI::Range(0, 100000));
   sub->add_option("--lambda-factor", args->lambda_factor,
                   "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")
       ->check(CLI::NonNegativeNumber);
@@ -63,7 +67,8 @@ void register_denoise(Registration r) {
                                                                 .index_path = args->index,
                                                                 .search = {},
                                                                 .shortlist = args->shortlist,
-                                                                .rescore_rank = args->rescore_rank});
+                                                                .rescore_rank = args->rescore_rank,
+                                                                .zstep_rank = args->zstep_rank});
       const ColorImage image = read_restore_input(args->in, prior);
       const std::vector<Eigen::MatrixXf> clean = image_planes(image);
       const int channels = static_cast<int>(clean.size());

@@ -247,6 +247,7 @@ void register_eval_restore(Registration r) {
     EpllIndexSearch search;          // indexed methods
     std::vector<int> shortlists{8};  // indexed-shortlist: m per run; --diagnose: the top-m coverage columns
     std::vector<int> rescore_ranks;  // indexed-shortlist: flat-tail rank r per run (0 = exact; empty = the default)
+    std::vector<int> zstep_ranks;    // indexed methods, denoising: flat-tail Wiener rank per run (empty = the default)
   };
   auto args = std::make_shared<Args>();
   CLI::App& eval = command_group(r.root, "eval", "Measured evaluations on public data");
@@ -288,6 +289,11 @@ void register_eval_restore(Registration r) {
   sub->add_option("--rescore-rank", args->rescore_ranks,
                   "indexed-shortlist: flat-tail rescoring with r exact eigen-directions per component, comma-separated "
                   "for one run each per m (0 = exact rescoring; default 8 for denoising, 0 for deblurring)")
+      ->delimiter(',')
+      ->check(CLI::Range(0, 100000));
+  sub->add_option("--zstep-rank", args->zstep_ranks,
+                  "indexed methods, denoising: flat-tail Wiener z-step with r exact eigen-directions per component, "
+                  "comma-separated for one run each (0 = the full filter; default 0)")
       ->delimiter(',')
       ->check(CLI::Range(0, 100000));
   sub->add_flag("--diagnose", args->diagnose,
@@ -334,27 +340,35 @@ void register_eval_restore(Registration r) {
       const int default_rank = deblur ? 0 : kDefaultEpllRescoreRank;
       if (args->rescore_ranks.empty()) args->rescore_ranks = {default_rank};
       const bool rank_labels = args->rescore_ranks.size() > 1 || args->rescore_ranks[0] != 0;
+      // Indexed methods (denoising) run once per --zstep-rank r, labelled "-z<R>" where a rank other than 0 runs.
+      if (args->zstep_ranks.empty()) args->zstep_ranks = {0};
+      if (deblur && (args->zstep_ranks.size() > 1 || args->zstep_ranks[0] != 0))
+        throw UsageError("--zstep-rank: denoising only");
+      const bool zstep_labels = args->zstep_ranks.size() > 1 || args->zstep_ranks[0] != 0;
       std::vector<std::string> labels;
       for (const std::string& m : args->methods) {
-        const bool per_m = m == "indexed-shortlist";
+        const bool per_m = m == "indexed-shortlist", per_z = m.rfind("indexed", 0) == 0;
         for (std::size_t si = 0; si < (per_m ? args->shortlists.size() : 1); ++si)
-          for (std::size_t ri = 0; ri < (per_m ? args->rescore_ranks.size() : 1); ++ri) {
-            const EpllMethodContext context{.prior = &prior,
-                                            .prior_path = args->prior,
-                                            .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise,
-                                            .index_path = args->index,
-                                            .search = args->search,
-                                            .shortlist = args->shortlists[si],
-                                            .rescore_rank = per_m ? args->rescore_ranks[ri] : 0};
-            std::string label = m;
-            if (per_m && args->shortlists.size() > 1) label += "-m" + std::to_string(args->shortlists[si]);
-            if (per_m && rank_labels) label += "-r" + std::to_string(args->rescore_ranks[ri]);
-            labels.push_back(label);
-            if (deblur)
-              selectors.push_back(make_epll_selector(m, context));
-            else
-              denoisers.push_back(make_epll_denoiser(m, context));
-          }
+          for (std::size_t ri = 0; ri < (per_m ? args->rescore_ranks.size() : 1); ++ri)
+            for (std::size_t zi = 0; zi < (per_z ? args->zstep_ranks.size() : 1); ++zi) {
+              const EpllMethodContext context{.prior = &prior,
+                                              .prior_path = args->prior,
+                                              .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise,
+                                              .index_path = args->index,
+                                              .search = args->search,
+                                              .shortlist = args->shortlists[si],
+                                              .rescore_rank = per_m ? args->rescore_ranks[ri] : 0,
+                                              .zstep_rank = per_z ? args->zstep_ranks[zi] : 0};
+              std::string label = m;
+              if (per_m && args->shortlists.size() > 1) label += "-m" + std::to_string(args->shortlists[si]);
+              if (per_m && rank_labels) label += "-r" + std::to_string(args->rescore_ranks[ri]);
+              if (per_z && zstep_labels) label += "-z" + std::to_string(args->zstep_ranks[zi]);
+              labels.push_back(label);
+              if (deblur)
+                selectors.push_back(make_epll_selector(m, context));
+              else
+                denoisers.push_back(make_epll_denoiser(m, context));
+            }
       }
 
       // Ground truth.

@@ -211,6 +211,60 @@ TEST(EpllZStepByComponent, EqualsTheBlockedZStepWithGivenComponents) {
                Error);
 }
 
+// The flat-tail Wiener bank is the exact Wiener filter Σ̃ (Σ̃ + sI)⁻¹ of the flat-tail covariance of
+// score_epll_component_flat_tail.h (r exact directions, the rest at their mean, the DC null direction kept out), on
+// DC-free patches, in both of its forms (rank-r + identity for 2r < d, one d×d matrix otherwise).
+TEST(EpllZStepByComponent, FlatTailWienerIsTheFlatCovariancesFilter) {
+  const int p = 4, d = p * p, k_count = 3, h = 13, w = 11;
+  const double beta = 30;
+  Rng rng(9);
+  std::normal_distribution<double> n01;
+  const Eigen::MatrixXd centre = Eigen::MatrixXd::Identity(d, d) - Eigen::MatrixXd::Constant(d, d, 1.0 / d);
+  std::vector<Eigen::MatrixXd> covs;
+  for (int k = 0; k < k_count; ++k) {
+    Eigen::MatrixXd a(d, d);
+    for (int i = 0; i < a.size(); ++i) a(i) = n01(rng) * std::exp(-0.25 * (i % d));
+    covs.push_back(centre * a * a.transpose() * centre / d + 1e-4 * Eigen::MatrixXd::Identity(d, d));
+  }
+  const GaussianMixture g = make_gaussian_mixture(Eigen::Vector3d(0.5, 0.3, 0.2), covs, "test");
+  Eigen::MatrixXf x(h, w);
+  for (Eigen::Index i = 0; i < x.size(); ++i) x(i) = static_cast<float>(0.5 + 0.3 * n01(rng));
+  RowMatrixXf patches0;
+  Eigen::VectorXf means;
+  extract_grid_patches(x, p, patches0, means);
+  std::vector<std::int32_t> given(static_cast<std::size_t>(patches0.rows()));
+  for (std::size_t i = 0; i < given.size(); ++i) given[i] = static_cast<std::int32_t>(i % k_count);
+  for (int rank : {1, 5, 12, d - 1}) {
+    const WienerBank bank = prepare_wiener_bank(g, beta, {}, 0.0, rank);
+    Eigen::MatrixXd want = Eigen::MatrixXd::Zero(h, w);
+    for (Eigen::Index i = 0; i < patches0.rows(); ++i) {
+      const int k = given[static_cast<std::size_t>(i)];
+      Eigen::VectorXd flat = g.eigenvalues[k];
+      const int tail = d - 1 - rank;  // the DC direction (index 0) stays exact
+      if (tail > 0) flat.segment(1, tail).setConstant(flat.segment(1, tail).mean());
+      const Eigen::MatrixXd cov = g.eigenvectors[k] * flat.asDiagonal() * g.eigenvectors[k].transpose();
+      // Σ̃ and Σ̃ + sI commute: Σ̃ (Σ̃ + sI)⁻¹ = (Σ̃ + sI)⁻¹ Σ̃.
+      const Eigen::MatrixXd filter = (cov + Eigen::MatrixXd::Identity(d, d) / beta).ldlt().solve(cov);
+      const Eigen::VectorXd z = filter * patches0.row(i).transpose().cast<double>();
+      const Eigen::Index y0 = i % (h - p + 1), x0 = i / (h - p + 1);
+      for (int dx = 0; dx < p; ++dx)
+        for (int dy = 0; dy < p; ++dy) want(y0 + dy, x0 + dx) += z(dx * p + dy) + means(i);
+    }
+    RowMatrixXf patches = patches0;
+    Eigen::MatrixXf got;
+    epll_z_step_by_component(h, w, patches, means, given, bank, got);
+    EXPECT_LT((got.cast<double>() - want).cwiseAbs().maxCoeff(), 1e-4) << "rank " << rank;
+    for (int k = 0; k < k_count; ++k) EXPECT_EQ(bank.full[k].size() > 0, 2 * rank >= d) << "rank " << rank;
+  }
+  // No tail left: the full bank.
+  RowMatrixXf a = patches0, b = patches0;
+  Eigen::MatrixXf sa, sb;
+  epll_z_step_by_component(h, w, a, means, given, prepare_wiener_bank(g, beta, {}, 0.0), sa);
+  epll_z_step_by_component(h, w, b, means, given, prepare_wiener_bank(g, beta, {}, 0.0, d), sb);
+  EXPECT_LT((sa - sb).cwiseAbs().maxCoeff(), 1e-5f);
+  EXPECT_THROW(prepare_wiener_bank(g, beta, {}, 0.0, -1), Error);
+}
+
 // The flat-tail score's defining identity: it is log π_k + log N(c; 0, Σ̃_k + sI) (up to the shared −(d/2) log 2π)
 // for Σ̃_k = U_r diag(λ_r) U_rᵀ + λ̄_k (I − U_r U_rᵀ), λ̄_k the mean of the other eigenvalues, evaluated here
 // directly in double precision. For a prior with a DC null direction (covariances of DC-free data + εI) the DC
@@ -741,5 +795,13 @@ TEST_F(EpllIndexFixture, FlatTailRescoringApproachesExactRescoring) {
   EXPECT_GT(psnr_flat, psnr_exact - 0.3);
   EXPECT_GT(psnr_flat - compute_psnr(clean, noisy), 8.0);
   io.rescore_rank = -1;
+  EXPECT_THROW(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, io), Error);
+  // The flat-tail Wiener z-step (zstep_rank) on top: close to the full filter, still a large gain.
+  io.rescore_rank = 8;
+  io.zstep_rank = 16;
+  const double psnr_zflat = compute_psnr(clean, epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, io));
+  EXPECT_GT(psnr_zflat, psnr_flat - 0.3);
+  EXPECT_GT(psnr_zflat - compute_psnr(clean, noisy), 8.0);
+  io.zstep_rank = -1;
   EXPECT_THROW(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, io), Error);
 }

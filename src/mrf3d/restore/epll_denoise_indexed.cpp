@@ -32,6 +32,8 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
                 std::to_string(gmm.size()));
   if (indexed.rescore_rank < 0)
     throw Error("indexed EPLL: rescore rank must be >= 0, got " + std::to_string(indexed.rescore_rank));
+  if (indexed.zstep_rank < 0)
+    throw Error("indexed EPLL: z-step rank must be >= 0, got " + std::to_string(indexed.zstep_rank));
   if (!noisy.allFinite()) throw Error("EPLL: the image holds NaN or infinity");
   if (options.iterations_per_beta < 1) throw Error("EPLL: iterations_per_beta must be >= 1");
   const int d = gmm.dim(), p = static_cast<int>(std::lround(std::sqrt(double(d))));
@@ -50,6 +52,7 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
   std::vector<std::int32_t> chosen, candidates;
   const int top = indexed.shortlist;
   const bool flat_tail = top > 1 && indexed.rescore_rank > 0 && indexed.rescore_rank < d;
+  const int zstep_rank = indexed.zstep_rank < d ? indexed.zstep_rank : 0;
   std::vector<std::uint8_t> used(static_cast<std::size_t>(gmm.size()));
   for (double factor : options.beta_factors) {
     const double beta = factor / var;
@@ -68,7 +71,7 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
       else if (top > 1)
         scoring = indexed.cache ? indexed.cache->scoring_stage(beta)
                                 : std::make_shared<const EpllStage>(prepare_epll_stage(gmm, beta, false));
-      if (indexed.cache) cached_bank = indexed.cache->wiener_bank(beta, indexed.wiener_tolerance);
+      if (indexed.cache) cached_bank = indexed.cache->wiener_bank(beta, indexed.wiener_tolerance, zstep_rank);
       diag.precompute_seconds += since(t0);
     }
     EpllStage stage;  // β and p for on_z_step; the scoring factors live in `scoring`
@@ -93,7 +96,7 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
       if (!cached_bank) {  // only the components in use
         std::fill(used.begin(), used.end(), 0);
         for (std::int32_t k : chosen) used[static_cast<std::size_t>(k)] = 1;
-        local_bank = prepare_wiener_bank(gmm, beta, used, indexed.wiener_tolerance);
+        local_bank = prepare_wiener_bank(gmm, beta, used, indexed.wiener_tolerance, zstep_rank);
       }
       diag.precompute_seconds += since(t2);
       if (options.on_z_step) options.on_z_step(x, stage, chosen);

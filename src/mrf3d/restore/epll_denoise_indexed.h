@@ -20,6 +20,8 @@ struct IndexedEpllOptions {
                                     // the best kept (rescore_epll_shortlist.h); 1 = the index's top choice alone
   int rescore_rank = 0;             // shortlist > 1: r exact eigen-directions per component in the rescoring, the
                                     // rest flat (score_epll_component_flat_tail.h); 0 (or ≥ d) = exact eq. 5.9
+  int zstep_rank = 0;               // Wiener z-step with r exact eigen-directions per component and the rest flat
+                                    // (prepare_wiener_bank's flat tail); 0 (or ≥ d) = the full filter
   EpllStageCache* cache = nullptr;  // per-β factors shared across calls (built for gmm); nullptr = prepared here
 };
 
@@ -28,7 +30,7 @@ struct IndexedEpllOptions {
 // Outputs: the denoised image; diagnostics (selection_seconds = index search alone; precompute_seconds = Wiener
 // factors).
 // Throws mrf3d::Error as epll_denoise, or if the index is empty or was built for another K / d, or if the shortlist
-// is not in [1, K] or rescore_rank < 0.
+// is not in [1, K] or rescore_rank or zstep_rank < 0.
 Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, const GaussianMixture& gmm,
                                      const EpllComponentIndex& index, const EpllOptions& options = {},
                                      const IndexedEpllOptions& indexed = {}, EpllDiagnostics* diagnostics = nullptr);

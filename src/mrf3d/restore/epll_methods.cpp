@@ -27,6 +27,9 @@ void check_shortlist(const EpllMethodContext& c, int shortlist) {
   if (c.rescore_rank < 0 || c.rescore_rank > c.prior->dim())
     throw UsageError("EPLL rescore rank " + std::to_string(c.rescore_rank) + " is not in 0.." +
                      std::to_string(c.prior->dim()));
+  if (c.zstep_rank < 0 || c.zstep_rank > c.prior->dim())
+    throw UsageError("EPLL z-step rank " + std::to_string(c.zstep_rank) + " is not in 0.." +
+                     std::to_string(c.prior->dim()));
 }
 
 EpllComponentSelector indexed_selector(const EpllMethodContext& c, bool pairwise, int shortlist) {
@@ -64,6 +67,7 @@ EpllDenoiser indexed_denoiser(const EpllMethodContext& c, bool pairwise, int sho
   indexed.search.pairwise = pairwise;
   indexed.shortlist = shortlist;
   indexed.rescore_rank = c.rescore_rank;
+  indexed.zstep_rank = c.zstep_rank;
   const GaussianMixture* prior = c.prior;
   // One cache per denoiser: every image and call of this method reuses the per-β factors.
   auto cache = std::make_shared<EpllStageCache>(*prior);

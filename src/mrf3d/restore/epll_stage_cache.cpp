@@ -29,9 +29,9 @@ std::shared_ptr<const EpllFlatTailStage> EpllStageCache::flat_tail_stage(double 
   });
 }
 
-std::shared_ptr<const WienerBank> EpllStageCache::wiener_bank(double beta, double tolerance) {
-  return find_or_make(mutex_, wiener_, std::tuple{beta, tolerance}, [&] {
-    return std::make_shared<const WienerBank>(prepare_wiener_bank(*gmm_, beta, {}, tolerance));
+std::shared_ptr<const WienerBank> EpllStageCache::wiener_bank(double beta, double tolerance, int flat_tail_rank) {
+  return find_or_make(mutex_, wiener_, std::tuple{beta, tolerance, flat_tail_rank}, [&] {
+    return std::make_shared<const WienerBank>(prepare_wiener_bank(*gmm_, beta, {}, tolerance, flat_tail_rank));
   });
 }
 

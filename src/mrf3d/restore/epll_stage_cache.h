@@ -23,14 +23,14 @@ class EpllStageCache {
 
   std::shared_ptr<const EpllStage> scoring_stage(double beta);
   std::shared_ptr<const EpllFlatTailStage> flat_tail_stage(double beta, int rank);
-  std::shared_ptr<const WienerBank> wiener_bank(double beta, double tolerance);
+  std::shared_ptr<const WienerBank> wiener_bank(double beta, double tolerance, int flat_tail_rank = 0);
 
  private:
   const GaussianMixture* gmm_;
   std::mutex mutex_;
   std::map<double, std::shared_ptr<const EpllStage>> scoring_;
   std::map<std::tuple<double, int>, std::shared_ptr<const EpllFlatTailStage>> flat_tail_;
-  std::map<std::tuple<double, double>, std::shared_ptr<const WienerBank>> wiener_;
+  std::map<std::tuple<double, double, int>, std::shared_ptr<const WienerBank>> wiener_;
 };
 
 }  // namespace mrf3d

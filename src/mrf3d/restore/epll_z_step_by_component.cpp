@@ -47,9 +47,10 @@ void extract_grid_patches(const Eigen::MatrixXf& x, int p, RowMatrixXf& patches,
 }
 
 WienerBank prepare_wiener_bank(const GaussianMixture& gmm, double beta, const std::vector<std::uint8_t>& used,
-                               double tolerance) {
+                               double tolerance, int flat_tail_rank) {
   if (!(beta > 0) || !std::isfinite(beta)) throw Error("Wiener bank: beta must be positive and finite");
   if (!(tolerance >= 0)) throw Error("Wiener bank: tolerance must be >= 0");
+  if (flat_tail_rank < 0) throw Error("Wiener bank: flat-tail rank must be >= 0");
   const int k_count = gmm.size(), d = gmm.dim();
   if (!used.empty() && static_cast<int>(used.size()) != k_count)
     throw Error("Wiener bank: " + std::to_string(used.size()) + " flags for " + std::to_string(k_count) +
@@ -59,7 +60,8 @@ WienerBank prepare_wiener_bank(const GaussianMixture& gmm, double beta, const st
   bank.full.resize(k_count);
   bank.basis.resize(k_count);
   bank.scaled.resize(k_count);
-  const double s = 1.0 / beta;
+  bank.tail_gain.assign(static_cast<std::size_t>(k_count), 0.0f);
+  const double s = 1.0 / beta, inv_sqrt_d = 1.0 / std::sqrt(double(d));
   tbb::parallel_for(0, k_count, [&](int k) {
     if (!used.empty() && !used[static_cast<std::size_t>(k)]) return;
     const Eigen::VectorXd& lam = gmm.eigenvalues[k];  // ascending
@@ -68,6 +70,26 @@ WienerBank prepare_wiener_bank(const GaussianMixture& gmm, double beta, const st
     if (tolerance > 0) {
       r = 0;
       while (r < d && g(d - 1 - r) >= tolerance) ++r;
+    }
+    if (flat_tail_rank > 0 && flat_tail_rank < r) {
+      // The tail as in prepare_epll_flat_tail_stage: directions first .. d − r_h − 1 at their mean eigenvalue.
+      const bool dc_null = d > 1 && std::fabs(gmm.eigenvectors[k].col(0).sum() * inv_sqrt_d) > 0.999;
+      const int first = dc_null ? 1 : 0;
+      const int rh = std::min(flat_tail_rank, d - first), tail = d - first - rh;
+      if (tail > 0) {
+        const double mean = lam.segment(first, tail).mean(), gt = mean / (mean + s);
+        const Eigen::MatrixXf u = gmm.eigenvectors[k].rightCols(rh).cast<float>();
+        const Eigen::VectorXf gh = (g.tail(rh) - gt).matrix().cast<float>();
+        if (2 * rh < d) {
+          bank.basis[k] = u;
+          bank.scaled[k] = gh.asDiagonal() * u.transpose();
+          bank.tail_gain[static_cast<std::size_t>(k)] = static_cast<float>(gt);
+        } else {  // one d×d product is cheaper
+          bank.full[k] = u * gh.asDiagonal() * u.transpose();
+          bank.full[k].diagonal().array() += static_cast<float>(gt);
+        }
+        return;
+      }
     }
     const Eigen::MatrixXf u = gmm.eigenvectors[k].rightCols(r).cast<float>();
     const Eigen::VectorXf gr = g.tail(r).matrix().cast<float>();
@@ -131,6 +153,7 @@ void epll_z_step_by_component(int height, int width, RowMatrixXf& patches, const
           } else {
             mid.noalias() = bank.scaled[kk] * in.leftCols(count);
             out.leftCols(count).noalias() = bank.basis[kk] * mid;
+            if (bank.tail_gain[kk] != 0.0f) out.leftCols(count) += bank.tail_gain[kk] * in.leftCols(count);
           }
           for (int j = 0; j < count; ++j)
             std::memcpy(patches.data() + Eigen::Index{idx[j]} * d, out.col(j).data(), sizeof(float) * d);

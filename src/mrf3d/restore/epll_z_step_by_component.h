@@ -21,17 +21,23 @@ void extract_grid_patches(const Eigen::MatrixXf& x, int p, RowMatrixXf& patches,
 // The Wiener filters Σ_k (Σ_k + sI)⁻¹ = U diag(g) Uᵀ, g = λ/(λ + s), of one β (s = 1/β) for the components in use,
 // each either as one d×d matrix or, where few g are above `tolerance`, as the rank-r product U_r (diag(g_r) U_rᵀ)
 // (cheaper when 2r < d). tolerance = 0 keeps every direction (exact up to float rounding).
+// Flat tail (flat_tail_rank r > 0, the covariance of score_epll_component_flat_tail.h: r exact directions, the rest
+// at their mean eigenvalue λ̄, the DC null direction left out): W̃ = g_τ I + U_r diag(g_r − g_τ) U_rᵀ with
+// g_τ = λ̄/(λ̄ + s), 2·r·d + d per patch instead of d². On DC-free patches W̃ c is the flat covariance's exact
+// Wiener filter. Where fewer than r gains pass `tolerance` the truncated form is kept (cheaper and closer).
 struct WienerBank {
   double beta = 0;                      // β
   std::vector<Eigen::MatrixXf> full;    // per component: d×d matrix, or empty when low-rank / unused
   std::vector<Eigen::MatrixXf> basis;   // per component: d×r U_r (low-rank form), else empty
-  std::vector<Eigen::MatrixXf> scaled;  // per component: r×d diag(g_r) U_rᵀ (low-rank form), else empty
+  std::vector<Eigen::MatrixXf> scaled;  // per component: r×d diag(g_r − g_τ) U_rᵀ (low-rank form), else empty
+  std::vector<float> tail_gain;         // per component: g_τ of the flat tail (0 = none, the truncated form)
 };
 
-// Inputs: prior, β > 0, used[k] != 0 for the components to prepare (size K; empty = all), tolerance ≥ 0.
-// Throws mrf3d::Error on β ≤ 0, a negative tolerance or a size mismatch.
+// Inputs: prior, β > 0, used[k] != 0 for the components to prepare (size K; empty = all), tolerance ≥ 0,
+// flat_tail_rank r ≥ 0 (0 = off; r ≥ the non-null directions = no tail).
+// Throws mrf3d::Error on β ≤ 0, a negative tolerance or rank, or a size mismatch.
 WienerBank prepare_wiener_bank(const GaussianMixture& gmm, double beta, const std::vector<std::uint8_t>& used,
-                               double tolerance);
+                               double tolerance, int flat_tail_rank = 0);
 
 // z-step with given components: z_i = m_i 1 + W_{k_i} c_i for every patch, patch_sum = Σ_i P_iᵀ z_i.
 //
