@@ -9,6 +9,7 @@
 
 #include "cli_common.h"
 #include "mrf3d/util/error.h"
+#include "mrf3d/util/retain_freed_memory.h"
 
 namespace mrf3d::cli {
 
@@ -40,6 +41,7 @@ void print_result(const CommonOptions& common, const nlohmann::json& result) {
 
 int main(int argc, char** argv) {
   using namespace mrf3d::cli;
+  mrf3d::retain_freed_memory();  // no page-fault churn for buffers freed and reallocated per iteration
   spdlog::set_default_logger(spdlog::stderr_color_st("mrf3d"));
   spdlog::set_pattern("mrf3d: %^%l%$: %v");
 

@@ -8,8 +8,10 @@
 #include "bench_fusion.h"
 #include "bench_garment.h"
 #include "bench_restore.h"
+#include "mrf3d/util/retain_freed_memory.h"
 
 int main(int argc, char** argv) {
+  mrf3d::retain_freed_memory();  // as the CLI: buffers freed and reallocated per iteration stay mapped
   CLI::App app{"mrf3d-bench: measured figures for mrf3d (and its peers where available)"};
   app.require_subcommand(1);
 
