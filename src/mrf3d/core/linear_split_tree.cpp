@@ -35,6 +35,13 @@ inline float dot_fixed(const float* a, const float* b, int d) noexcept {
   return (((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))) + tail;
 }
 
+// right if `go_right`, else left, without a branch: the side is a coin flip at most nodes, and a mispredicted
+// branch per level (≈ 15 cycles) stalled the descent and kept several descents from overlapping.
+inline std::int32_t pick_child(bool go_right, std::int32_t left, std::int32_t right) noexcept {
+  const std::int32_t mask = -static_cast<std::int32_t>(go_right);
+  return (right & mask) | (left & ~mask);
+}
+
 std::string at_position(const std::string& where, const std::string& what) {
   return where.empty() ? what : where + ", " + what;
 }
@@ -421,7 +428,7 @@ int LinearSplitTree::leaf_index_unchecked(const float* x) const noexcept {
   while (code >= 0) {
     const auto c = static_cast<std::size_t>(code);
     const float s = dot_fixed(w + c * static_cast<std::size_t>(dim_), x, dim_) + biases_[c];
-    code = s >= 0.0f ? right_[c] : left_[c];
+    code = pick_child(s >= 0.0f, left_[c], right_[c]);
   }
   return -1 - code;
 }
@@ -457,9 +464,33 @@ void check_batch(const LinearSplitTree& t, const Eigen::Ref<const RowMatrixXf>& 
 
 void LinearSplitTree::leaf_indices(const Eigen::Ref<const RowMatrixXf>& X, std::span<std::int32_t> out) const {
   check_batch(*this, X, out.size());
+  // G queries descend together, level by level: their dot products and node loads are independent, so they
+  // overlap instead of each waiting on its own chain (the same arithmetic as leaf_index_unchecked).
+  constexpr int G = 8;
+  const float* w = weights_.data();
+  const auto dim = static_cast<std::size_t>(dim_);
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, X.rows(), 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    for (Eigen::Index i = r.begin(); i < r.end(); ++i)
-      out[static_cast<std::size_t>(i)] = leaf_index_unchecked(X.data() + i * X.outerStride());
+    Eigen::Index i = r.begin();
+    for (; i + G <= r.end(); i += G) {
+      std::int32_t code[G];
+      const float* x[G];
+      for (int g = 0; g < G; ++g) {
+        code[g] = root_;
+        x[g] = X.data() + (i + g) * X.outerStride();
+      }
+      for (bool active = root_ >= 0; active;) {
+        active = false;
+        for (int g = 0; g < G; ++g) {
+          if (code[g] < 0) continue;
+          const auto c = static_cast<std::size_t>(code[g]);
+          const float s = dot_fixed(w + c * dim, x[g], dim_) + biases_[c];
+          code[g] = pick_child(s >= 0.0f, left_[c], right_[c]);
+          active |= code[g] >= 0;
+        }
+      }
+      for (int g = 0; g < G; ++g) out[static_cast<std::size_t>(i + g)] = -1 - code[g];
+    }
+    for (; i < r.end(); ++i) out[static_cast<std::size_t>(i)] = leaf_index_unchecked(X.data() + i * X.outerStride());
   });
 }
 
