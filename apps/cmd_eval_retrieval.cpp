@@ -30,9 +30,15 @@ namespace {
 // more similar), for one query.
 using ScoreFunction = std::function<std::vector<double>(const QueryShape& query, const std::string& source)>;
 
+// Summed over the queries: RtfIndex::search's own split of an rtf method's time.
+struct RtfTimes {
+  double unary = 0, pairwise = 0;
+};
+
 struct EvalMethod {
-  std::string name;     // as on the command line
-  ScoreFunction score;  // the ranking function
+  std::string name;               // as on the command line
+  ScoreFunction score;            // the ranking function
+  std::shared_ptr<RtfTimes> rtf;  // rtf methods: their time split (null for the baselines)
 };
 
 std::vector<double> hits_to_scores(const std::vector<RetrievalHit>& hits, int num_models) {
@@ -48,22 +54,29 @@ std::vector<double> hits_to_scores(const std::vector<RetrievalHit>& hits, int nu
 // <IDX>.<method>, written beside the index by `mrf3d index build --baselines`, and their scores re-ordered to the
 // RTF index's models (matched by category and file name). shape-google scores the query's SISI features (the same
 // ones RTF gets), multiview-depth renders the query mesh / cloud itself (its query time includes that).
-EvalMethod make_method(const std::string& name, const RtfIndex& index, const std::string& index_path,
-                       double rtf_lambda, std::uint64_t seed) {
+EvalMethod make_method(const std::string& name, const RtfIndex& index, const std::string& index_path, double rtf_lambda,
+                       std::uint64_t seed) {
   const int N = index.num_models();
   if (name == "rtf" || name == "rtf-unary") {
     const double lambda = name == "rtf" ? rtf_lambda : 1.0;
-    return {name, [&index, lambda, N](const QueryShape& q, const std::string& source) {
+    auto times = std::make_shared<RtfTimes>();
+    return {name,
+            [&index, lambda, N, times](const QueryShape& q, const std::string& source) {
               return naming_input(source, [&] {
-                return hits_to_scores(index.search(q.features.descriptors, q.features.positions, N, lambda), N);
+                RtfSearchStats stats;
+                auto hits = index.search(q.features.descriptors, q.features.positions, N, lambda, &stats);
+                times->unary += stats.unary_seconds;
+                times->pairwise += stats.pairwise_seconds;
+                return hits_to_scores(hits, N);
               });
-            }};
+            },
+            times};
   }
   if (name == "shape-google" || name == "multiview-depth") {
     const std::string path = index_path + "." + name;
     if (!std::filesystem::exists(path))
-      throw InputError(path, "", "no " + name + " index beside " + index_path +
-                                     " (build it with `mrf3d index build --baselines`)");
+      throw InputError(
+          path, "", "no " + name + " index beside " + index_path + " (build it with `mrf3d index build --baselines`)");
     std::shared_ptr<const ShapeIndex> baseline = read_shape_index(path);
     // Baseline model i → RTF model order[i].
     std::map<std::pair<std::string, std::string>, int> rtf_id;
@@ -120,7 +133,9 @@ void register_eval_retrieval(Registration r) {
   sub->add_option("--index", args->index, "RTF index file (mrf3d index build)")->required();
   sub->add_option("--queries", args->queries, "Query folder: one sub-folder per category of meshes / clouds")
       ->required();
-  sub->add_option("--methods", args->methods, "Comma-separated methods (rtf, rtf-unary, shape-google, multiview-depth; the baselines need `index build --baselines`)");
+  sub->add_option("--methods", args->methods,
+                  "Comma-separated methods (rtf, rtf-unary, shape-google, multiview-depth; the baselines need `index "
+                  "build --baselines`)");
   sub->add_option("--lambda", args->lambda, "λ of the rtf method (default: the index's)")
       ->check(CLI::Range(0.001, 1.0));
   sub->add_option("--out", args->out, "Output folder: results.json, per_query.csv, pr_curves.csv, pr_curves.png")
@@ -194,6 +209,10 @@ void register_eval_retrieval(Registration r) {
                          {"top1_accuracy", static_cast<double>(correct) / Q},
                          {"mean_query_seconds", mean(secs, m)},
                          {"mean_query_cpu_seconds", mean(cpu, m)}});
+        if (methods[m].rtf) {
+          table.back()["mean_unary_seconds"] = methods[m].rtf->unary / static_cast<double>(Q);
+          table.back()["mean_pairwise_seconds"] = methods[m].rtf->pairwise / static_cast<double>(Q);
+        }
       }
       nlohmann::json result{{"index", args->index}, {"queries", Q},
                             {"database_models", N}, {"mean_feature_seconds", mean_feature},

@@ -295,6 +295,62 @@ TEST(LinearSplitTree, BatchRoutingEqualsSingleRouting) {
   }
 }
 
+// Routing a split by its non-zeros only (sparse directions, as the retrieval forests use) reaches exactly the leaf
+// the full projection reaches: a reference router here takes the dense dot product in the documented summation
+// order (8 lanes, a fixed tree, then the tail) over every coordinate, zeros included. Dimensions with and without a
+// tail; dense directions (the fallback) too; the training rows, whose projections sit closest to the thresholds.
+TEST(LinearSplitTree, SparseRoutingEqualsDenseProjection) {
+  auto dense_leaf = [](const LinearSplitTree& t, const float* x) {
+    std::int32_t code = t.root();
+    const int d = t.dim();
+    while (code >= 0) {
+      const float* w = t.split_weights().row(code).data();
+      float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+      int j = 0;
+      for (; j + 8 <= d; j += 8)
+        for (int k = 0; k < 8; ++k) acc[k] += w[j + k] * x[j + k];
+      float tail = 0.0f;
+      for (; j < d; ++j) tail += w[j] * x[j];
+      const float s = ((((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))) + tail) +
+                      t.split_biases()[static_cast<std::size_t>(code)];
+      code = s >= 0.0f ? t.right_children()[static_cast<std::size_t>(code)]
+                       : t.left_children()[static_cast<std::size_t>(code)];
+    }
+    return -1 - code;
+  };
+  struct Case {
+    int dim, nonzeros;
+  };
+  for (const Case c : {Case{128, 8}, Case{21, 3}, Case{21, 0}}) {
+    Rng rng(40 + static_cast<std::uint64_t>(c.dim + c.nonzeros));
+    RowMatrixXf means = RowMatrixXf::NullaryExpr(5, c.dim, [&] { return gaussian_vector(1, rng)[0]; });
+    const Dataset data = gaussian_classes(means, 120, rng);
+    RandomObliqueSplitOptions so;
+    so.nonzeros = c.nonzeros;
+    const RandomObliqueSplitProposer proposer(so);
+    LinearSplitTreeOptions to;
+    to.max_depth = 10;
+    LinearSplitTree tree;
+    tree.train(data.x, data.labels, 5, proposer, to, rng);
+    ASSERT_GT(tree.depth(), 3);
+    if (c.nonzeros > 0) {  // the sparse path is the one exercised: every direction has that few non-zeros
+      for (int s = 0; s < tree.num_splits(); ++s)
+        ASSERT_LE((tree.split_weights().row(s).array() != 0.0f).count(), c.nonzeros);
+    }
+    RowMatrixXf x(2 * data.x.rows(), c.dim);
+    x.topRows(data.x.rows()) = data.x;
+    x.bottomRows(data.x.rows()) =
+        RowMatrixXf::NullaryExpr(data.x.rows(), c.dim, [&] { return gaussian_vector(1, rng)[0]; });
+    std::vector<std::int32_t> batch(static_cast<std::size_t>(x.rows()));
+    tree.leaf_indices(x, batch);
+    for (Eigen::Index i = 0; i < x.rows(); ++i) {
+      const int want = dense_leaf(tree, x.row(i).data());
+      ASSERT_EQ(tree.leaf_index_unchecked(x.row(i).data()), want) << "dim " << c.dim << " row " << i;
+      ASSERT_EQ(batch[static_cast<std::size_t>(i)], want) << "dim " << c.dim << " row " << i;
+    }
+  }
+}
+
 TEST(LinearSplitTree, RejectsMalformedFiles) {
   Rng rng(6);
   RowMatrixXf means = RowMatrixXf::NullaryExpr(3, 4, [&] { return gaussian_vector(1, rng)[0]; });

@@ -413,17 +413,79 @@ void LinearSplitTree::train_unchecked(const Eigen::Ref<const RowMatrixXf>& X, st
   weights_ = Eigen::Map<const RowMatrixXf>(weights.data(), static_cast<Eigen::Index>(biases_.size()), d);
   dim_ = d;
   num_classes_ = num_classes;
+  prepare_routing();
+}
+
+void LinearSplitTree::prepare_routing() {
+  const std::size_t ns = biases_.size(), d = static_cast<std::size_t>(dim_);
+  const std::size_t d8 = d / 8 * 8;
+  route_.resize(ns);
+  route_entries_.clear();
+  const auto lane = [d8](std::size_t j) { return j < d8 ? j % 8 : 8; };  // dot_fixed's accumulator of coordinate j
+  std::vector<RouteEntry> nz;
+  for (std::size_t c = 0; c < ns; ++c) {
+    const float* w = weights_.data() + c * d;
+    nz.clear();
+    for (std::size_t j = 0; j < d; ++j)
+      if (w[j] != 0.0f) nz.push_back({static_cast<std::uint32_t>(j), static_cast<std::uint32_t>(lane(j)), w[j]});
+    RouteNode& node = route_[c];
+    node.bias = biases_[c];
+    node.left = left_[c];
+    node.right = right_[c];
+    // Sparse only where it pays (and stays in int32 offsets); dense directions keep the plain dot product.
+    if (nz.size() * 4 > d ||
+        route_entries_.size() + nz.size() > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
+      node.begin = 0;
+      node.count = -1;
+      continue;
+    }
+    // Lane by lane, each in increasing coordinate order: dot_fixed's summation order with the zero products left
+    // out (adding ±0 to an accumulator that starts at +0 changes no bit).
+    std::stable_sort(nz.begin(), nz.end(), [](const RouteEntry& a, const RouteEntry& b) { return a.lane < b.lane; });
+    node.begin = static_cast<std::int32_t>(route_entries_.size());
+    node.count = static_cast<std::int32_t>(nz.size());
+    route_entries_.insert(route_entries_.end(), nz.begin(), nz.end());
+  }
+}
+
+inline std::int32_t LinearSplitTree::route_step(std::int32_t code, const float* x) const noexcept {
+  const RouteNode& node = route_[static_cast<std::size_t>(code)];
+  float s;
+  if (node.count >= 0) {
+    float acc[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};  // dot_fixed's 8 lanes and its tail
+    for (const RouteEntry *e = route_entries_.data() + node.begin, *end = e + node.count; e != end; ++e)
+      acc[e->lane] += e->weight * x[e->index];
+    s = ((((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))) + acc[8]) + node.bias;
+  } else {
+    s = dot_fixed(weights_.data() + static_cast<std::size_t>(code) * static_cast<std::size_t>(dim_), x, dim_) +
+        node.bias;
+  }
+  return s >= 0.0f ? node.right : node.left;
 }
 
 int LinearSplitTree::leaf_index_unchecked(const float* x) const noexcept {
   std::int32_t code = root_;
-  const float* w = weights_.data();
-  while (code >= 0) {
-    const auto c = static_cast<std::size_t>(code);
-    const float s = dot_fixed(w + c * static_cast<std::size_t>(dim_), x, dim_) + biases_[c];
-    code = s >= 0.0f ? right_[c] : left_[c];
-  }
+  while (code >= 0) code = route_step(code, x);
   return -1 - code;
+}
+
+void LinearSplitTree::leaf_indices_unchecked(const float* X, std::ptrdiff_t stride, std::size_t rows,
+                                             std::int32_t* out) const noexcept {
+  constexpr std::size_t kGroup = 8;
+  for (std::size_t g = 0; g < rows; g += kGroup) {
+    const std::size_t n = std::min(kGroup, rows - g);
+    std::int32_t code[kGroup];
+    for (std::size_t k = 0; k < n; ++k) code[k] = root_;
+    for (bool active = root_ >= 0; active;) {
+      active = false;
+      for (std::size_t k = 0; k < n; ++k)
+        if (code[k] >= 0) {
+          code[k] = route_step(code[k], X + static_cast<std::ptrdiff_t>(g + k) * stride);
+          active = active || code[k] >= 0;
+        }
+    }
+    for (std::size_t k = 0; k < n; ++k) out[g + k] = -1 - code[k];
+  }
 }
 
 int LinearSplitTree::leaf_index(std::span<const float> x) const {
@@ -458,8 +520,8 @@ void check_batch(const LinearSplitTree& t, const Eigen::Ref<const RowMatrixXf>& 
 void LinearSplitTree::leaf_indices(const Eigen::Ref<const RowMatrixXf>& X, std::span<std::int32_t> out) const {
   check_batch(*this, X, out.size());
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, X.rows(), 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    for (Eigen::Index i = r.begin(); i < r.end(); ++i)
-      out[static_cast<std::size_t>(i)] = leaf_index_unchecked(X.data() + i * X.outerStride());
+    leaf_indices_unchecked(X.data() + r.begin() * X.outerStride(), X.outerStride(),
+                           static_cast<std::size_t>(r.end() - r.begin()), out.data() + r.begin());
   });
 }
 
@@ -563,6 +625,7 @@ LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where
   t.num_classes_ = static_cast<int>(num_classes);
   t.root_ = root;
   t.depth_ = depth;
+  t.prepare_routing();
   return t;
 }
 

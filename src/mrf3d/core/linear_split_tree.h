@@ -77,10 +77,17 @@ class LinearSplitTree {
              const SplitProposer& proposer, const LinearSplitTreeOptions& options, Rng& rng,
              std::span<const std::int32_t> rows = {});
 
-  // Leaf reached by one sample x (dim() floats). A NaN projection goes left. Throws InputError if the size differs.
+  // Leaf reached by one sample x (dim() floats). A NaN projection goes left (a non-finite value at a coordinate
+  // that a sparse split's direction does not use does not reach its projection). Throws InputError if the size
+  // differs.
   int leaf_index(std::span<const float> x) const;
   // Same without the size check (x must point at dim() floats).
   int leaf_index_unchecked(const float* x) const noexcept;
+
+  // Serial batch routing without checks: out[i] = leaf_index_unchecked(X + i·stride) for i < rows. Rows go down
+  // in interleaved groups, so one row's dependent node loads overlap the others' (a deep tree misses the cache).
+  void leaf_indices_unchecked(const float* X, std::ptrdiff_t stride, std::size_t rows,
+                              std::int32_t* out) const noexcept;
 
   // Sparse distribution of one leaf (0 <= leaf < num_leaves()).
   LeafDistribution leaf_distribution(int leaf) const;
@@ -133,6 +140,25 @@ class LinearSplitTree {
   std::vector<std::int32_t> leaf_classes_;  // CSR class ids
   std::vector<float> leaf_probs_;           // CSR probabilities
   std::vector<std::int32_t> leaf_sizes_;    // training samples that reached each leaf
+
+  // Routing copy of the splits, derived from the above after train() and read(): a split whose direction has few
+  // non-zeros (the retrieval forests' 8 of 128) keeps only those, ordered by dot_fixed's lane, so routing adds the
+  // same products in the same order — bit-identical projections — while touching 1/8 of the memory.
+  struct RouteEntry {
+    std::uint32_t index : 28;  // coordinate (dim() < 2^24)
+    std::uint32_t lane : 4;    // dot_fixed's accumulator of it: index mod 8, or 8 in the tail
+    float weight;              // its non-zero weight
+  };
+  struct RouteNode {
+    float bias;                // b
+    std::int32_t left, right;  // child codes
+    std::int32_t begin;        // first entry in route_entries_
+    std::int32_t count;        // entries, or −1: dense (the weights_ row)
+  };
+  std::vector<RouteNode> route_;
+  std::vector<RouteEntry> route_entries_;
+  void prepare_routing();
+  std::int32_t route_step(std::int32_t code, const float* x) const noexcept;  // child code after split `code`
 };
 
 // Validates training inputs shared by trees and forests: X finite with >= 1 column, labels.size() == X.rows(),

@@ -13,16 +13,13 @@
 #include "mrf3d/retrieval/build_knn_graph.h"
 #include "mrf3d/util/binary_file.h"
 #include "mrf3d/util/error.h"
+#include "mrf3d/util/seconds_since.h"
 
 namespace mrf3d {
 
 namespace {
 constexpr char kIndexFormat[] = "mrf3d.rtf_index";
 constexpr std::uint32_t kIndexVersion = 2;
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 // Voxel of a point in a d³ grid over [lo, lo + size] (clamped), as x + d (y + d z).
 int voxel_of(const Eigen::Vector3f& p, const Eigen::Vector3f& lo, const Eigen::Vector3f& size, int d) {
@@ -72,8 +69,7 @@ void check_options(const RtfIndexOptions& o) {
   if (!(o.sample_fraction > 0.0f && o.sample_fraction <= 1.0f)) bad("sample_fraction must be in (0, 1]");
   if (!(o.lambda > 0.0 && o.lambda <= 1.0)) bad("lambda must be in (0, 1]");
   if (o.neighbours < 1) bad("neighbours must be >= 1");
-  if (o.rerank_candidates < 0 || o.max_features_per_model < 0 || o.max_eval_samples < 0 ||
-      o.unary_dense_per_model < 0)
+  if (o.rerank_candidates < 0 || o.max_features_per_model < 0 || o.max_eval_samples < 0 || o.unary_dense_per_model < 0)
     bad("negative count");
 }
 
@@ -214,9 +210,10 @@ void RtfIndex::build(const RtfIndexOptions& options, Rng& rng, const std::functi
   model_weights_.assign(static_cast<std::size_t>(N), 1.0f);
   if (options.balance_models)
     for (int n = 0; n < N; ++n)
-      model_weights_[static_cast<std::size_t>(n)] = static_cast<float>(
-          static_cast<double>(total) / N /
-          static_cast<double>(keep[static_cast<std::size_t>(n)].size() + keep_dense[static_cast<std::size_t>(n)].size()));
+      model_weights_[static_cast<std::size_t>(n)] =
+          static_cast<float>(static_cast<double>(total) / N /
+                             static_cast<double>(keep[static_cast<std::size_t>(n)].size() +
+                                                 keep_dense[static_cast<std::size_t>(n)].size()));
   X.resize(0, 0);
   if (progress) progress(1, steps);
   // Voxel forests, one per model.
@@ -247,11 +244,14 @@ void RtfIndex::build(const RtfIndexOptions& options, Rng& rng, const std::functi
       double e = 0;
       for (int a = 0; a < voxels; ++a) {
         if (h[static_cast<std::size_t>(a)] == 0) continue;
-        const Eigen::Vector3f ca = voxel_centre(a, box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d);
+        const Eigen::Vector3f ca =
+            voxel_centre(a, box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d);
         for (int b = 0; b < voxels; ++b)
           if (h[static_cast<std::size_t>(b)] > 0)
-            e += h[static_cast<std::size_t>(a)] * h[static_cast<std::size_t>(b)] *
-                 (ca - voxel_centre(b, box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d)).norm();
+            e +=
+                h[static_cast<std::size_t>(a)] * h[static_cast<std::size_t>(b)] *
+                (ca - voxel_centre(b, box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d))
+                    .norm();
       }
       chance[static_cast<std::size_t>(n)] = e;
     }
@@ -290,38 +290,49 @@ void RtfIndex::build(const RtfIndexOptions& options, Rng& rng, const std::functi
 
 void RtfIndex::unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, RowMatrixXf& mu) const {
   const int N = num_models();
-  mu.setZero(descriptors.rows(), N);
-  const float w = 1.0f / static_cast<float>(unary_.size());
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, descriptors.rows(), 16),
-                    [&](const tbb::blocked_range<Eigen::Index>& r) {
-                      for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
-                        const float* x = descriptors.data() + i * descriptors.outerStride();
-                        float* out = mu.data() + i * N;
-                        for (const LinearSplitTree& t : unary_) {
-                          const LeafDistribution leaf = t.leaf_distribution(t.leaf_index_unchecked(x));
-                          for (std::size_t c = 0; c < leaf.classes.size(); ++c)
-                            out[leaf.classes[c]] += w * leaf.probabilities[c];
-                        }
-                        for (int n = 0; n < N; ++n) out[n] *= model_weights_[static_cast<std::size_t>(n)];
-                      }
-                    });
+  const Eigen::Index M = descriptors.rows();
+  const std::size_t T = unary_.size();
+  mu.setZero(M, N);
+  // Tree-major routing: a tree's nodes stay cached while every descriptor passes through it (the whole forest
+  // does not fit a cache); then per descriptor the leaves add up in tree order, as one pass per descriptor did.
+  std::vector<std::int32_t> leaves(T * static_cast<std::size_t>(M));
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, T, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t t = r.begin(); t < r.end(); ++t)
+      unary_[t].leaf_indices_unchecked(descriptors.data(), descriptors.outerStride(), static_cast<std::size_t>(M),
+                                       leaves.data() + t * static_cast<std::size_t>(M));
+  });
+  const float w = 1.0f / static_cast<float>(T);
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, M, 16), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
+      float* out = mu.data() + i * N;
+      for (std::size_t t = 0; t < T; ++t) {
+        const LeafDistribution leaf =
+            unary_[t].leaf_distribution(leaves[t * static_cast<std::size_t>(M) + static_cast<std::size_t>(i)]);
+        for (std::size_t c = 0; c < leaf.classes.size(); ++c) out[leaf.classes[c]] += w * leaf.probabilities[c];
+      }
+      for (int n = 0; n < N; ++n) out[n] *= model_weights_[static_cast<std::size_t>(n)];
+    }
+  });
 }
 
 void RtfIndex::match_points(int n, const Eigen::Ref<const RowMatrixXf>& descriptors, Points3f& matched) const {
   const auto& trees = voxel_.at(static_cast<std::size_t>(n));
   const int d = options_.voxel_grid, voxels = d * d * d;
+  const auto M = static_cast<std::size_t>(descriptors.rows());
   matched.resize(descriptors.rows(), 3);
+  std::vector<std::int32_t> leaves(trees.size() * M);
+  for (std::size_t t = 0; t < trees.size(); ++t)
+    trees[t].leaf_indices_unchecked(descriptors.data(), descriptors.outerStride(), M, leaves.data() + t * M);
   std::vector<float> hist(static_cast<std::size_t>(voxels));
-  for (Eigen::Index i = 0; i < descriptors.rows(); ++i) {
+  for (std::size_t i = 0; i < M; ++i) {
     std::fill(hist.begin(), hist.end(), 0.0f);
-    const float* x = descriptors.data() + i * descriptors.outerStride();
-    for (const LinearSplitTree& t : trees) {
-      const LeafDistribution leaf = t.leaf_distribution(t.leaf_index_unchecked(x));
+    for (std::size_t t = 0; t < trees.size(); ++t) {
+      const LeafDistribution leaf = trees[t].leaf_distribution(leaves[t * M + i]);
       for (std::size_t c = 0; c < leaf.classes.size(); ++c)
         hist[static_cast<std::size_t>(leaf.classes[c])] += leaf.probabilities[c];
     }
     const int best = static_cast<int>(std::max_element(hist.begin(), hist.end()) - hist.begin());
-    matched.row(i) =
+    matched.row(static_cast<Eigen::Index>(i)) =
         voxel_centre(best, box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d)
             .transpose();
   }
