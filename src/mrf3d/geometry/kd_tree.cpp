@@ -1,6 +1,7 @@
 #include "mrf3d/geometry/kd_tree.h"
 
 #include <algorithm>
+#include <bit>
 #include <climits>
 #include <cstdint>
 #include <limits>
@@ -100,9 +101,16 @@ std::vector<std::pair<int, float>> KdTree3f::radius_search(const Eigen::Vector3f
   if (!(radius > 0)) return out;
   nanoflann::RadiusResultSet<float, int> result(radius * radius, out);
   impl_->index.findNeighbors(result, query.data(), kSearch);
-  std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) {
-    return a.second < b.second || (a.second == b.second && a.first < b.first);
-  });
+  // Order by (distance, index), a total order, by sorting 64-bit keys (a non-negative float's bits order like
+  // its value) — the same result as comparing the pairs, at less cost.
+  std::vector<std::uint64_t> keys(out.size());
+  for (std::size_t i = 0; i < out.size(); ++i)
+    keys[i] = static_cast<std::uint64_t>(out[i].second > 0.0f ? std::bit_cast<std::uint32_t>(out[i].second) : 0u)
+                  << 32 |
+              static_cast<std::uint32_t>(out[i].first);
+  std::sort(keys.begin(), keys.end());
+  for (std::size_t i = 0; i < out.size(); ++i)
+    out[i] = {static_cast<int>(keys[i] & 0xFFFFFFFFu), std::bit_cast<float>(static_cast<std::uint32_t>(keys[i] >> 32))};
   return out;
 }
 

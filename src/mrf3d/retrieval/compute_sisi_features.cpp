@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
@@ -61,7 +62,7 @@ std::int64_t voxel_thin(const Points3f& points, const Eigen::Vector3f& origin, f
                                              std::min<std::uint64_t>(iz, 0x1FFFFF),
                                          static_cast<int>(i)};
   }
-  std::sort(keys.begin(), keys.end());
+  tbb::parallel_sort(keys.begin(), keys.end());  // (key, index) pairs are distinct: one sorted order
   std::int64_t count = 0;
   for (std::size_t i = 0; i < keys.size(); ++i)
     if (i == 0 || keys[i].first != keys[i - 1].first) ++count;
@@ -122,15 +123,21 @@ Points3f thin_on_grid(const Points3f& points, float v) {
 float point_set_diameter(const Points3f& points) {
   const Points3f coarse = points.rows() > 1500 ? thin_to_uniform(points, 1000) : points;
   const Eigen::Index n = coarse.rows();
+  // Rows in parallel; then the first row reaching the largest distance, as one serial scan would keep.
+  std::vector<float> row_best(static_cast<std::size_t>(n), 0.0f);
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 16), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
+      float b = 0;
+      for (Eigen::Index j = i + 1; j < n; ++j) b = std::max(b, (coarse.row(i) - coarse.row(j)).squaredNorm());
+      row_best[static_cast<std::size_t>(i)] = b;
+    }
+  });
   float best = 0;
   Eigen::Index bi = 0;
   for (Eigen::Index i = 0; i < n; ++i)
-    for (Eigen::Index j = i + 1; j < n; ++j) {
-      const float d2 = (coarse.row(i) - coarse.row(j)).squaredNorm();
-      if (d2 > best) {
-        best = d2;
-        bi = i;
-      }
+    if (row_best[static_cast<std::size_t>(i)] > best) {
+      best = row_best[static_cast<std::size_t>(i)];
+      bi = i;
     }
   // Voxel means sit up to half a voxel inside the extremes, depending on the grid's orientation: refine with
   // farthest-point steps over all points from the coarse end.
@@ -325,17 +332,21 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
                          " surface samples after thinning, need " + std::to_string(o.min_points));
   const KdTree3f tree(samples);
 
-  // Sample spacing h and per-sample PCA normals.
-  double spacing_sum = 0;
-  {
-    int idx[2];
-    float d2[2];
-    for (Eigen::Index i = 0; i < n; ++i) {
-      const int found = tree.knn(samples.row(i).transpose(), 2, idx, d2);
-      if (found == 2) spacing_sum += std::sqrt(static_cast<double>(d2[1]));
-    }
+  // Sample spacing h (measured only without a grid side) and per-sample PCA normals.
+  float h = 0.67f * grid_side;
+  if (!(grid_side > 0)) {
+    std::vector<double> nearest(static_cast<std::size_t>(n), 0.0);
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 512), [&](const tbb::blocked_range<Eigen::Index>& r) {
+      int idx[2];
+      float d2[2];
+      for (Eigen::Index i = r.begin(); i != r.end(); ++i)
+        if (tree.knn(samples.row(i).transpose(), 2, idx, d2) == 2)
+          nearest[static_cast<std::size_t>(i)] = std::sqrt(static_cast<double>(d2[1]));
+    });
+    double spacing_sum = 0;  // in sample order, as before
+    for (const double v : nearest) spacing_sum += v;
+    h = static_cast<float>(spacing_sum / static_cast<double>(n));
   }
-  const float h = grid_side > 0 ? 0.67f * grid_side : static_cast<float>(spacing_sum / static_cast<double>(n));
   if (!(h > 0)) throw InputError(source, "", "point cloud too small for features: all points coincide");
   const Eigen::Vector3f centroid = samples.colwise().mean().transpose();
   const Points3f sample_normals = estimate_normals(samples, o.normal_neighbours, centroid);
@@ -387,28 +398,41 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
   if (o.border_margin > 0) border_distance = distance_to_border(tree, sample_normals, 3.0f * h);
   std::vector<Candidate> candidates, border_candidates;
   float max_abs = 0;
+  // Per level: the extremum test of every sample in parallel (0 = none, 1 = extremum, 2 = one near a border),
+  // then the candidates collected in (level, sample) order.
+  std::vector<std::uint8_t> kind(static_cast<std::size_t>(n));
   for (int s = 1; s + 1 < dlevels; ++s) {
+    tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 512), [&](const tbb::blocked_range<Eigen::Index>& r) {
+      for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
+        std::uint8_t& out = kind[static_cast<std::size_t>(i)];
+        out = 0;
+        const float v = std::abs(response(s, i));
+        if (v < o.min_response || v == 0) continue;
+        bool is_max = true;
+        const int* nb = knn_index.data() + static_cast<std::size_t>(i) * k;
+        for (int ls = s - 1; ls <= s + 1 && is_max; ++ls) {
+          for (int q = 0; q < knn_count[static_cast<std::size_t>(i)]; ++q) {
+            const int j = nb[q];
+            if (j == i && ls == s) continue;
+            const float u = std::abs(response(ls, j));
+            if (u > v || (u == v && (ls < s || (ls == s && j < i)))) {
+              is_max = false;
+              break;
+            }
+          }
+        }
+        if (!is_max) continue;
+        const bool near_border =
+            !border_distance.empty() && border_distance[static_cast<std::size_t>(i)] <
+                                            static_cast<float>(o.border_margin) * sigma[static_cast<std::size_t>(s)];
+        out = near_border ? 2 : 1;
+      }
+    });
     for (Eigen::Index i = 0; i < n; ++i) {
       const float v = std::abs(response(s, i));
       max_abs = std::max(max_abs, v);
-      if (v < o.min_response || v == 0) continue;
-      const bool near_border =
-          !border_distance.empty() && border_distance[static_cast<std::size_t>(i)] <
-                                          static_cast<float>(o.border_margin) * sigma[static_cast<std::size_t>(s)];
-      bool is_max = true;
-      const int* nb = knn_index.data() + static_cast<std::size_t>(i) * k;
-      for (int ls = s - 1; ls <= s + 1 && is_max; ++ls) {
-        for (int q = 0; q < knn_count[static_cast<std::size_t>(i)]; ++q) {
-          const int j = nb[q];
-          if (j == i && ls == s) continue;
-          const float u = std::abs(response(ls, j));
-          if (u > v || (u == v && (ls < s || (ls == s && j < i)))) {
-            is_max = false;
-            break;
-          }
-        }
-      }
-      if (is_max) (near_border ? border_candidates : candidates).push_back({static_cast<int>(i), s, v});
+      const std::uint8_t kd = kind[static_cast<std::size_t>(i)];
+      if (kd != 0) (kd == 2 ? border_candidates : candidates).push_back({static_cast<int>(i), s, v});
     }
   }
   // A shape that is all border at this spacing (a thin blade, a wire) keeps its border extrema rather than none.
