@@ -1,5 +1,9 @@
 // mrf3d index build: the RTF retrieval index (seed ch. 2) of a database folder, one folder per category of meshes.
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <chrono>
+#include <exception>
 #include <filesystem>
 
 #include "cli_common.h"
@@ -10,6 +14,7 @@
 #include "mrf3d/retrieval/shape_google_index.h"
 #include "mrf3d/sensor/scan_mesh.h"
 #include "mrf3d/util/progress_bar.h"
+#include "mrf3d/util/seconds_since.h"
 #include "retrieval_common.h"
 
 namespace mrf3d::cli {
@@ -112,56 +117,90 @@ void register_index(Registration r) {
       ShapeGoogleIndex shape_google(sg_options);
       MultiviewDepthIndex multiview;
       double baseline_seconds = 0;
+      // One model's features: its mesh's and those of its training scans, from its own seeded streams only.
+      struct ModelFeatures {
+        SisiFeatures mesh;        // the mesh's features (+ dense ones)
+        RowMatrixXf descriptors;  // mesh then scan keypoint descriptors
+        Points3f positions;       // their positions, in the model's frame
+        int scans_done = 0, scans_skipped = 0;
+        std::int64_t scan_features = 0;
+        double scan_seconds = 0;
+        std::exception_ptr error;  // the model's failure, rethrown in model order
+      };
+      std::vector<ModelFeatures> per_model(files.size());
       {
+        // Models in parallel (each also parallel inside); every random draw comes from derive_rng(seed, model
+        // index…), and the index is assembled in model order below, so it does not depend on --threads.
         ProgressBar bar("features", files.size());
-        for (std::size_t i = 0; i < files.size(); ++i) {
-          const std::string source = files[i].path.string();
-          const TriangleMesh mesh = read_triangle_mesh(files[i].path);
-          Rng rng = derive_rng(common.seed, i);
-          const SisiFeatures f = naming_input(source, [&] { return compute_sisi_features(mesh, sisi, rng, source); });
-          features += f.descriptors.rows();
-          // Keypoints of the model's own virtual scans, in its frame: same voxel labels, scan-domain descriptors.
-          RowMatrixXf descriptors = f.descriptors;
-          Points3f positions = f.positions;
-          const auto ts = std::chrono::steady_clock::now();
-          for (int s = 0; s < args->train_scans; ++s) {
-            Rng srng = derive_rng(common.seed, 3000000 + 64 * i + static_cast<std::size_t>(s));
-            ScanOptions so;
-            so.views = views_lo + static_cast<int>(srng() % static_cast<std::uint64_t>(views_hi - views_lo + 1));
-            so.seed = srng();
-            SisiFeatures sf;
-            try {
-              const ScanResult scan = scan_mesh(mesh, so);
-              sf = compute_sisi_features(scan.mesh, sisi, srng, source + " (training scan)");
-            } catch (const Error&) {
-              ++scans_skipped;  // a scan that sees too little of the model: the model keeps its other features
-              continue;
-            }
-            const Eigen::Index r0 = descriptors.rows(), m = sf.descriptors.rows();
-            descriptors.conservativeResize(r0 + m, Eigen::NoChange);
-            descriptors.bottomRows(m) = sf.descriptors;
-            positions.conservativeResize(r0 + m, Eigen::NoChange);
-            positions.bottomRows(m) = sf.positions;
-            scan_features += m;
-            ++scans_done;
-          }
-          scan_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count();
-          index.add_model(files[i].path.filename().string(), files[i].category, descriptors, positions,
-                          f.dense_descriptors, f.dense_positions);
-          if (args->baselines) {
-            const auto tb = std::chrono::steady_clock::now();
-            const std::string key = files[i].path.filename().string();
-            naming_input(source, [&] {
-              shape_google.add_features(files[i].category, key, f);
-              Rng mrng = derive_rng(common.seed, 1000000 + i);
-              multiview.add(files[i].category, key, mesh, mrng);
+        tbb::parallel_for(
+            tbb::blocked_range<std::size_t>(0, files.size(), 1), [&](const tbb::blocked_range<std::size_t>& range) {
+              for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                ModelFeatures& m = per_model[i];
+                try {
+                  const std::string source = files[i].path.string();
+                  const TriangleMesh mesh = read_triangle_mesh(files[i].path);
+                  Rng rng = derive_rng(common.seed, i);
+                  m.mesh = naming_input(source, [&] { return compute_sisi_features(mesh, sisi, rng, source); });
+                  // Keypoints of the model's own virtual scans, in its frame: same voxel labels, scan-domain
+                  // descriptors.
+                  m.descriptors = m.mesh.descriptors;
+                  m.positions = m.mesh.positions;
+                  const auto ts = std::chrono::steady_clock::now();
+                  for (int s = 0; s < args->train_scans; ++s) {
+                    Rng srng = derive_rng(common.seed, 3000000 + 64 * i + static_cast<std::size_t>(s));
+                    ScanOptions so;
+                    so.views =
+                        views_lo + static_cast<int>(srng() % static_cast<std::uint64_t>(views_hi - views_lo + 1));
+                    so.seed = srng();
+                    SisiFeatures sf;
+                    try {
+                      const ScanResult scan = scan_mesh(mesh, so);
+                      sf = compute_sisi_features(scan.mesh, sisi, srng, source + " (training scan)");
+                    } catch (const Error&) {
+                      ++m.scans_skipped;  // a scan that sees too little of the model: the model keeps its other
+                                          // features
+                      continue;
+                    }
+                    const Eigen::Index r0 = m.descriptors.rows(), k = sf.descriptors.rows();
+                    m.descriptors.conservativeResize(r0 + k, Eigen::NoChange);
+                    m.descriptors.bottomRows(k) = sf.descriptors;
+                    m.positions.conservativeResize(r0 + k, Eigen::NoChange);
+                    m.positions.bottomRows(k) = sf.positions;
+                    m.scan_features += k;
+                    ++m.scans_done;
+                  }
+                  m.scan_seconds = seconds_since(ts);
+                } catch (...) {
+                  m.error = std::current_exception();
+                }
+                bar.advance();
+              }
             });
-            baseline_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - tb).count();
-          }
-          bar.advance();
-        }
       }
-      const double feature_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      for (std::size_t i = 0; i < files.size(); ++i) {
+        ModelFeatures& m = per_model[i];
+        if (m.error) std::rethrow_exception(m.error);
+        features += m.mesh.descriptors.rows();
+        scan_features += m.scan_features;
+        scans_done += m.scans_done;
+        scans_skipped += m.scans_skipped;
+        scan_seconds += m.scan_seconds;
+        index.add_model(files[i].path.filename().string(), files[i].category, m.descriptors, m.positions,
+                        m.mesh.dense_descriptors, m.mesh.dense_positions);
+        if (args->baselines) {
+          const auto tb = std::chrono::steady_clock::now();
+          const std::string source = files[i].path.string(), key = files[i].path.filename().string();
+          naming_input(source, [&] {
+            shape_google.add_features(files[i].category, key, m.mesh);
+            const TriangleMesh mesh = read_triangle_mesh(files[i].path);
+            Rng mrng = derive_rng(common.seed, 1000000 + i);
+            multiview.add(files[i].category, key, mesh, mrng);
+          });
+          baseline_seconds += seconds_since(tb);
+        }
+        m = ModelFeatures();  // the index holds its own copy now
+      }
+      const double feature_seconds = seconds_since(t0);
       Rng rng(common.seed);
       {
         ProgressBar bar("forests", static_cast<std::size_t>(index.num_models()) + 1);
@@ -171,8 +210,7 @@ void register_index(Registration r) {
         });
       }
       index.save(args->out);
-      const double secs =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() - baseline_seconds;
+      const double secs = seconds_since(t0) - baseline_seconds;
       nlohmann::json baselines = nlohmann::json::object();
       if (args->baselines) {
         for (ShapeIndex* b : std::initializer_list<ShapeIndex*>{&shape_google, &multiview}) {
@@ -181,11 +219,9 @@ void register_index(Registration r) {
           b->train(brng);
           const std::string path = args->out + "." + b->method();
           b->save(path);
-          baselines[b->method()] = {
-              {"out", path},
-              {"build_seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - tb).count() +
-                                    (b == &multiview ? baseline_seconds : 0.0)},
-              {"index_bytes", std::filesystem::file_size(path)}};
+          baselines[b->method()] = {{"out", path},
+                                    {"build_seconds", seconds_since(tb) + (b == &multiview ? baseline_seconds : 0.0)},
+                                    {"index_bytes", std::filesystem::file_size(path)}};
         }
       }
       int categories = 0;
