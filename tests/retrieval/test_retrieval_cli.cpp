@@ -113,6 +113,34 @@ TEST(RetrievalCli, NoiseFreeScanRanksItsCategoryFirst) {
   EXPECT_FALSE(fs::exists(dir / "eval3"));
 }
 
+// The feature stage runs over models in parallel, each model from its own seeded streams and assembled in model
+// order: the index file must not depend on the thread count.
+TEST(RetrievalCli, IndexBuildIsIdenticalForOneAndTwoThreads) {
+  if (!have_data()) GTEST_SKIP() << "shapedb_infomr not found";
+  const fs::path dir = mrf3d::test::fresh_temp_dir("retrieval_cli_threads");
+  const fs::path src = mrf3d::test::shared_data() / "meshes/shapedb_infomr";
+  for (const char* c : {"Mug", "Fish"}) {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(src / c)) files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    fs::create_directories(dir / "db" / c);
+    for (std::size_t i = 0; i < 2 && i < files.size(); ++i)
+      fs::create_symlink(files[i], dir / "db" / c / files[i].filename());
+  }
+  std::string bytes[2];
+  for (const int threads : {1, 2}) {
+    const fs::path idx = dir / ("t" + std::to_string(threads) + ".idx");
+    const auto r =
+        run_cli({"index", "build", "--db", (dir / "db").string(), "--out", idx.string(), "--trees", "4", "--depth", "6",
+                 "--train-scans", "1", "--dense-points", "100", "--seed", "7", "--threads", std::to_string(threads)});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    bytes[threads - 1] = mrf3d::test::slurp(idx);
+  }
+  EXPECT_FALSE(bytes[0].empty());
+  EXPECT_TRUE(bytes[0] == bytes[1]) << "index files differ between --threads 1 and 2";
+  fs::remove_all(dir);
+}
+
 TEST(RetrievalCli, BadDatabaseAndIndexFiles) {
   const fs::path dir = mrf3d::test::fresh_temp_dir("retrieval_cli_bad");
   // A database folder with no models.
