@@ -162,7 +162,7 @@ void register_eval_retrieval(Registration r) {
       std::vector<double> levels(kLevels);
       for (int l = 0; l < kLevels; ++l) levels[static_cast<std::size_t>(l)] = l / double(kLevels - 1);
       const std::size_t M = methods.size(), Q = files.size();
-      std::vector<double> ap(M * Q), ndcg(M * Q), secs(M * Q), cpu(M * Q), feature_secs(Q);
+      std::vector<double> ap(M * Q), ndcg(M * Q), secs(M * Q), cpu(M * Q), feature_secs(Q), feature_cpu(Q);
       std::vector<std::string> top1(M * Q);
       std::vector<std::vector<double>> pr(M, std::vector<double>(kLevels, 0.0));
       {
@@ -171,6 +171,7 @@ void register_eval_retrieval(Registration r) {
           const std::string source = files[q].path.string();
           const QueryShape shape = read_query_shape(files[q].path, sisi, derive_rng(common.seed, q)());
           feature_secs[q] = shape.feature_seconds;
+          feature_cpu[q] = shape.feature_cpu_seconds;
           int R = 0;
           for (int n = 0; n < N; ++n) R += index.model_category(n) == files[q].category;
           for (std::size_t m = 0; m < M; ++m) {
@@ -199,6 +200,7 @@ void register_eval_retrieval(Registration r) {
                static_cast<double>(Q);
       };
       const double mean_feature = std::accumulate(feature_secs.begin(), feature_secs.end(), 0.0) / Q;
+      const double mean_feature_cpu = std::accumulate(feature_cpu.begin(), feature_cpu.end(), 0.0) / Q;
       nlohmann::json table = nlohmann::json::array();
       for (std::size_t m = 0; m < M; ++m) {
         int correct = 0;
@@ -214,9 +216,13 @@ void register_eval_retrieval(Registration r) {
           table.back()["mean_pairwise_seconds"] = methods[m].rtf->pairwise / static_cast<double>(Q);
         }
       }
-      nlohmann::json result{{"index", args->index}, {"queries", Q},
-                            {"database_models", N}, {"mean_feature_seconds", mean_feature},
-                            {"methods", table},     {"out", args->out}};
+      nlohmann::json result{{"index", args->index},
+                            {"queries", Q},
+                            {"database_models", N},
+                            {"mean_feature_seconds", mean_feature},
+                            {"mean_feature_cpu_seconds", mean_feature_cpu},
+                            {"methods", table},
+                            {"out", args->out}};
       write_directory_atomically(args->out, [&](const std::filesystem::path& dir) {
         std::ofstream(dir / "results.json") << result.dump(2) << "\n";
         std::ofstream per(dir / "per_query.csv");

@@ -2,6 +2,7 @@
 // Shared by `mrf3d index build`, `mrf3d retrieve` and `mrf3d eval retrieval`: the feature settings and reading a
 // query shape (mesh or point cloud) into SISI features.
 #include <chrono>
+#include <ctime>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -11,6 +12,7 @@
 #include "mrf3d/retrieval/compute_sisi_features.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/random.h"
+#include "mrf3d/util/seconds_since.h"
 
 namespace mrf3d::cli {
 
@@ -51,9 +53,10 @@ inline SisiOptions sisi_options_from_metadata(const std::string& text, const std
 
 // A query read from disk with its features.
 struct QueryShape {
-  MeshOrPointCloud data;       // the mesh, or the cloud when the file has no triangles
-  SisiFeatures features;       // its SISI features
-  double feature_seconds = 0;  // time to compute them
+  MeshOrPointCloud data;           // the mesh, or the cloud when the file has no triangles
+  SisiFeatures features;           // its SISI features
+  double feature_seconds = 0;      // time to compute them (wall)
+  double feature_cpu_seconds = 0;  // process CPU time meanwhile (all threads; steadier than wall on a busy machine)
 };
 
 // Reads a query file and computes its features; every failure is an InputError naming the file.
@@ -62,9 +65,11 @@ inline QueryShape read_query_shape(const std::filesystem::path& path, const Sisi
   q.data = read_mesh_or_point_cloud(path);
   Rng rng(seed);
   const auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t c0 = std::clock();
   q.features = q.data.mesh ? compute_sisi_features(*q.data.mesh, options, rng, path.string())
                            : compute_sisi_features(q.data.cloud, options, rng, path.string());
-  q.feature_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  q.feature_seconds = seconds_since(t0);
+  q.feature_cpu_seconds = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
   return q;
 }
 
