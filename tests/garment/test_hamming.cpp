@@ -9,6 +9,9 @@
 #include <iterator>
 #include <limits>
 #include <random>
+#include <span>
+#include <string>
+#include <utility>
 
 #include "mrf3d/garment/hamming_distance.h"
 #include "mrf3d/garment/hamming_index.h"
@@ -328,6 +331,26 @@ TEST(GarmentHamming, CountBoundsNeverExceedTheShiftDistance) {
 
 // Near-duplicate poses (the real databases: one grasp point under several materials) give codes whose profile
 // bounds are all close; the per-shift ladder must still return the full scan's results.
+// Searches `queries` with pruning off (the full Φ-shift scan) and on; returns both searches' statistics after
+// checking that distances, labels and shifts are equal.
+std::pair<HammingSearchStats, HammingSearchStats> expect_pruned_equals_full(HammingIndex& index,
+                                                                            std::span<const std::uint64_t> queries,
+                                                                            std::size_t nq, int k, HammingMetric m,
+                                                                            const std::string& what) {
+  std::vector<float> d0(nq * k), d1(nq * k);
+  std::vector<std::int64_t> l0(nq * k), l1(nq * k);
+  std::vector<int> s0(nq * k), s1(nq * k);
+  HammingSearchStats full, pruned;
+  index.set_pruning(false);
+  index.search(queries, k, d0, l0, m, s0, &full);
+  index.set_pruning(true);
+  index.search(queries, k, d1, l1, m, s1, &pruned);
+  EXPECT_EQ(d0, d1) << what;
+  EXPECT_EQ(l0, l1) << what;
+  EXPECT_EQ(s0, s1) << what;
+  return {full, pruned};
+}
+
 TEST(HammingIndex, PrunedSearchEqualsFullScanWithNearDuplicates) {
   for (const GarmentCodeLayout l : {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}}) {
     Rng rng(31);
@@ -382,19 +405,9 @@ TEST(HammingIndex, PrunedSearchEqualsFullScanWithNearDuplicates) {
       index.set_weights(weights);
       for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
         for (const int k : {1, 5}) {
-          std::vector<float> d0(nq * k), d1(nq * k);
-          std::vector<std::int64_t> l0(nq * k), l1(nq * k);
-          std::vector<int> s0(nq * k), s1(nq * k);
-          HammingSearchStats full, pruned;
-          index.set_pruning(false);
-          index.search(queries, k, d0, l0, m, s0, &full);
-          index.set_pruning(true);
-          index.search(queries, k, d1, l1, m, s1, &pruned);
           const std::string what = std::string(m == HammingMetric::plain ? "plain" : "weighted") +
                                    " k=" + std::to_string(k) + " layers=" + std::to_string(l.layers);
-          EXPECT_EQ(d0, d1) << what;
-          EXPECT_EQ(l0, l1) << what;
-          EXPECT_EQ(s0, s1) << what;
+          const auto [full, pruned] = expect_pruned_equals_full(index, queries, nq, k, m, what);
           EXPECT_EQ(full.shifts, full.scanned * l.sectors) << what;
           EXPECT_LE(pruned.shifts, pruned.exact * l.sectors) << what;
         }
@@ -448,21 +461,13 @@ TEST(HammingIndex, PrunedSearchEqualsFullScan) {
   const std::size_t nq = queries.size() / static_cast<std::size_t>(l.words());
   for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
     for (const int k : {1, 5}) {
-      std::vector<float> d0(nq * k), d1(nq * k);
-      std::vector<std::int64_t> l0(nq * k), l1(nq * k);
-      std::vector<int> s0(nq * k), s1(nq * k);
-      HammingSearchStats full, pruned;
-      index.set_pruning(false);
-      index.search(queries, k, d0, l0, m, s0, &full);
-      index.set_pruning(true);
-      index.search(queries, k, d1, l1, m, s1, &pruned);
-      EXPECT_EQ(d0, d1);
-      EXPECT_EQ(l0, l1);
-      EXPECT_EQ(s0, s1);
+      const std::string what =
+          std::string(m == HammingMetric::plain ? "plain" : "weighted") + " k=" + std::to_string(k);
+      const auto [full, pruned] = expect_pruned_equals_full(index, queries, nq, k, m, what);
       EXPECT_EQ(full.exact, full.scanned);
       EXPECT_EQ(pruned.scanned, full.scanned);
       // Star codes differ in their profiles: most of the database is pruned.
-      EXPECT_LT(pruned.exact, full.scanned / 2) << (m == HammingMetric::plain ? "plain" : "weighted") << " k=" << k;
+      EXPECT_LT(pruned.exact, full.scanned / 2) << what;
     }
 }
 

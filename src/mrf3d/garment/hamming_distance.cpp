@@ -30,23 +30,6 @@ void shifts_portable(const std::uint64_t* a, const std::uint64_t* b2, int words,
 }
 
 #if defined(__x86_64__)
-__attribute__((target("popcnt"))) void shifts_popcnt(const std::uint64_t* a, const std::uint64_t* b2, int words,
-                                                     int wps, int sectors, int* out) {
-  for (int s = 0; s < sectors; ++s) {
-    const std::uint64_t* b = b2 + static_cast<std::ptrdiff_t>(s) * wps;
-    long long d0 = 0, d1 = 0, d2 = 0, d3 = 0;
-    int w = 0;
-    for (; w + 4 <= words; w += 4) {
-      d0 += __builtin_popcountll(a[w] ^ b[w]);
-      d1 += __builtin_popcountll(a[w + 1] ^ b[w + 1]);
-      d2 += __builtin_popcountll(a[w + 2] ^ b[w + 2]);
-      d3 += __builtin_popcountll(a[w + 3] ^ b[w + 3]);
-    }
-    for (; w < words; ++w) d0 += __builtin_popcountll(a[w] ^ b[w]);
-    out[s] = static_cast<int>(d0 + d1 + d2 + d3);
-  }
-}
-
 using WordsKernel = int (*)(const std::uint64_t*, const std::uint64_t*, int);
 
 int words_portable(const std::uint64_t* a, const std::uint64_t* b, int words) {
@@ -66,6 +49,11 @@ __attribute__((target("popcnt"))) int words_popcnt(const std::uint64_t* a, const
   }
   for (; w < words; ++w) d0 += __builtin_popcountll(a[w] ^ b[w]);
   return static_cast<int>(d0 + d1 + d2 + d3);
+}
+
+__attribute__((target("popcnt"))) void shifts_popcnt(const std::uint64_t* a, const std::uint64_t* b2, int words,
+                                                     int wps, int sectors, int* out) {
+  for (int s = 0; s < sectors; ++s) out[s] = words_popcnt(a, b2 + static_cast<std::ptrdiff_t>(s) * wps, words);
 }
 
 __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts_avx512(const std::uint64_t* a, const std::uint64_t* b2,
