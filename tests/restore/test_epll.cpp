@@ -130,6 +130,39 @@ TEST(Epll, XStepEqualsDirectMinimisation) {
   EXPECT_LT((x.cast<double>().reshaped() - direct).cwiseAbs().maxCoeff(), 1e-5);
 }
 
+// Zoran & Weiss's step: the per-pixel patch average weighed as if p² patches covered the pixel. Where p² patches do
+// cover it, that is the exact minimiser; elsewhere the formula, computed here by counting the covering patches.
+TEST(Epll, ZoranWeissXStepWeighsEveryPixelLikeAnInteriorOne) {
+  const int h = 20, w = 18, p = 8;
+  const Eigen::MatrixXf y = random_image(h, w, 5);
+  const Eigen::MatrixXf sum = 10.0f * random_image(h, w, 6);
+  const double lambda = 3.0, beta = 7.0;
+  const Eigen::MatrixXf exact = epll_x_step(y, sum, lambda, beta, p, true);
+  const Eigen::MatrixXf zw = epll_x_step(y, sum, lambda, beta, p, false);
+  int interior = 0;
+  for (int xx = 0; xx < w; ++xx)
+    for (int yy = 0; yy < h; ++yy) {
+      int c = 0;
+      for (int x0 = 0; x0 + p <= w; ++x0)
+        for (int y0 = 0; y0 + p <= h; ++y0) c += xx >= x0 && xx < x0 + p && yy >= y0 && yy < y0 + p;
+      const double want = (lambda * y(yy, xx) + beta * p * p * (sum(yy, xx) / c)) / (lambda + beta * p * p);
+      EXPECT_NEAR(zw(yy, xx), want, 1e-5 * std::max(1.0, std::abs(want))) << yy << "," << xx;
+      if (c == p * p) {
+        EXPECT_NEAR(zw(yy, xx), exact(yy, xx), 1e-5) << yy << "," << xx;
+        ++interior;
+      } else {
+        // Fewer covering patches: the exact minimiser leans further towards the noisy pixel.
+        const double to_noisy_exact = std::abs(exact(yy, xx) - y(yy, xx)),
+                     to_noisy_zw = std::abs(zw(yy, xx) - y(yy, xx));
+        const double avg = sum(yy, xx) / c;
+        if (std::abs(avg - y(yy, xx)) > 1e-3) {
+          EXPECT_LT(to_noisy_exact, to_noisy_zw) << yy << "," << xx;
+        }
+      }
+    }
+  EXPECT_GT(interior, 0);
+}
+
 TEST(Epll, RejectsBadArguments) {
   const GaussianMixture g = random_prior();
   const Eigen::MatrixXf im = random_image(16, 16, 1);

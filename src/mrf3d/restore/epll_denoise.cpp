@@ -27,7 +27,7 @@ Eigen::MatrixXf epll_denoise(const Eigen::MatrixXf& noisy, float sigma, const Ga
   const double lambda = (options.lambda_factor > 0 ? options.lambda_factor : double(gmm.dim())) / var;
   EpllDiagnostics diag;
   const EpllXStep x_step = [&](const EpllStage& stage, double beta, const Eigen::MatrixXf& patch_sum) {
-    return epll_x_step(noisy, patch_sum, lambda, beta, stage.patch_size);
+    return epll_x_step(noisy, patch_sum, lambda, beta, stage.patch_size, options.exact_count_x_step);
   };
   Eigen::MatrixXf x = run_epll_half_quadratic(noisy, var, gmm, options, x_step, "EPLL", diag);
   diag.seconds = since(t_start);

@@ -25,6 +25,7 @@ struct EpllOptions {
   std::vector<double> beta_factors{1, 4, 8, 16, 32};  // β = factor / σ², one stage each, in this order
   int iterations_per_beta = 1;                        // z-step + x-step pairs per β
   double lambda_factor = 0;                           // λ = lambda_factor / σ²; 0 = d (= p², Zoran–Weiss)
+  bool exact_count_x_step = false;                    // x-step: exact minimiser (true) or Zoran–Weiss's (epll_x_step)
   bool keep_components = false;                       // record k* of every patch in every iteration
   std::function<void()> on_iteration;                 // called after each z/x iteration (progress)
   EpllComponentSelector select_components;            // empty: exact (brute-force) selection

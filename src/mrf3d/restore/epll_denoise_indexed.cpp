@@ -103,7 +103,7 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
       epll_z_step_by_component(h, w, patches, means, chosen, cached_bank ? *cached_bank : local_bank, patch_sum);
       diag.z_step_seconds += since(t0);
       t0 = std::chrono::steady_clock::now();
-      x = epll_x_step(noisy, patch_sum, lambda, beta, p);
+      x = epll_x_step(noisy, patch_sum, lambda, beta, p, options.exact_count_x_step);
       diag.x_step_seconds += since(t0);
       diag.betas.push_back(beta);
       if (options.keep_components) diag.components.push_back(chosen);

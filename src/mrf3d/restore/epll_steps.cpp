@@ -144,18 +144,19 @@ void epll_z_step(const Eigen::MatrixXf& x, const EpllStage& stage, Eigen::Matrix
 }
 
 Eigen::MatrixXf epll_x_step(const Eigen::MatrixXf& noisy, const Eigen::MatrixXf& patch_sum, double lambda, double beta,
-                            int patch_size) {
+                            int patch_size, bool exact_count) {
   const int h = static_cast<int>(noisy.rows()), w = static_cast<int>(noisy.cols()), p = patch_size;
   if (patch_sum.rows() != h || patch_sum.cols() != w) throw Error("EPLL x-step: patch sum size differs from the image");
   if (h < p || w < p || p < 1) throw Error("EPLL x-step: image smaller than a patch");
   if (!(lambda > 0) || !(beta >= 0)) throw Error("EPLL x-step: need lambda > 0 and beta >= 0");
   Eigen::MatrixXf out(h, w);
-  const float l = static_cast<float>(lambda), bt = static_cast<float>(beta);
+  const float l = static_cast<float>(lambda), bt = static_cast<float>(beta), full = static_cast<float>(p * p);
   tbb::parallel_for(0, w, [&](int xx) {
     const float cx = static_cast<float>(cover_count(xx, w, p));
     for (int yy = 0; yy < h; ++yy) {
       const float c = cx * static_cast<float>(cover_count(yy, h, p));
-      out(yy, xx) = (l * noisy(yy, xx) + bt * patch_sum(yy, xx)) / (l + bt * c);
+      out(yy, xx) = exact_count ? (l * noisy(yy, xx) + bt * patch_sum(yy, xx)) / (l + bt * c)
+                                : (l * noisy(yy, xx) + bt * full * (patch_sum(yy, xx) / c)) / (l + bt * full);
     }
   });
   return out;

@@ -49,13 +49,18 @@ EpllStage prepare_epll_stage(const GaussianMixture& gmm, double beta, bool with_
 void epll_z_step(const Eigen::MatrixXf& x, const EpllStage& stage, Eigen::MatrixXf& patch_sum,
                  const std::vector<std::int32_t>* given = nullptr, std::vector<std::int32_t>* chosen = nullptr);
 
-// x-step for denoising (A = I): the exact minimiser of  λ/2 ‖y − x‖² + β/2 Σ_i ‖P_i x − z_i‖²,
+// x-step for denoising (A = I). exact_count = true: the exact minimiser of  λ/2 ‖y − x‖² + β/2 Σ_i ‖P_i x − z_i‖²,
 //   x_j = (λ y_j + β patch_sum_j) / (λ + β c_j),
-// c_j = number of patches covering pixel j (fewer near the border).
+// c_j = number of patches covering pixel j (fewer near the border). exact_count = false: Zoran & Weiss's published
+// step (EPLLhalfQuadraticSplit.m), the patch average weighed as if p² patches covered every pixel,
+//   x_j = (λ y_j + β p² · patch_sum_j / c_j) / (λ + β p²),
+// equal in the interior; near the border the exact minimiser trusts the noisy pixel far more (a corner pixel in one
+// patch keeps 64/(64 + 32) of its noise at the last β), so a band of p − 1 pixels stays noisy: −0.4 to −0.8 dB on
+// 256² images (Set12 01–03, σ 25), and the published EPLL figures are those of the second form.
 //
-// Inputs: noisy y, patch_sum from epll_z_step, λ > 0, β ≥ 0, patch size p.
+// Inputs: noisy y, patch_sum from epll_z_step, λ > 0, β ≥ 0, patch size p, the weighting.
 // Output: the new image.
 Eigen::MatrixXf epll_x_step(const Eigen::MatrixXf& noisy, const Eigen::MatrixXf& patch_sum, double lambda, double beta,
-                            int patch_size);
+                            int patch_size, bool exact_count = true);
 
 }  // namespace mrf3d
