@@ -521,7 +521,9 @@ TEST_F(EpllIndexFixture, DiagnosisBeatsChanceAndGrowsWithDepth) {
     EXPECT_DOUBLE_EQ(row.coverage_pairwise[2], 1.0);
     EXPECT_DOUBLE_EQ(row.coverage_unary[2], 1.0);
   }
-  EXPECT_GT(t.rows[1].coverage_pairwise[1], t.rows[1].accuracy_pairwise + 0.05);
+  // Top-3 adds at least 5 points over top-1, or is complete where top-1 leaves less room (with the Zoran–Weiss
+  // x-step the sanitizer build's top-1 reached 0.975 on this small problem).
+  EXPECT_GE(t.rows[1].coverage_pairwise[1], std::min(1.0, t.rows[1].accuracy_pairwise + 0.05));
   EXPECT_GT(t.rows[1].accuracy_unary, t.rows[0].accuracy_unary);
   EXPECT_GT(t.rows[1].accuracy_unary, 0.4);  // ≤ 10 components: chance ≤ 0.2 by the largest class
   EXPECT_EQ(t.rows[2].training_patches, 500u);
