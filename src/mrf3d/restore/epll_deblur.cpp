@@ -8,14 +8,9 @@
 #include "mrf3d/restore/epll_steps.h"
 #include "mrf3d/restore/run_epll_half_quadratic.h"
 #include "mrf3d/util/error.h"
+#include "mrf3d/util/seconds_since.h"
 
 namespace mrf3d {
-
-namespace {
-double since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-}  // namespace
 
 EpllOptions epll_deblur_options() {
   EpllOptions o;
@@ -71,7 +66,7 @@ Eigen::MatrixXf epll_deblur(const Eigen::MatrixXf& blurred, const BlurKernel& ke
     return x;
   };
   Eigen::MatrixXf x = run_epll_half_quadratic(blurred, var, gmm, options, step, "EPLL deblurring", diag);
-  diag.seconds = since(t_start);
+  diag.seconds = seconds_since(t_start);
   if (diagnostics) *diagnostics = std::move(diag);
   return x;
 }

@@ -7,14 +7,9 @@
 #include "mrf3d/restore/epll_steps.h"
 #include "mrf3d/restore/run_epll_half_quadratic.h"
 #include "mrf3d/util/error.h"
+#include "mrf3d/util/seconds_since.h"
 
 namespace mrf3d {
-
-namespace {
-double since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-}  // namespace
 
 Eigen::MatrixXf epll_denoise(const Eigen::MatrixXf& noisy, float sigma, const GaussianMixture& gmm,
                              const EpllOptions& options, EpllDiagnostics* diagnostics) {
@@ -30,7 +25,7 @@ Eigen::MatrixXf epll_denoise(const Eigen::MatrixXf& noisy, float sigma, const Ga
     return epll_x_step(noisy, patch_sum, lambda, beta, stage.patch_size, options.exact_count_x_step);
   };
   Eigen::MatrixXf x = run_epll_half_quadratic(noisy, var, gmm, options, x_step, "EPLL", diag);
-  diag.seconds = since(t_start);
+  diag.seconds = seconds_since(t_start);
   if (diagnostics) *diagnostics = std::move(diag);
   return x;
 }

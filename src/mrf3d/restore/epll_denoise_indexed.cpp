@@ -8,14 +8,9 @@
 #include "mrf3d/restore/epll_z_step_by_component.h"
 #include "mrf3d/restore/rescore_epll_shortlist.h"
 #include "mrf3d/util/error.h"
+#include "mrf3d/util/seconds_since.h"
 
 namespace mrf3d {
-
-namespace {
-double since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-}  // namespace
 
 Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, const GaussianMixture& gmm,
                                      const EpllComponentIndex& index, const EpllOptions& options,
@@ -72,7 +67,7 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
         scoring = indexed.cache ? indexed.cache->scoring_stage(beta)
                                 : std::make_shared<const EpllStage>(prepare_epll_stage(gmm, beta, false));
       if (indexed.cache) cached_bank = indexed.cache->wiener_bank(beta, indexed.wiener_tolerance, zstep_rank);
-      diag.precompute_seconds += since(t0);
+      diag.precompute_seconds += seconds_since(t0);
     }
     EpllStage stage;  // β and p for on_z_step; the scoring factors live in `scoring`
     stage.beta = beta;
@@ -90,7 +85,7 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
         else
           rescore_epll_shortlist(patches, candidates, top, *scoring, chosen);
       }
-      diag.selection_seconds += since(t1);
+      diag.selection_seconds += seconds_since(t1);
       const auto t2 = std::chrono::steady_clock::now();
       WienerBank local_bank;
       if (!cached_bank) {  // only the components in use
@@ -98,19 +93,19 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
         for (std::int32_t k : chosen) used[static_cast<std::size_t>(k)] = 1;
         local_bank = prepare_wiener_bank(gmm, beta, used, indexed.wiener_tolerance, zstep_rank);
       }
-      diag.precompute_seconds += since(t2);
+      diag.precompute_seconds += seconds_since(t2);
       if (options.on_z_step) options.on_z_step(x, stage, chosen);
       epll_z_step_by_component(h, w, patches, means, chosen, cached_bank ? *cached_bank : local_bank, patch_sum);
-      diag.z_step_seconds += since(t0);
+      diag.z_step_seconds += seconds_since(t0);
       t0 = std::chrono::steady_clock::now();
       x = epll_x_step(noisy, patch_sum, lambda, beta, p, options.exact_count_x_step);
-      diag.x_step_seconds += since(t0);
+      diag.x_step_seconds += seconds_since(t0);
       diag.betas.push_back(beta);
       if (options.keep_components) diag.components.push_back(chosen);
       if (options.on_iteration) options.on_iteration();
     }
   }
-  diag.seconds = since(t_start);
+  diag.seconds = seconds_since(t_start);
   if (diagnostics) *diagnostics = std::move(diag);
   return x;
 }
