@@ -44,4 +44,23 @@ done
 echo "-- query: the milk-carton scan of step 1 (no carton in the index; box would be the right answer — the RTF unary still misses it, see issue 4)"
 "$MRF3D" retrieve --index "$OUT/shapes.idx" "$OUT/milk_scan.ply" --top 5
 echo
+echo "== 5. restoration (seed ch. 5): EPLL denoising of a living-room frame at sigma 25, exact vs the indexed prior"
+# A small component index (one depth-10 tree per beta of sigma 25) trained on another frame of the same room; the
+# benchmark index is trained on train400 (data/priors/README.md). The shipped prior is data/priors/epll_k200.gmm.
+"$MRF3D" gmm index --prior data/priors/epll_k200.gmm --images data/embedded/images/00003.jpg --crop 128 \
+  --sigmas 25 --patches-per-tree 20000 --depth 10 --seed 7 --out "$OUT/demo.epll-index" --json > /dev/null
+rm -rf "$OUT/restore_img" && mkdir -p "$OUT/restore_img" && cp data/embedded/images/00000.jpg "$OUT/restore_img/"
+"$MRF3D" eval restore --images "$OUT/restore_img" --crop 128 --sigma 25 --prior data/priors/epll_k200.gmm \
+  --index "$OUT/demo.epll-index" --methods exact,indexed-shortlist --seed 7 --out "$OUT/restore" --json \
+  > "$OUT/restore.json"
+python3 - "$OUT/restore.json" <<'PY' 2>/dev/null || cat "$OUT/restore.json"
+import json, sys
+r = json.load(open(sys.argv[1]))
+m = r["mean"][0]
+print(f"  noisy input         : {m['psnr_input']:.2f} dB (128x128 grey centre crop of 00000.jpg, sigma 25)")
+for name, v in m["methods"].items():
+    extra = f", {v['speedup_vs_exact']:.0f}x faster than exact" if "speedup_vs_exact" in v else ""
+    print(f"  {name:<20}: {v['psnr']:.2f} dB, SSIM {v['ssim']:.3f}, {v['seconds']:.2f} s{extra}")
+PY
+echo
 echo "Outputs are in $OUT/ (PLY meshes open in MeshLab or Open3D)."
