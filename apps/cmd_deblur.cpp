@@ -26,6 +26,7 @@ void register_deblur(Registration r) {
     double noise = 0, lambda_factor = 0;
     int cg_iterations = 20, shortlist = 8, rescore_rank = 0;
     bool add_blur = false;
+    EpllIndexSearch search;  // indexed methods: --index-* options (pairwise is set by the method)
   };
   auto args = std::make_shared<Args>();
   CLI::App* sub =
@@ -54,6 +55,7 @@ void register_deblur(Registration r) {
       ->check(CLI::Range(0, 100000));
   sub->add_flag("--add-blur", args->add_blur,
                 "Blur the input with the kernel and add N(0, noise²) (--seed) first; report PSNR/SSIM");
+  add_index_search_options(*sub, args->search);
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {
     run = [args, &common] {
@@ -72,7 +74,7 @@ void register_deblur(Registration r) {
                                                                                .prior_path = args->prior,
                                                                                .task = EpllTask::kDeblur,
                                                                                .index_path = {},
-                                                                               .search = {},
+                                                                               .search = args->search,
                                                                                .shortlist = args->shortlist,
                                                                                .rescore_rank = args->rescore_rank});
       const std::vector<Eigen::MatrixXf> clean = image_planes(image);

@@ -27,6 +27,7 @@ void register_denoise(Registration r) {
     double sigma = 0, lambda_factor = 0;
     int shortlist = 8, rescore_rank = kDefaultEpllRescoreRank, zstep_rank = 0;
     bool add_noise = false, no_pairwise = false;
+    EpllIndexSearch search;  // indexed methods: --index-* options (pairwise is set by the method)
   };
   auto args = std::make_shared<Args>();
   CLI::App* sub = r.root.add_subcommand("denoise", "EPLL denoising (Zoran & Weiss GMM patch prior) of an 8-bit image");
@@ -53,6 +54,7 @@ void register_denoise(Registration r) {
                   "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")
       ->check(CLI::NonNegativeNumber);
   sub->add_flag("--add-noise", args->add_noise, "Add N(0, sigma²) noise (--seed) first and report PSNR/SSIM");
+  add_index_search_options(*sub, args->search);
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {
     run = [args, &common] {
@@ -65,7 +67,7 @@ void register_denoise(Registration r) {
                                                                 .prior_path = args->prior,
                                                                 .task = EpllTask::kDenoise,
                                                                 .index_path = args->index,
-                                                                .search = {},
+                                                                .search = args->search,
                                                                 .shortlist = args->shortlist,
                                                                 .rescore_rank = args->rescore_rank,
                                                                 .zstep_rank = args->zstep_rank});

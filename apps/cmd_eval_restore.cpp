@@ -42,6 +42,7 @@
 #include "mrf3d/util/progress_bar.h"
 #include "mrf3d/util/random.h"
 #include "mrf3d/util/write_line_plot.h"
+#include "restore_cli_common.h"
 
 namespace mrf3d::cli {
 
@@ -271,15 +272,7 @@ void register_eval_restore(Registration r) {
                   "Deblurring: CG iterations after each FFT x-step (default 20)")
       ->check(CLI::Range(0, 10000));
   sub->add_option("--out", args->out, "Folder for restore.csv and restore_psnr.png (--diagnose: diagnose.csv, plots)");
-  sub->add_option("--index-radius", args->search.radius, "Indexed: guided-filter radius on the patch grid")
-      ->check(CLI::Range(0, 64));
-  sub->add_option("--index-epsilon", args->search.epsilon, "Indexed: guided-filter epsilon")
-      ->check(CLI::PositiveNumber);
-  sub->add_option("--index-leaf-classes", args->search.leaf_classes, "Indexed: classes of each leaf in the cost volume")
-      ->check(CLI::Range(1, 10000));
-  sub->add_option("--index-tile-labels", args->search.tile_labels,
-                  "Indexed: labels filtered per tile, the most frequent (0 = all)")
-      ->check(CLI::NonNegativeNumber);
+  add_index_search_options(*sub, args->search);
   auto* shortlist_opt =
       sub->add_option("--shortlist", args->shortlists,
                       "indexed-shortlist: candidates m per patch rescored exactly, comma-separated for one run each "

@@ -1,6 +1,7 @@
 #pragma once
 // Helpers of the restoration subcommands (denoise, deblur, eval restore): 8-bit images as per-channel grey planes in
 // [0, 1], and quality figures over channels.
+#include <CLI/CLI.hpp>
 #include <Eigen/Core>
 #include <cmath>
 #include <limits>
@@ -9,6 +10,7 @@
 
 #include "mrf3d/geometry/image.h"
 #include "mrf3d/io/read_image.h"
+#include "mrf3d/restore/epll_component_index.h"
 #include "mrf3d/restore/epll_denoise.h"
 #include "mrf3d/restore/gaussian_mixture.h"
 #include "mrf3d/restore/grey_image.h"
@@ -16,6 +18,19 @@
 #include "mrf3d/util/error.h"
 
 namespace mrf3d::cli {
+
+// The indexed methods' search options (--index-radius, --index-epsilon, --index-leaf-classes,
+// --index-tile-labels), bound to `search`; shared by denoise, deblur and eval restore.
+inline void add_index_search_options(CLI::App& sub, EpllIndexSearch& search) {
+  sub.add_option("--index-radius", search.radius, "Indexed: guided-filter radius on the patch grid")
+      ->check(CLI::Range(0, 64));
+  sub.add_option("--index-epsilon", search.epsilon, "Indexed: guided-filter epsilon")->check(CLI::PositiveNumber);
+  sub.add_option("--index-leaf-classes", search.leaf_classes, "Indexed: classes of each leaf in the cost volume")
+      ->check(CLI::Range(1, 10000));
+  sub.add_option("--index-tile-labels", search.tile_labels,
+                 "Indexed: labels filtered per tile, the most frequent (0 = all)")
+      ->check(CLI::NonNegativeNumber);
+}
 
 // True when every pixel has R = G = B (a grey image stored as colour), or the image has one channel.
 inline bool is_grey_image(const ColorImage& im) {

@@ -255,5 +255,15 @@ TEST(EvalRestoreCli, IndexedShortlistMethods) {
   const auto den = nlohmann::json::parse(r.out);
   EXPECT_EQ(den["method"], "indexed-shortlist");
   EXPECT_GT(den["psnr_denoised"].get<double>(), den["psnr_noisy"].get<double>() + 3.0);
+  // The index search options of eval restore are also denoise's (and deblur's).
+  r = run_cli({"denoise", "--sigma", "25", "--prior", cli_prior(), "--index", index, "--method", "indexed",
+               "--index-leaf-classes", "1", "--index-radius", "2", "--add-noise", in, out, "--json"});
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_GT(nlohmann::json::parse(r.out)["psnr_denoised"].get<double>(), den["psnr_noisy"].get<double>() + 3.0);
+  EXPECT_EQ(run_cli({"denoise", "--sigma", "25", "--prior", cli_prior(), "--index", index, "--method", "indexed",
+                     "--index-leaf-classes", "0", in, (dir / "none.png").string()})
+                .exit_code,
+            2);
+  EXPECT_FALSE(fs::exists(dir / "none.png"));
   fs::remove_all(dir);
 }
