@@ -8,6 +8,8 @@ add_executable(mrf3d_bench ${MRF3D_BENCH_SOURCES})
 set_target_properties(mrf3d_bench PROPERTIES OUTPUT_NAME mrf3d-bench RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 target_compile_options(mrf3d_bench PRIVATE ${MRF3D_WARNINGS})
 target_link_libraries(mrf3d_bench PRIVATE mrf3d CLI11::CLI11 nlohmann_json::nlohmann_json)
+# The retrieval benchmark reads queries and feature settings as the CLI does (apps/retrieval_common.h).
+target_include_directories(mrf3d_bench PRIVATE ${PROJECT_SOURCE_DIR}/apps)
 find_package(Open3D QUIET)
 if(Open3D_FOUND)
   target_compile_definitions(mrf3d_bench PRIVATE MRF3D_HAVE_OPEN3D=1)

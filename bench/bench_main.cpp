@@ -8,6 +8,7 @@
 #include "bench_fusion.h"
 #include "bench_garment.h"
 #include "bench_restore.h"
+#include "bench_retrieval.h"
 #include "mrf3d/util/retain_freed_memory.h"
 
 int main(int argc, char** argv) {
@@ -63,11 +64,23 @@ int main(int argc, char** argv) {
   restore_cmd->add_flag("--filters", restore.filters,
                         "instead: one-core timings of the guided filter, cost-volume filter and FFT x-step");
 
+  mrf3d::bench::RetrievalBenchOptions retrieval;
+  CLI::App* retrieval_cmd = app.add_subcommand(
+      "retrieval", "SISI query features per query (wall, CPU) and a hash of them, with an RTF index's settings");
+  retrieval_cmd->add_option("--index", retrieval.index, "RTF index (mrf3d index build)")->required();
+  retrieval_cmd->add_option("--queries", retrieval.queries, "query folder, one sub-folder per category")->required();
+  retrieval_cmd->add_option("--reps", retrieval.reps, "timing repetitions per query")->check(CLI::Range(1, 1000));
+  retrieval_cmd->add_option("--threads", retrieval.threads, "worker threads (0 = all cores)")
+      ->check(CLI::Range(0, 1024));
+  retrieval_cmd->add_option("--seed", retrieval.seed, "as eval retrieval --seed");
+  retrieval_cmd->add_flag("--json", retrieval.json, "print one JSON object with the per-query figures");
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (fusion_cmd->parsed()) return mrf3d::bench::run_fusion_bench(fusion);
     if (garment_cmd->parsed()) return mrf3d::bench::run_garment_bench(garment);
     if (restore_cmd->parsed()) return mrf3d::bench::run_restore_bench(restore);
+    if (retrieval_cmd->parsed()) return mrf3d::bench::run_retrieval_bench(retrieval);
   } catch (const std::exception& e) {
     std::cerr << "mrf3d-bench: " << e.what() << "\n";
     return 1;
