@@ -10,6 +10,7 @@
 
 #include "mrf3d/geometry/validate.h"
 #include "mrf3d/util/error.h"
+#include "mrf3d/util/radix_sort.h"
 
 namespace mrf3d {
 
@@ -102,13 +103,15 @@ std::vector<std::pair<int, float>> KdTree3f::radius_search(const Eigen::Vector3f
   nanoflann::RadiusResultSet<float, int> result(radius * radius, out);
   impl_->index.findNeighbors(result, query.data(), kSearch);
   // Order by (distance, index), a total order, by sorting 64-bit keys (a non-negative float's bits order like
-  // its value) — the same result as comparing the pairs, at less cost.
-  std::vector<std::uint64_t> keys(out.size());
+  // its value) — the same result as comparing the pairs, at less cost; large neighbourhoods (spin-image supports
+  // of thousands of points) by radix sort.
+  thread_local std::vector<std::uint64_t> keys, scratch;
+  keys.resize(out.size());
   for (std::size_t i = 0; i < out.size(); ++i)
     keys[i] = static_cast<std::uint64_t>(out[i].second > 0.0f ? std::bit_cast<std::uint32_t>(out[i].second) : 0u)
                   << 32 |
               static_cast<std::uint32_t>(out[i].first);
-  std::sort(keys.begin(), keys.end());
+  radix_sort(keys, scratch);
   for (std::size_t i = 0; i < out.size(); ++i)
     out[i] = {static_cast<int>(keys[i] & 0xFFFFFFFFu), std::bit_cast<float>(static_cast<std::uint32_t>(keys[i] >> 32))};
   return out;

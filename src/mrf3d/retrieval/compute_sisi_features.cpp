@@ -2,9 +2,11 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_sort.h>
 
 #include <Eigen/Eigenvalues>
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -18,6 +20,7 @@
 #include "mrf3d/geometry/kd_tree.h"
 #include "mrf3d/geometry/sample_surface.h"
 #include "mrf3d/util/error.h"
+#include "mrf3d/util/radix_sort.h"
 
 namespace mrf3d {
 
@@ -48,38 +51,45 @@ void check_options(const SisiOptions& o) {
   if (!(o.border_margin >= 0) || !std::isfinite(o.border_margin)) bad("border_margin < 0");
 }
 
-// Number of occupied voxels of side v, and optionally the voxel means.
+// Number of occupied voxels of side v, and optionally the voxel means (in key order, each summed in point order).
 std::int64_t voxel_thin(const Points3f& points, const Eigen::Vector3f& origin, float v, Points3f* means) {
   const Eigen::Index n = points.rows();
-  std::vector<std::pair<std::uint64_t, int>> keys(static_cast<std::size_t>(n));
+  std::vector<std::uint64_t> keys(static_cast<std::size_t>(n)), key_scratch;
   for (Eigen::Index i = 0; i < n; ++i) {
     const Eigen::Vector3f c = (points.row(i).transpose() - origin) / v;
     const auto ix = static_cast<std::uint64_t>(std::max(0.0f, std::floor(c.x())));
     const auto iy = static_cast<std::uint64_t>(std::max(0.0f, std::floor(c.y())));
     const auto iz = static_cast<std::uint64_t>(std::max(0.0f, std::floor(c.z())));
-    keys[static_cast<std::size_t>(i)] = {(std::min<std::uint64_t>(ix, 0x1FFFFF) << 42) |
-                                             (std::min<std::uint64_t>(iy, 0x1FFFFF) << 21) |
-                                             std::min<std::uint64_t>(iz, 0x1FFFFF),
-                                         static_cast<int>(i)};
+    keys[static_cast<std::size_t>(i)] = (std::min<std::uint64_t>(ix, 0x1FFFFF) << 42) |
+                                        (std::min<std::uint64_t>(iy, 0x1FFFFF) << 21) |
+                                        std::min<std::uint64_t>(iz, 0x1FFFFF);
   }
-  tbb::parallel_sort(keys.begin(), keys.end());  // (key, index) pairs are distinct: one sorted order
+  // A stable sort of the keys from point order: the (key, point) order.
+  std::vector<int> order, order_scratch;
+  if (means != nullptr) {
+    order.resize(keys.size());
+    std::iota(order.begin(), order.end(), 0);
+    radix_sort(keys, order, key_scratch, order_scratch);
+  } else {
+    radix_sort(keys, key_scratch);
+  }
   std::int64_t count = 0;
   for (std::size_t i = 0; i < keys.size(); ++i)
-    if (i == 0 || keys[i].first != keys[i - 1].first) ++count;
+    if (i == 0 || keys[i] != keys[i - 1]) ++count;
   if (means != nullptr) {
     means->resize(count, 3);
     std::int64_t out = -1;
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     int members = 0;
     for (std::size_t i = 0; i <= keys.size(); ++i) {
-      if (i == keys.size() || (i > 0 && keys[i].first != keys[i - 1].first)) {
+      if (i == keys.size() || (i > 0 && keys[i] != keys[i - 1])) {
         means->row(out) = (sum / members).cast<float>().transpose();
         sum.setZero();
         members = 0;
         if (i == keys.size()) break;
       }
       if (members == 0) ++out;
-      sum += points.row(keys[i].second).transpose().cast<double>();
+      sum += points.row(order[i]).transpose().cast<double>();
       ++members;
     }
   }
@@ -193,23 +203,62 @@ SmoothingGraph build_smoothing_graph(const KdTree3f& tree, float tau) {
   return g;
 }
 
-void smooth_once(const SmoothingGraph& g, const Points3f& in, Points3f& out) {
-  const Eigen::Index n = in.rows();
+// Positions as x, y, z, 0 per sample: a step reads a neighbour with one 16-byte load and sums x, y, z in one
+// register, each lane with the scalar code's operations in its order (bit-identical sums, no FMA contraction without
+// -mfma). Load-port bound, so two rows run interleaved.
+std::vector<float> padded_positions(const Points3f& p) {
+  std::vector<float> out(4 * static_cast<std::size_t>(p.rows()), 0.0f);
+  for (Eigen::Index i = 0; i < p.rows(); ++i)
+    for (int a = 0; a < 3; ++a) out[4 * static_cast<std::size_t>(i) + static_cast<std::size_t>(a)] = p(i, a);
+  return out;
+}
+
+void smooth_once(const SmoothingGraph& g, const std::vector<float>& in, std::vector<float>& out) {
+  const auto n = static_cast<Eigen::Index>(g.offsets.size()) - 1;
+  const std::int64_t* off = g.offsets.data();
+  const int* index = g.index.data();
+  const float* weight = g.weight.data();
+  const float* src = in.data();
+  float* dst = out.data();
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 512), [&](const tbb::blocked_range<Eigen::Index>& r) {
+#if defined(__SSE2__)
+    auto term = [&](std::int64_t k) {
+      return _mm_mul_ps(_mm_set1_ps(weight[k]), _mm_loadu_ps(src + 4 * static_cast<std::ptrdiff_t>(index[k])));
+    };
+    Eigen::Index i = r.begin();
+    for (; i + 1 < r.end(); i += 2) {
+      __m128 a = _mm_setzero_ps(), b = _mm_setzero_ps();
+      std::int64_t ka = off[i], kb = off[i + 1];
+      const std::int64_t ea = off[i + 1], eb = off[i + 2];
+      for (; ka < ea && kb < eb; ++ka, ++kb) {
+        a = _mm_add_ps(a, term(ka));
+        b = _mm_add_ps(b, term(kb));
+      }
+      for (; ka < ea; ++ka) a = _mm_add_ps(a, term(ka));
+      for (; kb < eb; ++kb) b = _mm_add_ps(b, term(kb));
+      _mm_storeu_ps(dst + 4 * i, a);
+      _mm_storeu_ps(dst + 4 * (i + 1), b);
+    }
+    for (; i < r.end(); ++i) {
+      __m128 a = _mm_setzero_ps();
+      for (std::int64_t k = off[i]; k < off[i + 1]; ++k) a = _mm_add_ps(a, term(k));
+      _mm_storeu_ps(dst + 4 * i, a);
+    }
+#else
     for (Eigen::Index i = r.begin(); i != r.end(); ++i) {
       float x = 0, y = 0, z = 0;
-      const std::int64_t e = g.offsets[static_cast<std::size_t>(i) + 1];
-      for (std::int64_t k = g.offsets[static_cast<std::size_t>(i)]; k < e; ++k) {
-        const float* q = in.data() + 3 * static_cast<std::ptrdiff_t>(g.index[static_cast<std::size_t>(k)]);
-        const float w = g.weight[static_cast<std::size_t>(k)];
-        x += w * q[0];
-        y += w * q[1];
-        z += w * q[2];
+      for (std::int64_t k = off[i]; k < off[i + 1]; ++k) {
+        const float* q = src + 4 * static_cast<std::ptrdiff_t>(index[k]);
+        x += weight[k] * q[0];
+        y += weight[k] * q[1];
+        z += weight[k] * q[2];
       }
-      out(i, 0) = x;
-      out(i, 1) = y;
-      out(i, 2) = z;
+      dst[4 * i] = x;
+      dst[4 * i + 1] = y;
+      dst[4 * i + 2] = z;
+      dst[4 * i + 3] = 0;
     }
+#endif
   });
 }
 
@@ -366,7 +415,8 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
   const int dlevels = o.levels - 1;
   RowMatrixXf response(dlevels, n);  // D_s(i)
   {
-    Points3f cur = samples, next(n, 3), prev_level;
+    std::vector<float> cur = padded_positions(samples), next(cur.size()), prev_level(cur.size());
+    using Row = Eigen::Map<const Eigen::RowVector3f>;
     int done = 0;
     for (int s = 0; s < o.levels; ++s) {
       for (; done < steps[static_cast<std::size_t>(s)]; ++done) {
@@ -376,7 +426,8 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
       if (s > 0) {
         const float inv = 1.0f / sigma[static_cast<std::size_t>(s) - 1];
         for (Eigen::Index i = 0; i < n; ++i)
-          response(s - 1, i) = (prev_level.row(i) - cur.row(i)).dot(sample_normals.row(i)) * inv;
+          response(s - 1, i) =
+              (Row(prev_level.data() + 4 * i) - Row(cur.data() + 4 * i)).dot(sample_normals.row(i)) * inv;
       }
       prev_level = cur;
     }
