@@ -14,12 +14,24 @@
 
 namespace mrf3d {
 
-Points3f estimate_normals(const Points3f& points, int k, const Eigen::Vector3f& viewpoint) {
-  const Eigen::Index n = points.rows();
+namespace {
+void check_inputs(Eigen::Index n, int k, const Eigen::Vector3f& viewpoint) {
   if (n < 3) throw Error("estimate_normals: need at least 3 points, got " + std::to_string(n));
   if (k < 3) throw Error("estimate_normals: k = " + std::to_string(k) + " neighbours, need at least 3");
   if (!viewpoint.allFinite()) throw Error("estimate_normals: viewpoint is not finite");
+}
+}  // namespace
+
+Points3f estimate_normals(const Points3f& points, int k, const Eigen::Vector3f& viewpoint) {
+  check_inputs(points.rows(), k, viewpoint);
   const KdTree3f tree(points);  // checks finiteness
+  return estimate_normals(tree, k, viewpoint);
+}
+
+Points3f estimate_normals(const KdTree3f& tree, int k, const Eigen::Vector3f& viewpoint) {
+  const Points3f& points = tree.points();
+  const Eigen::Index n = points.rows();
+  check_inputs(n, k, viewpoint);
   const int kk = static_cast<int>(std::min<Eigen::Index>(k, n));
 
   Points3f normals(n, 3);

@@ -6,6 +6,8 @@
 
 namespace mrf3d {
 
+class KdTree3f;
+
 // Inputs:
 //   points     N×3 positions, finite, N ≥ 3
 //   k          neighbours per point (the point itself included), 3 ≤ k; clamped to N
@@ -13,5 +15,8 @@ namespace mrf3d {
 // Output: N×3 unit normals, the eigenvector of the smallest eigenvalue of each neighbourhood's covariance.
 // Throws mrf3d::Error if N < 3, k < 3, or a coordinate is not finite. Runs in parallel; deterministic.
 Points3f estimate_normals(const Points3f& points, int k, const Eigen::Vector3f& viewpoint);
+
+// The same over a kd-tree the caller already built on the points (tree.points()): no second tree.
+Points3f estimate_normals(const KdTree3f& tree, int k, const Eigen::Vector3f& viewpoint);
 
 }  // namespace mrf3d

@@ -398,7 +398,7 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
   }
   if (!(h > 0)) throw InputError(source, "", "point cloud too small for features: all points coincide");
   const Eigen::Vector3f centroid = samples.colwise().mean().transpose();
-  const Points3f sample_normals = estimate_normals(samples, o.normal_neighbours, centroid);
+  const Points3f sample_normals = estimate_normals(tree, o.normal_neighbours, centroid);
 
   // Scale space: level s after t_s smoothing steps, σ_s = τ√t_s.
   const float tau = static_cast<float>(o.smoothing_width) * h;
@@ -604,33 +604,27 @@ SisiFeatures compute_sisi_features(const TriangleMesh& mesh, const SisiOptions& 
                                    const std::string& source) {
   check_options(options);
   if (mesh.empty()) throw InputError(source, "", "empty mesh (no triangles): cannot compute features");
-  double area = 0;
-  const auto& v = mesh.vertices();
-  const auto& t = mesh.triangles();
-  for (Eigen::Index i = 0; i < t.rows(); ++i) {
-    const Eigen::Vector3d a = v.row(t(i, 0)).transpose().cast<double>();
-    const Eigen::Vector3d b = v.row(t(i, 1)).transpose().cast<double>();
-    const Eigen::Vector3d c = v.row(t(i, 2)).transpose().cast<double>();
-    area += 0.5 * (b - a).cross(c - a).norm();
-  }
+  // One area table for the area and both samplings (it was built three times).
+  const SurfaceAreaTable table = surface_area_table(mesh);
+  const double area = 0.5 * table.total;  // halving is exact: the sum of the halved areas
   if (!(area > 0) || !std::isfinite(area))
     throw InputError(source, "", "empty mesh (zero surface area): cannot compute features");
   const int os = options.descriptor_oversampling;
   if (options.spacing == 0) {
-    const Points3f dense = sample_surface(mesh, os * options.samples, rng);
+    const Points3f dense = sample_surface(mesh, table, os * options.samples, rng);
     return features_from_samples(thin_to_uniform(dense, options.samples), dense, options, source);
   }
   // Spacing from the shape's diameter: a pilot sample gives the diameter, then the surface is sampled so that
   // every voxel of side v gets about `os` samples (detector samples ≈ area / v²), kept within [min_samples,
   // max_samples].
-  const Points3f pilot = sample_surface(mesh, os * 1000, rng);
+  const Points3f pilot = sample_surface(mesh, table, os * 1000, rng);
   const float side = static_cast<float>(options.spacing) * point_set_diameter(pilot);
   if (!(side > 0)) throw InputError(source, "", "empty mesh (zero extent): cannot compute features");
   const double expected =
       std::clamp(area / (static_cast<double>(side) * side), static_cast<double>(options.min_samples),
                  static_cast<double>(options.max_samples));
 
-  const Points3f dense = sample_surface(mesh, static_cast<int>(std::ceil(os * std::max(expected, 50.0))), rng);
+  const Points3f dense = sample_surface(mesh, table, static_cast<int>(std::ceil(os * std::max(expected, 50.0))), rng);
   return features_from_grid_samples(thin_on_grid(dense, side), dense, side, options, source);
 }
 
