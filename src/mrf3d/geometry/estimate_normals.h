@@ -1,6 +1,7 @@
 #pragma once
 // Per-point normals by PCA of the k nearest neighbours, each oriented towards `viewpoint` (e.g. the camera).
 #include <Eigen/Core>
+#include <vector>
 
 #include "mrf3d/geometry/eigen_types.h"
 
@@ -18,5 +19,11 @@ Points3f estimate_normals(const Points3f& points, int k, const Eigen::Vector3f& 
 
 // The same over a kd-tree the caller already built on the points (tree.points()): no second tree.
 Points3f estimate_normals(const KdTree3f& tree, int k, const Eigen::Vector3f& viewpoint);
+
+// The same from neighbour lists the caller already has: point i's nearest, nearest first, in
+// neighbours[i·stride, i·stride + min(k, N)) (KdTree3f::knn with at least min(k, N) neighbours; the first k of a
+// longer list are the k nearest). Throws as above, and if the lists are too short.
+Points3f estimate_normals(const Points3f& points, const std::vector<int>& neighbours, int stride, int k,
+                          const Eigen::Vector3f& viewpoint);
 
 }  // namespace mrf3d

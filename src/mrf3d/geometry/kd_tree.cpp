@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <climits>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <nanoflann.hpp>
@@ -10,7 +11,6 @@
 
 #include "mrf3d/geometry/validate.h"
 #include "mrf3d/util/error.h"
-#include "mrf3d/util/radix_sort.h"
 
 namespace mrf3d {
 
@@ -53,6 +53,43 @@ class NearestResultSet {
 };
 
 const nanoflann::SearchParams kSearch(32, 0.0f, true);
+
+// Sorts (distance bits << 32 | index) keys whose distances lie in [0, max_distance]. Large sets (spin-image supports
+// of thousands of points) by a counting sort on the distance quantised into about n/2 buckets — quantising is
+// monotone, so the buckets follow the key order; points on a surface spread evenly over squared distance, so each
+// holds a few keys — then an insertion sort per bucket. The result is std::sort's.
+void sort_distance_keys(std::vector<std::uint64_t>& keys, float max_distance, std::vector<std::uint64_t>& scratch) {
+  const std::size_t n = keys.size();
+  if (n < 64 || !(max_distance > 0) || !std::isfinite(max_distance)) {
+    std::sort(keys.begin(), keys.end());
+    return;
+  }
+  const std::size_t buckets = n / 2;
+  const float scale = static_cast<float>(buckets) / max_distance;
+  auto bucket = [&](std::uint64_t k) {
+    const float d = std::bit_cast<float>(static_cast<std::uint32_t>(k >> 32)) * scale;
+    return d >= static_cast<float>(buckets - 1) ? buckets - 1 : static_cast<std::size_t>(d);
+  };
+  thread_local std::vector<std::uint32_t> start;
+  start.assign(buckets + 1, 0);
+  for (const std::uint64_t k : keys) ++start[bucket(k) + 1];
+  for (std::size_t b = 0; b < buckets; ++b) start[b + 1] += start[b];
+  scratch.resize(n);
+  for (const std::uint64_t k : keys) scratch[start[bucket(k)]++] = k;
+  // start[b] is now the end of bucket b: insertion sort within each.
+  std::size_t begin = 0;
+  for (std::size_t b = 0; b < buckets; ++b) {
+    const std::size_t end = start[b];
+    for (std::size_t i = begin + 1; i < end; ++i) {
+      const std::uint64_t k = scratch[i];
+      std::size_t j = i;
+      for (; j > begin && scratch[j - 1] > k; --j) scratch[j] = scratch[j - 1];
+      scratch[j] = k;
+    }
+    begin = end;
+  }
+  keys.swap(scratch);
+}
 
 }  // namespace
 
@@ -103,15 +140,14 @@ std::vector<std::pair<int, float>> KdTree3f::radius_search(const Eigen::Vector3f
   nanoflann::RadiusResultSet<float, int> result(radius * radius, out);
   impl_->index.findNeighbors(result, query.data(), kSearch);
   // Order by (distance, index), a total order, by sorting 64-bit keys (a non-negative float's bits order like
-  // its value) — the same result as comparing the pairs, at less cost; large neighbourhoods (spin-image supports
-  // of thousands of points) by radix sort.
+  // its value) — the same result as comparing the pairs, at less cost.
   thread_local std::vector<std::uint64_t> keys, scratch;
   keys.resize(out.size());
   for (std::size_t i = 0; i < out.size(); ++i)
     keys[i] = static_cast<std::uint64_t>(out[i].second > 0.0f ? std::bit_cast<std::uint32_t>(out[i].second) : 0u)
                   << 32 |
               static_cast<std::uint32_t>(out[i].first);
-  radix_sort(keys, scratch);
+  sort_distance_keys(keys, radius * radius, scratch);
   for (std::size_t i = 0; i < out.size(); ++i)
     out[i] = {static_cast<int>(keys[i] & 0xFFFFFFFFu), std::bit_cast<float>(static_cast<std::uint32_t>(keys[i] >> 32))};
   return out;

@@ -398,7 +398,18 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
   }
   if (!(h > 0)) throw InputError(source, "", "point cloud too small for features: all points coincide");
   const Eigen::Vector3f centroid = samples.colwise().mean().transpose();
-  const Points3f sample_normals = estimate_normals(tree, o.normal_neighbours, centroid);
+  // One k-nearest search serves the normals (normal_neighbours) and the extremum test (k_extremum + 1): the first
+  // k of a longer list are the k nearest, in the same order.
+  const int k = static_cast<int>(std::min<Eigen::Index>(o.k_extremum + 1, n));
+  const int knn_stride = static_cast<int>(std::min<Eigen::Index>(std::max(o.k_extremum + 1, o.normal_neighbours), n));
+  std::vector<int> knn_index(static_cast<std::size_t>(n) * static_cast<std::size_t>(knn_stride));
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    std::vector<float> d2(static_cast<std::size_t>(knn_stride));
+    for (Eigen::Index i = r.begin(); i != r.end(); ++i)
+      tree.knn(samples.row(i).transpose(), knn_stride, knn_index.data() + static_cast<std::size_t>(i) * knn_stride,
+               d2.data());
+  });
+  const Points3f sample_normals = estimate_normals(samples, knn_index, knn_stride, o.normal_neighbours, centroid);
 
   // Scale space: level s after t_s smoothing steps, σ_s = τ√t_s.
   const float tau = static_cast<float>(o.smoothing_width) * h;
@@ -434,15 +445,6 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
   }
 
   // Extrema of |D| over space (k nearest samples) and scale (adjacent levels).
-  const int k = static_cast<int>(std::min<Eigen::Index>(o.k_extremum + 1, n));
-  std::vector<int> knn_index(static_cast<std::size_t>(n) * static_cast<std::size_t>(k));
-  std::vector<int> knn_count(static_cast<std::size_t>(n));
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    std::vector<float> d2(static_cast<std::size_t>(k));
-    for (Eigen::Index i = r.begin(); i != r.end(); ++i)
-      knn_count[static_cast<std::size_t>(i)] =
-          tree.knn(samples.row(i).transpose(), k, knn_index.data() + static_cast<std::size_t>(i) * k, d2.data());
-  });
   // Near a border the smoothing pulls the surface inward, a response of the cut and not of the shape: a partial
   // scan's rim would give keypoints the complete model lacks.
   std::vector<float> border_distance;
@@ -460,9 +462,9 @@ SisiFeatures features_from_samples(const Points3f& samples, const Points3f& dens
         const float v = std::abs(response(s, i));
         if (v < o.min_response || v == 0) continue;
         bool is_max = true;
-        const int* nb = knn_index.data() + static_cast<std::size_t>(i) * k;
+        const int* nb = knn_index.data() + static_cast<std::size_t>(i) * knn_stride;
         for (int ls = s - 1; ls <= s + 1 && is_max; ++ls) {
-          for (int q = 0; q < knn_count[static_cast<std::size_t>(i)]; ++q) {
+          for (int q = 0; q < k; ++q) {
             const int j = nb[q];
             if (j == i && ls == s) continue;
             const float u = std::abs(response(ls, j));

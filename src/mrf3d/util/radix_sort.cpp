@@ -13,25 +13,33 @@ namespace {
 
 constexpr int kDigits = 8;  // 8-bit digits of a 64-bit key
 
-// Counts of every digit in one read over the keys.
-using Histograms = std::array<std::array<std::uint32_t, 256>, kDigits>;
-
-void histograms(const std::vector<std::uint64_t>& keys, Histograms& h) {
-  for (auto& d : h) d.fill(0);
-  for (const std::uint64_t k : keys)
-    for (int d = 0; d < kDigits; ++d) ++h[static_cast<std::size_t>(d)][(k >> (8 * d)) & 0xFF];
+// Bytes in which the keys differ (a digit all keys share needs no pass).
+std::uint64_t varying_bytes(const std::vector<std::uint64_t>& keys) {
+  std::uint64_t any = 0, all = ~std::uint64_t{0};
+  for (const std::uint64_t k : keys) {
+    any |= k;
+    all &= k;
+  }
+  return any ^ all;
 }
 
-// The digits worth a pass: those where the keys do not all fall in one bucket.
-template <class Pass>
-void for_each_varying_digit(const std::vector<std::uint64_t>& keys, Histograms& h, Pass pass) {
-  const std::size_t n = keys.size();
-  for (int d = 0; d < kDigits; ++d) {
-    auto& c = h[static_cast<std::size_t>(d)];
-    if (c[(keys[0] >> (8 * d)) & 0xFF] == n) continue;
-    std::uint32_t at = 0;
-    for (auto& v : c) at += std::exchange(v, at);  // counts → bucket starts
-    pass(d, c);
+// Bucket starts of digit d. Four interleaved count tables: keys that share a digit (most of them, in the high bytes)
+// would otherwise make one long chain of increments of the same counter.
+void bucket_starts(const std::uint64_t* keys, std::size_t n, int d, std::array<std::uint32_t, 256>& start) {
+  std::array<std::array<std::uint32_t, 256>, 4> c{};
+  const int shift = 8 * d;
+  std::size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    ++c[0][(keys[i] >> shift) & 0xFF];
+    ++c[1][(keys[i + 1] >> shift) & 0xFF];
+    ++c[2][(keys[i + 2] >> shift) & 0xFF];
+    ++c[3][(keys[i + 3] >> shift) & 0xFF];
+  }
+  for (; i < n; ++i) ++c[0][(keys[i] >> shift) & 0xFF];
+  std::uint32_t at = 0;
+  for (std::size_t b = 0; b < 256; ++b) {
+    start[b] = at;
+    at += c[0][b] + c[1][b] + c[2][b] + c[3][b];
   }
 }
 
@@ -46,13 +54,15 @@ void radix_sort(std::vector<std::uint64_t>& keys, std::vector<std::uint64_t>& sc
     std::sort(keys.begin(), keys.end());
     return;
   }
-  Histograms h;
-  histograms(keys, h);
+  const std::uint64_t vary = varying_bytes(keys);
   scratch.resize(n);
-  for_each_varying_digit(keys, h, [&](int d, std::array<std::uint32_t, 256>& start) {
+  std::array<std::uint32_t, 256> start;
+  for (int d = 0; d < kDigits; ++d) {
+    if (((vary >> (8 * d)) & 0xFF) == 0) continue;
+    bucket_starts(keys.data(), n, d, start);
     for (const std::uint64_t k : keys) scratch[start[(k >> (8 * d)) & 0xFF]++] = k;
     keys.swap(scratch);
-  });
+  }
 }
 
 void radix_sort(std::vector<std::uint64_t>& keys, std::vector<int>& values, std::vector<std::uint64_t>& key_scratch,
@@ -60,11 +70,13 @@ void radix_sort(std::vector<std::uint64_t>& keys, std::vector<int>& values, std:
   const std::size_t n = keys.size();
   if (values.size() != n) throw Error("radix_sort: keys and values differ in length");
   if (n == 0) return;
-  Histograms h;
-  histograms(keys, h);
+  const std::uint64_t vary = varying_bytes(keys);
   key_scratch.resize(n);
   value_scratch.resize(n);
-  for_each_varying_digit(keys, h, [&](int d, std::array<std::uint32_t, 256>& start) {
+  std::array<std::uint32_t, 256> start;
+  for (int d = 0; d < kDigits; ++d) {
+    if (((vary >> (8 * d)) & 0xFF) == 0) continue;
+    bucket_starts(keys.data(), n, d, start);
     for (std::size_t i = 0; i < n; ++i) {
       const std::uint32_t to = start[(keys[i] >> (8 * d)) & 0xFF]++;
       key_scratch[to] = keys[i];
@@ -72,7 +84,7 @@ void radix_sort(std::vector<std::uint64_t>& keys, std::vector<int>& values, std:
     }
     keys.swap(key_scratch);
     values.swap(value_scratch);
-  });
+  }
 }
 
 }  // namespace mrf3d
