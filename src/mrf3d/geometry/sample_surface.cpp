@@ -28,15 +28,18 @@ SurfaceAreaTable surface_area_table(const TriangleMesh& mesh) {
   const Triangles3i& f = mesh.triangles();
   SurfaceAreaTable table;
   // Cumulative areas (times 2) in double, so that tiny triangles of a big mesh keep their share.
+  // The areas in parallel, then summed in triangle order.
   table.cumulative.resize(static_cast<std::size_t>(m));
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, m, 4096), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    for (Eigen::Index t = r.begin(); t != r.end(); ++t) {
+      const Eigen::Vector3d a = v.row(f(t, 0)).cast<double>();
+      const Eigen::Vector3d b = v.row(f(t, 1)).cast<double>();
+      const Eigen::Vector3d c = v.row(f(t, 2)).cast<double>();
+      table.cumulative[static_cast<std::size_t>(t)] = (b - a).cross(c - a).norm();
+    }
+  });
   double total = 0;
-  for (Eigen::Index t = 0; t < m; ++t) {
-    const Eigen::Vector3d a = v.row(f(t, 0)).cast<double>();
-    const Eigen::Vector3d b = v.row(f(t, 1)).cast<double>();
-    const Eigen::Vector3d c = v.row(f(t, 2)).cast<double>();
-    total += (b - a).cross(c - a).norm();
-    table.cumulative[static_cast<std::size_t>(t)] = total;
-  }
+  for (double& c : table.cumulative) c = total += c;
   table.total = total;
   if (!(total > 0) || !std::isfinite(total)) return table;
   // Guide buckets over [0, total): the answer to a draw in bucket b lies in [guide[b], guide[b + 1]], so the
