@@ -4,6 +4,7 @@
 #include <random>
 
 #include "mrf3d/geometry/estimate_normals.h"
+#include "mrf3d/geometry/kd_tree.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/random.h"
 
@@ -59,4 +60,33 @@ TEST(EstimateNormals, RejectsBadArguments) {
   tri << 0, 0, 0, 1, 0, 0, 0, 1, 0;
   const Points3f n = estimate_normals(tri, 30, Eigen::Vector3f(0, 0, -1));
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(n(i, 2), -1.0f, 1e-5f);
+}
+
+// SISI passes the neighbour lists of its own k-nearest search (longer than k): the normals must be the tree
+// search's, bit for bit.
+TEST(EstimateNormals, FromNeighbourListsEqualsTreeSearch) {
+  Rng rng(8);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  const int n = 2000;
+  Points3f p(n, 3);
+  for (int i = 0; i < n; ++i) {
+    const float x = u(rng), y = u(rng);
+    p.row(i) << x, y, 0.5f * std::sin(3.0f * x) * y;
+  }
+  const KdTree3f tree(p);
+  const Eigen::Vector3f viewpoint(0.3f, -0.2f, 5.0f);
+  const int k = 10, stride = 15;
+  std::vector<int> lists(static_cast<std::size_t>(n) * stride);
+  std::vector<float> d2(stride);
+  for (int i = 0; i < n; ++i)
+    ASSERT_EQ(tree.knn(p.row(i).transpose(), stride, lists.data() + i * stride, d2.data()), stride);
+  const Points3f truth = estimate_normals(p, k, viewpoint);
+  const Points3f from_tree = estimate_normals(tree, k, viewpoint);
+  const Points3f from_lists = estimate_normals(p, lists, stride, k, viewpoint);
+  for (int i = 0; i < n; ++i)
+    for (int a = 0; a < 3; ++a) {
+      ASSERT_EQ(from_tree(i, a), truth(i, a)) << "point " << i;
+      ASSERT_EQ(from_lists(i, a), truth(i, a)) << "point " << i;
+    }
+  EXPECT_THROW(estimate_normals(p, lists, 8, k, viewpoint), Error);  // lists too short for k
 }

@@ -111,3 +111,32 @@ TEST(KdTree3f, RejectsEmptyAndNonFinitePoints) {
     EXPECT_NE(std::string(e.what()).find("point 2"), std::string::npos) << e.what();
   }
 }
+
+// Spin-image supports hold thousands of points, sorted by a bucketed counting sort: the order must be the
+// (distance, index) order of a full sort, ties (duplicate points) by index.
+TEST(KdTree3f, LargeRadiusSearchIsSortedLikeBruteForce) {
+  Rng rng(5);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  Points3f points(6000, 3);
+  for (int i = 0; i < 5000; ++i) {
+    const float x = u(rng), y = u(rng);
+    points.row(i) << x, y, 0.2f * x * y;  // a curved surface patch
+  }
+  for (int i = 5000; i < 6000; ++i) points.row(i) = points.row(i - 5000 + (i % 7));  // duplicates: exact ties
+  const KdTree3f tree(points);
+  for (int qi = 0; qi < 20; ++qi) {
+    const Eigen::Vector3f q = points.row(qi * 37).transpose();
+    for (const float radius : {0.3f, 0.9f}) {
+      const auto truth = brute_force(points, q);
+      const auto found = tree.radius_search(q, radius);
+      std::size_t expected = 0;
+      while (expected < truth.size() && truth[expected].first < radius * radius) ++expected;
+      ASSERT_GE(expected, 64u);  // the counting-sort path (64 and more)
+      ASSERT_EQ(found.size(), expected) << "query " << qi;
+      for (std::size_t j = 0; j < found.size(); ++j) {
+        ASSERT_EQ(found[j].first, truth[j].second) << "query " << qi << " rank " << j;
+        ASSERT_FLOAT_EQ(found[j].second, truth[j].first);
+      }
+    }
+  }
+}

@@ -1,5 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <random>
+
 #include "mrf3d/geometry/sample_surface.h"
 #include "mrf3d/util/error.h"
 
@@ -82,4 +87,58 @@ TEST(SampleSurface, RejectsZeroAreaAndNegativeCount) {
   EXPECT_THROW(sample_surface(TriangleMesh(v, f), 10, rng), Error);
   EXPECT_THROW(sample_surface(TriangleMesh(), 10, rng), Error);
   EXPECT_THROW(sample_surface(unit_square(), -1, rng), Error);
+}
+
+// The guide buckets only narrow the triangle search: the samples are those of a search over the whole area table
+// (the code before the table, restated here), bit for bit, on triangles of very different sizes and zero-area ones.
+TEST(SampleSurface, GuideBucketsPickTheFullSearchTriangle) {
+  Rng mesh_rng(12);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  const int m = 3000;
+  Points3f v(3 * m, 3);
+  Triangles3i f(m, 3);
+  for (int t = 0; t < m; ++t) {
+    const float size = t % 97 == 0 ? 0.0f : std::pow(10.0f, -3.0f * u(mesh_rng));  // 1 … 1e-3, some degenerate
+    const Eigen::RowVector3f o(u(mesh_rng), u(mesh_rng), u(mesh_rng));
+    v.row(3 * t) = o;
+    v.row(3 * t + 1) = o + size * Eigen::RowVector3f(u(mesh_rng), u(mesh_rng), 0);
+    v.row(3 * t + 2) = o + size * Eigen::RowVector3f(0, u(mesh_rng), u(mesh_rng));
+    f.row(t) << 3 * t, 3 * t + 1, 3 * t + 2;
+  }
+  const TriangleMesh mesh(v, f);
+  const SurfaceAreaTable table = surface_area_table(mesh);
+  ASSERT_EQ(table.cumulative.size(), static_cast<std::size_t>(m));
+  double area = 0;  // the area as SISI summed it before the table
+  for (int t = 0; t < m; ++t) {
+    const Eigen::Vector3d a = v.row(f(t, 0)).transpose().cast<double>();
+    const Eigen::Vector3d b = v.row(f(t, 1)).transpose().cast<double>();
+    const Eigen::Vector3d c = v.row(f(t, 2)).transpose().cast<double>();
+    area += 0.5 * (b - a).cross(c - a).norm();
+  }
+  EXPECT_EQ(0.5 * table.total, area);
+
+  const int count = 3 * 4096 + 17;  // several generator blocks
+  Rng r1(5), r2(5);
+  const Points3f got = sample_surface(mesh, table, count, r1);
+  const std::uint64_t seed = r2();
+  for (int blk = 0; blk * 4096 < count; ++blk) {  // the reference: one generator per block of 4096 samples
+    Rng local = derive_rng(seed, static_cast<std::uint64_t>(blk));
+    std::uniform_real_distribution<double> pick(0.0, table.total);
+    std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+    for (int i = blk * 4096; i < std::min(count, (blk + 1) * 4096); ++i) {
+      const double x = pick(local);
+      auto it = std::upper_bound(table.cumulative.begin(), table.cumulative.end(), x);
+      if (it == table.cumulative.end())
+        it = std::lower_bound(table.cumulative.begin(), table.cumulative.end(), table.total);
+      const auto t = static_cast<Eigen::Index>(it - table.cumulative.begin());
+      const float s = std::sqrt(unit(local));
+      const float r = unit(local);
+      const Eigen::RowVector3f a = v.row(f(t, 0)), b = v.row(f(t, 1)), c = v.row(f(t, 2));
+      const Eigen::RowVector3f expected = (1.0f - s) * a + (s * (1.0f - r)) * b + (s * r) * c;
+      ASSERT_EQ(got.row(i), expected) << "sample " << i;
+    }
+  }
+  TriangleMesh other(v.topRows(3), f.topRows(1));
+  Rng r3(1);
+  EXPECT_THROW(sample_surface(other, table, 10, r3), Error);  // not this mesh's table
 }
