@@ -9,6 +9,7 @@
 #include "bench_garment.h"
 #include "bench_restore.h"
 #include "bench_retrieval.h"
+#include "bench_rtf_pairwise.h"
 #include "mrf3d/util/retain_freed_memory.h"
 
 int main(int argc, char** argv) {
@@ -75,12 +76,31 @@ int main(int argc, char** argv) {
   retrieval_cmd->add_option("--seed", retrieval.seed, "as eval retrieval --seed");
   retrieval_cmd->add_flag("--json", retrieval.json, "print one JSON object with the per-query figures");
 
+  mrf3d::bench::RtfPairwiseBenchOptions pairwise;
+  CLI::App* pairwise_cmd = app.add_subcommand(
+      "rtf-pairwise", "Diagnosis: matched-point consistency over query edges, relevant vs irrelevant candidates");
+  pairwise_cmd->add_option("--index", pairwise.index, "RTF index")->required();
+  pairwise_cmd->add_option("--db", pairwise.db, "database folder the index was built from")->required();
+  pairwise_cmd->add_option("--queries", pairwise.queries, "query folder")->required();
+  pairwise_cmd->add_option("--cache", pairwise.cache, "database features cache (written when missing)");
+  pairwise_cmd->add_option("--top", pairwise.top, "unary candidates per query")->check(CLI::Range(2, 100000));
+  pairwise_cmd->add_option("--dense-points", pairwise.dense_points, "the build's --dense-points")
+      ->check(CLI::Range(0, 1000000));
+  pairwise_cmd->add_option("--dense-scales", pairwise.dense_scales, "the build's --dense-scales")
+      ->check(CLI::Range(1, 100));
+  pairwise_cmd->add_option("--build-seed", pairwise.build_seed, "the build's --seed");
+  pairwise_cmd->add_option("--train-scans", pairwise.train_scans, "the build's --train-scans (matched too)")
+      ->check(CLI::Range(0, 64));
+  pairwise_cmd->add_option("--seed", pairwise.seed, "eval retrieval's --seed");
+  pairwise_cmd->add_option("--threads", pairwise.threads, "worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (fusion_cmd->parsed()) return mrf3d::bench::run_fusion_bench(fusion);
     if (garment_cmd->parsed()) return mrf3d::bench::run_garment_bench(garment);
     if (restore_cmd->parsed()) return mrf3d::bench::run_restore_bench(restore);
     if (retrieval_cmd->parsed()) return mrf3d::bench::run_retrieval_bench(retrieval);
+    if (pairwise_cmd->parsed()) return mrf3d::bench::run_rtf_pairwise_bench(pairwise);
   } catch (const std::exception& e) {
     std::cerr << "mrf3d-bench: " << e.what() << "\n";
     return 1;
