@@ -23,7 +23,7 @@ namespace mrf3d::cli {
 
 void register_denoise(Registration r) {
   struct Args {
-    std::string in, out, prior, method = "exact", index;
+    std::string in, out, prior, method = "exact", index, patch_stride = "1";
     double sigma = 0, lambda_factor = 0;
     int shortlist = 8, rescore_rank = kDefaultEpllRescoreRank, zstep_rank = 0;
     bool add_noise = false, no_pairwise = false;
@@ -49,6 +49,9 @@ void register_denoise(Registration r) {
                   "indexed methods: flat-tail Wiener z-step with r exact eigen-directions per component (0 = full "
                   "filter; default 0)")
       ->check(CLI::Range(0, 100000));
+  sub->add_option("--patch-stride", args->patch_stride,
+                  "indexed methods: patch sub-sampling, S or SYxSX (rows x columns): each iteration uses the patches "
+                  "of a stride-S grid (offset cycling, borders kept; default 1 = every patch)");
   sub->add_option("--lambda-factor", args->lambda_factor,
                   "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")
       ->check(CLI::NonNegativeNumber);
@@ -60,6 +63,8 @@ void register_denoise(Registration r) {
         throw InputError("--sigma", "", "noise level must be a positive number, got " + std::to_string(args->sigma));
       const std::string method = args->method == "indexed" && args->no_pairwise ? "indexed-unary" : args->method;
       find_epll_method(method);  // unknown name: usage error before any work
+      int stride_y = 1, stride_x = 1;
+      parse_patch_stride(args->patch_stride, stride_y, stride_x);
       const GaussianMixture prior = read_gaussian_mixture(args->prior);
       const EpllDenoiser denoiser = make_epll_denoiser(method, {.prior = &prior,
                                                                 .prior_path = args->prior,
@@ -68,7 +73,9 @@ void register_denoise(Registration r) {
                                                                 .search = {},
                                                                 .shortlist = args->shortlist,
                                                                 .rescore_rank = args->rescore_rank,
-                                                                .zstep_rank = args->zstep_rank});
+                                                                .zstep_rank = args->zstep_rank,
+                                                                .patch_stride_y = stride_y,
+                                                                .patch_stride_x = stride_x});
       const ColorImage image = read_restore_input(args->in, prior);
       const std::vector<Eigen::MatrixXf> clean = image_planes(image);
       const int channels = static_cast<int>(clean.size());

@@ -42,6 +42,7 @@
 #include "mrf3d/util/progress_bar.h"
 #include "mrf3d/util/random.h"
 #include "mrf3d/util/write_line_plot.h"
+#include "restore_cli_common.h"
 
 namespace mrf3d::cli {
 
@@ -248,6 +249,7 @@ void register_eval_restore(Registration r) {
     std::vector<int> shortlists{8};  // indexed-shortlist: m per run; --diagnose: the top-m coverage columns
     std::vector<int> rescore_ranks;  // indexed-shortlist: flat-tail rank r per run (0 = exact; empty = the default)
     std::vector<int> zstep_ranks;    // indexed methods, denoising: flat-tail Wiener rank per run (empty = the default)
+    std::vector<std::string> patch_strides;  // indexed methods, denoising: S or SYxSX per run (empty = 1)
   };
   auto args = std::make_shared<Args>();
   CLI::App& eval = command_group(r.root, "eval", "Measured evaluations on public data");
@@ -296,6 +298,10 @@ void register_eval_restore(Registration r) {
                   "comma-separated for one run each (0 = the full filter; default 0)")
       ->delimiter(',')
       ->check(CLI::Range(0, 100000));
+  sub->add_option("--patch-stride", args->patch_strides,
+                  "indexed methods, denoising: patch sub-sampling S or SYxSX (rows x columns), comma-separated for "
+                  "one run each (default 1 = every patch)")
+      ->delimiter(',');
   sub->add_flag("--diagnose", args->diagnose,
                 "Instead: index accuracy vs brute force per tree depth and training size (seed Figs. 5.5, 5.6) at the "
                 "first --sigma (default 25); --images are the test images");
@@ -345,30 +351,45 @@ void register_eval_restore(Registration r) {
       if (deblur && (args->zstep_ranks.size() > 1 || args->zstep_ranks[0] != 0))
         throw UsageError("--zstep-rank: denoising only");
       const bool zstep_labels = args->zstep_ranks.size() > 1 || args->zstep_ranks[0] != 0;
+      // ... and once per --patch-stride ("-s<S>" where a stride other than 1 runs).
+      if (args->patch_strides.empty()) args->patch_strides = {"1"};
+      std::vector<std::pair<int, int>> strides;
+      for (const std::string& t : args->patch_strides) {
+        int sy = 1, sx = 1;
+        parse_patch_stride(t, sy, sx);
+        strides.emplace_back(sy, sx);
+      }
+      if (deblur && (strides.size() > 1 || strides[0] != std::pair<int, int>{1, 1}))
+        throw UsageError("--patch-stride: denoising only");
+      const bool stride_labels = strides.size() > 1 || strides[0] != std::pair<int, int>{1, 1};
       std::vector<std::string> labels;
       for (const std::string& m : args->methods) {
         const bool per_m = m == "indexed-shortlist", per_z = m.rfind("indexed", 0) == 0;
         for (std::size_t si = 0; si < (per_m ? args->shortlists.size() : 1); ++si)
           for (std::size_t ri = 0; ri < (per_m ? args->rescore_ranks.size() : 1); ++ri)
-            for (std::size_t zi = 0; zi < (per_z ? args->zstep_ranks.size() : 1); ++zi) {
-              const EpllMethodContext context{.prior = &prior,
-                                              .prior_path = args->prior,
-                                              .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise,
-                                              .index_path = args->index,
-                                              .search = args->search,
-                                              .shortlist = args->shortlists[si],
-                                              .rescore_rank = per_m ? args->rescore_ranks[ri] : 0,
-                                              .zstep_rank = per_z ? args->zstep_ranks[zi] : 0};
-              std::string label = m;
-              if (per_m && args->shortlists.size() > 1) label += "-m" + std::to_string(args->shortlists[si]);
-              if (per_m && rank_labels) label += "-r" + std::to_string(args->rescore_ranks[ri]);
-              if (per_z && zstep_labels) label += "-z" + std::to_string(args->zstep_ranks[zi]);
-              labels.push_back(label);
-              if (deblur)
-                selectors.push_back(make_epll_selector(m, context));
-              else
-                denoisers.push_back(make_epll_denoiser(m, context));
-            }
+            for (std::size_t zi = 0; zi < (per_z ? args->zstep_ranks.size() : 1); ++zi)
+              for (std::size_t pi = 0; pi < (per_z ? strides.size() : 1); ++pi) {
+                const EpllMethodContext context{.prior = &prior,
+                                                .prior_path = args->prior,
+                                                .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise,
+                                                .index_path = args->index,
+                                                .search = args->search,
+                                                .shortlist = args->shortlists[si],
+                                                .rescore_rank = per_m ? args->rescore_ranks[ri] : 0,
+                                                .zstep_rank = per_z ? args->zstep_ranks[zi] : 0,
+                                                .patch_stride_y = per_z ? strides[pi].first : 1,
+                                                .patch_stride_x = per_z ? strides[pi].second : 1};
+                std::string label = m;
+                if (per_m && args->shortlists.size() > 1) label += "-m" + std::to_string(args->shortlists[si]);
+                if (per_m && rank_labels) label += "-r" + std::to_string(args->rescore_ranks[ri]);
+                if (per_z && zstep_labels) label += "-z" + std::to_string(args->zstep_ranks[zi]);
+                if (per_z && stride_labels) label += "-s" + args->patch_strides[pi];
+                labels.push_back(label);
+                if (deblur)
+                  selectors.push_back(make_epll_selector(m, context));
+                else
+                  denoisers.push_back(make_epll_denoiser(m, context));
+              }
       }
 
       // Ground truth.

@@ -81,4 +81,24 @@ inline double planes_ssim(const std::vector<Eigen::MatrixXf>& a, const std::vect
   return s / double(a.size());
 }
 
+// --patch-stride value: "S" (both axes) or "SYxSX" (rows, columns: "1x2" = every row of origins, every second
+// column), each in 1..64. Throws InputError naming the option otherwise.
+inline void parse_patch_stride(const std::string& text, int& stride_y, int& stride_x) {
+  const auto number = [&](const std::string& t) {
+    int v = 0;
+    std::size_t used = 0;
+    try {
+      v = std::stoi(t, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (t.empty() || used != t.size() || v < 1 || v > 64)
+      throw InputError("--patch-stride", text, "expected S or SYxSX with strides in 1..64");
+    return v;
+  };
+  const std::size_t x = text.find('x');
+  stride_y = number(x == std::string::npos ? text : text.substr(0, x));
+  stride_x = x == std::string::npos ? stride_y : number(text.substr(x + 1));
+}
+
 }  // namespace mrf3d::cli

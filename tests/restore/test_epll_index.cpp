@@ -448,6 +448,38 @@ TEST_F(EpllIndexFixture, IndexedDenoisingRaisesPsnr) {
   EXPECT_GT(compute_psnr(clean, exact) - before, 8.0);
 }
 
+// Patch sub-sampling: stride 1 is the default bit for bit; strides 2, 3 and 1x2 on an odd-sized crop use fewer
+// patches, stay deterministic and still denoise (within 1 dB of every patch on this small prior).
+TEST_F(EpllIndexFixture, PatchStrideSubsamplesAndStillDenoises) {
+  const Eigen::MatrixXf clean =
+      test_crop(sanitized() ? 48 : 128).topLeftCorner(sanitized() ? 45 : 121, sanitized() ? 47 : 127);
+  const float sigma = 25.0f / 255;
+  const Eigen::MatrixXf noisy = with_noise(clean, sigma, 4);
+  IndexedEpllOptions o;
+  o.shortlist = 2;
+  EpllDiagnostics d1;
+  const Eigen::MatrixXf full = epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, o, &d1);
+  IndexedEpllOptions one = o;
+  one.patch_stride_y = one.patch_stride_x = 1;
+  EXPECT_EQ(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, one), full);
+  const double psnr_full = compute_psnr(clean, full), before = compute_psnr(clean, noisy);
+  for (auto [sy, sx] : {std::pair{2, 2}, std::pair{3, 3}, std::pair{1, 2}}) {
+    IndexedEpllOptions s = o;
+    s.patch_stride_y = sy;
+    s.patch_stride_x = sx;
+    EpllDiagnostics ds;
+    const Eigen::MatrixXf out = epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, s, &ds);
+    EXPECT_EQ(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, s), out);
+    EXPECT_LT(double(ds.patches), 1.3 * double(d1.patches) / (sy * sx)) << sy << "x" << sx;
+    const double psnr = compute_psnr(clean, out);
+    EXPECT_GT(psnr - before, 6.0) << sy << "x" << sx;
+    EXPECT_GT(psnr, psnr_full - 1.0) << sy << "x" << sx;
+  }
+  IndexedEpllOptions bad = o;
+  bad.patch_stride_x = 0;
+  EXPECT_THROW(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, bad), Error);
+}
+
 TEST_F(EpllIndexFixture, MethodTableLoadsTheIndexBesideThePrior) {
   const std::filesystem::path dir = test::fresh_temp_dir("epll_methods");
   const std::filesystem::path prior_path = dir / "p.gmm";

@@ -29,6 +29,9 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
     throw Error("indexed EPLL: rescore rank must be >= 0, got " + std::to_string(indexed.rescore_rank));
   if (indexed.zstep_rank < 0)
     throw Error("indexed EPLL: z-step rank must be >= 0, got " + std::to_string(indexed.zstep_rank));
+  if (indexed.patch_stride_y < 1 || indexed.patch_stride_x < 1)
+    throw Error("indexed EPLL: patch strides must be >= 1, got " + std::to_string(indexed.patch_stride_y) + "x" +
+                std::to_string(indexed.patch_stride_x));
   if (!noisy.allFinite()) throw Error("EPLL: the image holds NaN or infinity");
   if (options.iterations_per_beta < 1) throw Error("EPLL: iterations_per_beta must be >= 1");
   const int d = gmm.dim(), p = static_cast<int>(std::lround(std::sqrt(double(d))));
@@ -49,6 +52,12 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
   const bool flat_tail = top > 1 && indexed.rescore_rank > 0 && indexed.rescore_rank < d;
   const int zstep_rank = indexed.zstep_rank < d ? indexed.zstep_rank : 0;
   std::vector<std::uint8_t> used(static_cast<std::size_t>(gmm.size()));
+  const int sy = indexed.patch_stride_y, sx = indexed.patch_stride_x;
+  const bool strided = sy > 1 || sx > 1;
+  const PatchGrid full_grid = make_patch_grid(h, w, p);
+  PatchGrid grid = full_grid;
+  int iteration = 0;
+  std::int64_t grid_patches = 0;  // summed over iterations (strided grids differ in size)
   for (double factor : options.beta_factors) {
     const double beta = factor / var;
     // Only β and p, unless a shortlist is rescored (whitening and log-normalisers; the Wiener filters come from
@@ -74,12 +83,20 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
     stage.patch_size = p;
     for (int it = 0; it < options.iterations_per_beta; ++it) {
       auto t0 = std::chrono::steady_clock::now();
-      extract_grid_patches(x, p, patches, means);
+      if (strided) {
+        int oy = 0, ox = 0;
+        patch_grid_offsets(iteration, sy, sx, oy, ox);
+        grid = make_patch_grid(h, w, p, sy, sx, oy, ox);
+      }
+      grid_patches += grid.size();
+      ++iteration;
+      extract_grid_patches(x, p, grid, patches, means);
+      const int grid_rows = static_cast<int>(grid.ys.size());
       const auto t1 = std::chrono::steady_clock::now();
       if (top == 1) {
-        index.search(patches, means, h - p + 1, beta, indexed.search, chosen);
+        index.search(patches, means, grid_rows, beta, indexed.search, chosen);
       } else {
-        index.search(patches, means, h - p + 1, beta, indexed.search, top, candidates);
+        index.search(patches, means, grid_rows, beta, indexed.search, top, candidates);
         if (flat_tail)
           rescore_epll_shortlist(patches, candidates, top, *tail_stage, chosen);
         else
@@ -95,16 +112,18 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
       }
       diag.precompute_seconds += seconds_since(t2);
       if (options.on_z_step) options.on_z_step(x, stage, chosen);
-      epll_z_step_by_component(h, w, patches, means, chosen, cached_bank ? *cached_bank : local_bank, patch_sum);
+      epll_z_step_by_component(h, w, grid, patches, means, chosen, cached_bank ? *cached_bank : local_bank, patch_sum);
       diag.z_step_seconds += seconds_since(t0);
       t0 = std::chrono::steady_clock::now();
-      x = epll_x_step(noisy, patch_sum, lambda, beta, p, options.exact_count_x_step);
+      // Each grid patch stands for sy·sx patches of the full set (the exact-count form's weight).
+      x = epll_x_step(noisy, patch_sum, grid, lambda, beta, p, options.exact_count_x_step, double(sy) * sx);
       diag.x_step_seconds += seconds_since(t0);
       diag.betas.push_back(beta);
       if (options.keep_components) diag.components.push_back(chosen);
       if (options.on_iteration) options.on_iteration();
     }
   }
+  if (iteration > 0) diag.patches = grid_patches / iteration;  // mean per iteration
   diag.seconds = seconds_since(t_start);
   if (diagnostics) *diagnostics = std::move(diag);
   return x;

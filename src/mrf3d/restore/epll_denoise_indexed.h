@@ -22,15 +22,21 @@ struct IndexedEpllOptions {
                                     // rest flat (score_epll_component_flat_tail.h); 0 (or ≥ d) = exact eq. 5.9
   int zstep_rank = 0;               // Wiener z-step with r exact eigen-directions per component and the rest flat
                                     // (prepare_wiener_bank's flat tail); 0 (or ≥ d) = the full filter
+  int patch_stride_y = 1;           // patch sub-sampling (FEPLL): each iteration works on the patches of a grid of
+  int patch_stride_x = 1;           // these strides (rows, columns) plus the last row / column of origins, its
+                                    // offset cycling between iterations (make_patch_grid.h); the Potts filter runs
+                                    // on that grid and the x-step averages the patches used (epll_x_step on a
+                                    // grid); 1, 1 = every patch
   EpllStageCache* cache = nullptr;  // per-β factors shared across calls (built for gmm); nullptr = prepared here
 };
 
 // Inputs: as epll_denoise, plus the index (bound to gmm) and its options. options.select_components is ignored
-// (the index selects); on_z_step, keep_components and on_iteration work as in epll_denoise.
+// (the index selects); on_z_step, keep_components and on_iteration work as in epll_denoise (with patch strides > 1
+// the components are those of the iteration's grid, in its patch order).
 // Outputs: the denoised image; diagnostics (selection_seconds = index search alone; precompute_seconds = Wiener
 // factors).
 // Throws mrf3d::Error as epll_denoise, or if the index is empty or was built for another K / d, or if the shortlist
-// is not in [1, K] or rescore_rank or zstep_rank < 0.
+// is not in [1, K] or rescore_rank or zstep_rank < 0 or a patch stride < 1.
 Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, const GaussianMixture& gmm,
                                      const EpllComponentIndex& index, const EpllOptions& options = {},
                                      const IndexedEpllOptions& indexed = {}, EpllDiagnostics* diagnostics = nullptr);

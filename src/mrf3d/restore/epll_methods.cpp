@@ -68,6 +68,8 @@ EpllDenoiser indexed_denoiser(const EpllMethodContext& c, bool pairwise, int sho
   indexed.shortlist = shortlist;
   indexed.rescore_rank = c.rescore_rank;
   indexed.zstep_rank = c.zstep_rank;
+  indexed.patch_stride_y = c.patch_stride_y;
+  indexed.patch_stride_x = c.patch_stride_x;
   const GaussianMixture* prior = c.prior;
   // One cache per denoiser: every image and call of this method reuses the per-β factors.
   auto cache = std::make_shared<EpllStageCache>(*prior);

@@ -41,7 +41,9 @@ struct EpllMethodContext {
   int shortlist = 8;                       // indexed-shortlist: m index candidates per patch rescored exactly
   int rescore_rank = kDefaultEpllRescoreRank;  // indexed-shortlist: flat-tail rescoring with r exact directions
                                                // (score_epll_component_flat_tail.h); 0 = exact rescoring
-  int zstep_rank = 0;  // indexed methods, denoising: flat-tail Wiener z-step with r exact directions; 0 = full
+  int zstep_rank = 0;      // indexed methods, denoising: flat-tail Wiener z-step with r exact directions; 0 = full
+  int patch_stride_y = 1;  // indexed methods, denoising: patch sub-sampling strides (rows, columns) of
+  int patch_stride_x = 1;  // IndexedEpllOptions; 1, 1 = every patch
 };
 
 // Denoises `noisy` (σ on the prior's scale) with the method's selection; fills diagnostics when not null.

@@ -22,12 +22,6 @@ int patch_size_of(int d) {
   return p;
 }
 
-// Number of patch origins along one axis (n positions, n − p + 1 origins) that cover coordinate v.
-inline int cover_count(int v, int n, int p) {
-  const int lo = std::max(0, v - p + 1), hi = std::min(v, n - p);
-  return hi - lo + 1;
-}
-
 }  // namespace
 
 EpllStage prepare_epll_stage(const GaussianMixture& gmm, double beta, bool with_wiener) {
@@ -146,15 +140,29 @@ void epll_z_step(const Eigen::MatrixXf& x, const EpllStage& stage, Eigen::Matrix
 Eigen::MatrixXf epll_x_step(const Eigen::MatrixXf& noisy, const Eigen::MatrixXf& patch_sum, double lambda, double beta,
                             int patch_size, bool exact_count) {
   const int h = static_cast<int>(noisy.rows()), w = static_cast<int>(noisy.cols()), p = patch_size;
+  if (h < p || w < p || p < 1) throw Error("EPLL x-step: image smaller than a patch");
+  return epll_x_step(noisy, patch_sum, make_patch_grid(h, w, p), lambda, beta, p, exact_count, 1.0);
+}
+
+Eigen::MatrixXf epll_x_step(const Eigen::MatrixXf& noisy, const Eigen::MatrixXf& patch_sum, const PatchGrid& grid,
+                            double lambda, double beta, int patch_size, bool exact_count, double patch_weight) {
+  const int h = static_cast<int>(noisy.rows()), w = static_cast<int>(noisy.cols()), p = patch_size;
   if (patch_sum.rows() != h || patch_sum.cols() != w) throw Error("EPLL x-step: patch sum size differs from the image");
   if (h < p || w < p || p < 1) throw Error("EPLL x-step: image smaller than a patch");
   if (!(lambda > 0) || !(beta >= 0)) throw Error("EPLL x-step: need lambda > 0 and beta >= 0");
+  if (!(patch_weight > 0) || !std::isfinite(patch_weight)) throw Error("EPLL x-step: patch weight must be positive");
+  const std::vector<int> cy = patch_cover_counts(grid.ys, h, p), cxs = patch_cover_counts(grid.xs, w, p);
+  for (int c : cy)
+    if (c == 0) throw Error("EPLL x-step: the patch grid leaves a row uncovered");
+  for (int c : cxs)
+    if (c == 0) throw Error("EPLL x-step: the patch grid leaves a column uncovered");
   Eigen::MatrixXf out(h, w);
-  const float l = static_cast<float>(lambda), bt = static_cast<float>(beta), full = static_cast<float>(p * p);
+  const float l = static_cast<float>(lambda), full = static_cast<float>(p * p);
+  const float bt = static_cast<float>(exact_count ? beta * patch_weight : beta);
   tbb::parallel_for(0, w, [&](int xx) {
-    const float cx = static_cast<float>(cover_count(xx, w, p));
+    const float cx = static_cast<float>(cxs[static_cast<std::size_t>(xx)]);
     for (int yy = 0; yy < h; ++yy) {
-      const float c = cx * static_cast<float>(cover_count(yy, h, p));
+      const float c = cx * static_cast<float>(cy[static_cast<std::size_t>(yy)]);
       out(yy, xx) = exact_count ? (l * noisy(yy, xx) + bt * patch_sum(yy, xx)) / (l + bt * c)
                                 : (l * noisy(yy, xx) + bt * full * (patch_sum(yy, xx) / c)) / (l + bt * full);
     }

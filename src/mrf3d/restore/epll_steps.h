@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "mrf3d/restore/gaussian_mixture.h"
+#include "mrf3d/restore/make_patch_grid.h"
 
 namespace mrf3d {
 
@@ -62,5 +63,19 @@ void epll_z_step(const Eigen::MatrixXf& x, const EpllStage& stage, Eigen::Matrix
 // Output: the new image.
 Eigen::MatrixXf epll_x_step(const Eigen::MatrixXf& noisy, const Eigen::MatrixXf& patch_sum, double lambda, double beta,
                             int patch_size, bool exact_count = true);
+
+// The x-step when the z-step used only the patches of a grid (make_patch_grid.h; patch sub-sampling), each standing
+// for patch_weight patches of the full set (its inverse density: s_y·s_x for strides s_y, s_x). c_j = how many of
+// the grid's patches cover pixel j (patch_cover_counts along each axis, multiplied).
+//   exact_count = true: the minimiser of  λ/2 ‖y − x‖² + wβ/2 Σ_{i ∈ grid} ‖P_i x − z_i‖²  (w = patch_weight),
+//     x_j = (λ y_j + wβ patch_sum_j) / (λ + wβ c_j);
+//   exact_count = false: Zoran & Weiss's step on the grid's own average a_j = patch_sum_j / c_j, the minimiser of
+//     λ/2 ‖y − x‖² + p²β/2 Σ_j (x_j − a_j)²,   x_j = (λ y_j + β p² a_j) / (λ + β p²)   (w plays no part).
+// Both are the steps above for the full grid and w = 1. For a stride dividing p, w c_j = p² in the interior, so the
+// two still agree there; for s = 3 the interior counts vary (4, 6 or 9 patches per pixel) and only the second form
+// weighs every pixel alike.
+// Throws mrf3d::Error as above, on patch_weight ≤ 0, or if the grid leaves a pixel uncovered.
+Eigen::MatrixXf epll_x_step(const Eigen::MatrixXf& noisy, const Eigen::MatrixXf& patch_sum, const PatchGrid& grid,
+                            double lambda, double beta, int patch_size, bool exact_count, double patch_weight);
 
 }  // namespace mrf3d

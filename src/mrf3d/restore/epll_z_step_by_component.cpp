@@ -15,6 +15,18 @@ namespace mrf3d {
 namespace {
 constexpr int kBlock = 256;             // patches per matrix product
 constexpr Eigen::Index kChunk = 16384;  // patches filtered together (4 MB at d = 64)
+
+// Origins ascending and inside the image (a patch fits at each).
+void check_grid(const PatchGrid& grid, int h, int w, int p) {
+  auto ok = [p](const std::vector<int>& o, int n) {
+    if (o.empty()) return false;
+    for (std::size_t i = 0; i < o.size(); ++i)
+      if (o[i] < 0 || o[i] > n - p || (i > 0 && o[i] <= o[i - 1])) return false;
+    return true;
+  };
+  if (!ok(grid.ys, h) || !ok(grid.xs, w))
+    throw Error("EPLL patch grid: origins must be ascending and leave a whole patch inside the image");
+}
 }  // namespace
 
 void extract_grid_patches(const Eigen::MatrixXf& x, int p, RowMatrixXf& patches, Eigen::VectorXf& means) {
@@ -22,14 +34,26 @@ void extract_grid_patches(const Eigen::MatrixXf& x, int p, RowMatrixXf& patches,
   if (p < 1 || h < p || w < p)
     throw Error("extract_grid_patches: image " + std::to_string(w) + "x" + std::to_string(h) + " is smaller than a " +
                 std::to_string(p) + "x" + std::to_string(p) + " patch");
-  const int ny = h - p + 1, nx = w - p + 1, d = p * p;
+  extract_grid_patches(x, p, make_patch_grid(h, w, p), patches, means);
+}
+
+void extract_grid_patches(const Eigen::MatrixXf& x, int p, const PatchGrid& grid, RowMatrixXf& patches,
+                          Eigen::VectorXf& means) {
+  const int h = static_cast<int>(x.rows()), w = static_cast<int>(x.cols());
+  if (p < 1 || h < p || w < p)
+    throw Error("extract_grid_patches: image " + std::to_string(w) + "x" + std::to_string(h) + " is smaller than a " +
+                std::to_string(p) + "x" + std::to_string(p) + " patch");
+  check_grid(grid, h, w, p);
+  const int ny = static_cast<int>(grid.ys.size()), nx = static_cast<int>(grid.xs.size()), d = p * p;
   patches.resize(Eigen::Index{ny} * nx, d);
   means.resize(patches.rows());
   const float inv_d = 1.0f / static_cast<float>(d);
   tbb::parallel_for(tbb::blocked_range<int>(0, nx, 4), [&](const tbb::blocked_range<int>& range) {
-    for (int x0 = range.begin(); x0 < range.end(); ++x0)
-      for (int y0 = 0; y0 < ny; ++y0) {
-        const Eigen::Index i = Eigen::Index{x0} * ny + y0;
+    for (int ix = range.begin(); ix < range.end(); ++ix) {
+      const int x0 = grid.xs[static_cast<std::size_t>(ix)];
+      for (int iy = 0; iy < ny; ++iy) {
+        const int y0 = grid.ys[static_cast<std::size_t>(iy)];
+        const Eigen::Index i = Eigen::Index{ix} * ny + iy;
         float* row = patches.data() + i * d;
         float sum = 0.0f;
         for (int dx = 0; dx < p; ++dx) {
@@ -43,6 +67,7 @@ void extract_grid_patches(const Eigen::MatrixXf& x, int p, RowMatrixXf& patches,
         for (int j = 0; j < d; ++j) row[j] -= m;
         means(i) = m;
       }
+    }
   });
 }
 
@@ -110,11 +135,22 @@ WienerBank prepare_wiener_bank(const GaussianMixture& gmm, double beta, const st
 void epll_z_step_by_component(int height, int width, RowMatrixXf& patches, const Eigen::VectorXf& means,
                               const std::vector<std::int32_t>& components, const WienerBank& bank,
                               Eigen::MatrixXf& patch_sum) {
+  const int d = static_cast<int>(patches.cols());
+  const int p = static_cast<int>(std::lround(std::sqrt(double(d))));
+  if (p * p != d || height < p || width < p) throw Error("EPLL z-step: patch size does not match the image");
+  epll_z_step_by_component(height, width, make_patch_grid(height, width, p), patches, means, components, bank,
+                           patch_sum);
+}
+
+void epll_z_step_by_component(int height, int width, const PatchGrid& grid, RowMatrixXf& patches,
+                              const Eigen::VectorXf& means, const std::vector<std::int32_t>& components,
+                              const WienerBank& bank, Eigen::MatrixXf& patch_sum) {
   const int k_count = static_cast<int>(bank.full.size());
   const int d = static_cast<int>(patches.cols());
   const int p = static_cast<int>(std::lround(std::sqrt(double(d))));
   if (p * p != d || height < p || width < p) throw Error("EPLL z-step: patch size does not match the image");
-  const int ny = height - p + 1, nx = width - p + 1;
+  check_grid(grid, height, width, p);
+  const int ny = static_cast<int>(grid.ys.size()), nx = static_cast<int>(grid.xs.size());
   const Eigen::Index n = Eigen::Index{ny} * nx;
   if (patches.rows() != n || means.size() != n || static_cast<Eigen::Index>(components.size()) != n)
     throw Error("EPLL z-step: " + std::to_string(patches.rows()) + " patches, " + std::to_string(means.size()) +
@@ -160,16 +196,24 @@ void epll_z_step_by_component(int height, int width, RowMatrixXf& patches, const
         }
     }
   });
-  // Sum back: bands of p patch columns, bands two apart at once (disjoint pixel columns), fixed order inside.
+  // Sum back: bands of patches whose origins x0 lie in [band·p, band·p + p), bands two apart at once (disjoint
+  // pixel columns), fixed order inside.
   patch_sum.setZero(height, width);
-  const int bands = (nx + p - 1) / p;
+  const int bands = (width - p) / p + 1;
+  std::vector<int> band_begin(static_cast<std::size_t>(bands) + 1, nx);
+  for (int ix = nx - 1; ix >= 0; --ix) band_begin[static_cast<std::size_t>(grid.xs[ix] / p)] = ix;
+  for (int b = bands - 1; b >= 0; --b)
+    band_begin[static_cast<std::size_t>(b)] =
+        std::min(band_begin[static_cast<std::size_t>(b)], band_begin[static_cast<std::size_t>(b) + 1]);
   for (int parity = 0; parity < 2; ++parity) {
     const int count = (bands - parity + 1) / 2;
     tbb::parallel_for(0, count, [&](int bi) {
       const int band = 2 * bi + parity;
-      for (int x0 = band * p; x0 < std::min(nx, band * p + p); ++x0)
-        for (int y0 = 0; y0 < ny; ++y0) {
-          const Eigen::Index i = Eigen::Index{x0} * ny + y0;
+      for (int ix = band_begin[static_cast<std::size_t>(band)]; ix < band_begin[static_cast<std::size_t>(band) + 1];
+           ++ix)
+        for (int iy = 0; iy < ny; ++iy) {
+          const int x0 = grid.xs[static_cast<std::size_t>(ix)], y0 = grid.ys[static_cast<std::size_t>(iy)];
+          const Eigen::Index i = Eigen::Index{ix} * ny + iy;
           const float* z = patches.data() + i * d;
           const float m = means(i);
           for (int dx = 0; dx < p; ++dx) {

@@ -11,12 +11,18 @@
 
 #include "mrf3d/core/split_proposer.h"
 #include "mrf3d/restore/gaussian_mixture.h"
+#include "mrf3d/restore/make_patch_grid.h"
 
 namespace mrf3d {
 
 // Every overlapping p×p patch of x with its mean removed, one per row (N × p², N = (H−p+1)(W−p+1)), and the means.
 // Throws mrf3d::Error if x is smaller than p×p or p < 1. Parallel over patch columns.
 void extract_grid_patches(const Eigen::MatrixXf& x, int p, RowMatrixXf& patches, Eigen::VectorXf& means);
+
+// The same for the patches of a grid (make_patch_grid.h; |ys|·|xs| rows, patch index ix·|ys| + iy). The full grid
+// gives the function above's output. Throws also on origins not ascending or outside the image.
+void extract_grid_patches(const Eigen::MatrixXf& x, int p, const PatchGrid& grid, RowMatrixXf& patches,
+                          Eigen::VectorXf& means);
 
 // The Wiener filters Σ_k (Σ_k + sI)⁻¹ = U diag(g) Uᵀ, g = λ/(λ + s), of one β (s = 1/β) for the components in use,
 // each either as one d×d matrix or, where few g are above `tolerance`, as the rank-r product U_r (diag(g_r) U_rᵀ)
@@ -52,5 +58,11 @@ WienerBank prepare_wiener_bank(const GaussianMixture& gmm, double beta, const st
 void epll_z_step_by_component(int height, int width, RowMatrixXf& patches, const Eigen::VectorXf& means,
                               const std::vector<std::int32_t>& components, const WienerBank& bank,
                               Eigen::MatrixXf& patch_sum);
+
+// The same for the patches of a grid (extract_grid_patches with that grid): patch_sum = Σ_{i ∈ grid} P_iᵀ z_i.
+// The full grid gives the function above's output bit for bit.
+void epll_z_step_by_component(int height, int width, const PatchGrid& grid, RowMatrixXf& patches,
+                              const Eigen::VectorXf& means, const std::vector<std::int32_t>& components,
+                              const WienerBank& bank, Eigen::MatrixXf& patch_sum);
 
 }  // namespace mrf3d
