@@ -23,9 +23,9 @@ namespace mrf3d::cli {
 
 void register_denoise(Registration r) {
   struct Args {
-    std::string in, out, prior, method = "exact", index, patch_stride = "1";
+    std::string in, out, prior, method = "exact", index, patch_stride;
     double sigma = 0, lambda_factor = 0;
-    int shortlist = 8, rescore_rank = kDefaultEpllRescoreRank, zstep_rank = 0;
+    int shortlist = kDefaultEpllDenoiseShortlist, rescore_rank = kDefaultEpllRescoreRank, zstep_rank = 0;
     bool add_noise = false, no_pairwise = false;
   };
   auto args = std::make_shared<Args>();
@@ -39,7 +39,8 @@ void register_denoise(Registration r) {
                   "EPLL index for the indexed methods (default: beside the prior, .epll-index)");
   sub->add_flag("--no-pairwise", args->no_pairwise, "Indexed: unary term only (same as --method indexed-unary)");
   sub->add_option("--shortlist", args->shortlist,
-                  "indexed-shortlist: index candidates per patch scored exactly, the best kept (default 8)")
+                  "indexed-shortlist: index candidates per patch scored exactly, the best kept (default " +
+                      std::to_string(kDefaultEpllDenoiseShortlist) + ")")
       ->check(CLI::Range(1, 100000));
   sub->add_option("--rescore-rank", args->rescore_rank,
                   "indexed-shortlist: flat-tail rescoring with r exact eigen-directions per component (0 = exact; "
@@ -51,7 +52,8 @@ void register_denoise(Registration r) {
       ->check(CLI::Range(0, 100000));
   sub->add_option("--patch-stride", args->patch_stride,
                   "indexed methods: patch sub-sampling, S or SYxSX (rows x columns): each iteration uses the patches "
-                  "of a stride-S grid (offset cycling, borders kept; default 1 = every patch)");
+                  "of a stride-S grid (offset cycling, borders kept; 1 = every patch; default " +
+                      std::to_string(kDefaultEpllDenoisePatchStride) + " for indexed-shortlist, 1 otherwise)");
   sub->add_option("--lambda-factor", args->lambda_factor,
                   "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")
       ->check(CLI::NonNegativeNumber);
@@ -64,7 +66,10 @@ void register_denoise(Registration r) {
       const std::string method = args->method == "indexed" && args->no_pairwise ? "indexed-unary" : args->method;
       find_epll_method(method);  // unknown name: usage error before any work
       int stride_y = 1, stride_x = 1;
-      parse_patch_stride(args->patch_stride, stride_y, stride_x);
+      if (!args->patch_stride.empty())
+        parse_patch_stride(args->patch_stride, stride_y, stride_x);
+      else if (method == "indexed-shortlist")
+        stride_y = stride_x = kDefaultEpllDenoisePatchStride;
       const GaussianMixture prior = read_gaussian_mixture(args->prior);
       const EpllDenoiser denoiser = make_epll_denoiser(method, {.prior = &prior,
                                                                 .prior_path = args->prior,

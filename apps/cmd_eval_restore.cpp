@@ -9,7 +9,8 @@
 // a case does not depend on --limit. PSNR / SSIM (peak 1) are of the result clamped to [0, 1] against the clean image;
 // seconds is the wall time of the restoration call. With "exact" among the methods, each other method's mean gets
 // its speed-up over exact and its PSNR loss against exact. "indexed-shortlist" runs once per --shortlist m (default
-// 4; several m give columns "indexed-shortlist-m<M>").
+// 64 for denoising, 8 for deblurring; several m give columns "indexed-shortlist-m<M>") and per --patch-stride
+// (denoising default 4 for indexed-shortlist, 1 for the other indexed methods; "-s<S>" labels where given).
 // --out DIR writes DIR/restore.csv (one row per case and method, the degraded input as method "input") and
 // DIR/restore_psnr.png (PSNR per image per method and σ; deblurring: mean over kernels).
 // --diagnose instead runs diagnose_epll_index at the first --sigma (default 25): index trees trained on
@@ -246,10 +247,12 @@ void register_eval_restore(Registration r) {
     std::size_t patches_per_tree = 50000;
     int train_limit = 10;
     EpllIndexSearch search;          // indexed methods
-    std::vector<int> shortlists{8};  // indexed-shortlist: m per run; --diagnose: the top-m coverage columns
+    std::vector<int> shortlists{8};  // indexed-shortlist: m per run (denoising default kDefaultEpllDenoiseShortlist);
+                                     // --diagnose: the top-m coverage columns
     std::vector<int> rescore_ranks;  // indexed-shortlist: flat-tail rank r per run (0 = exact; empty = the default)
     std::vector<int> zstep_ranks;    // indexed methods, denoising: flat-tail Wiener rank per run (empty = the default)
-    std::vector<std::string> patch_strides;  // indexed methods, denoising: S or SYxSX per run (empty = 1)
+    std::vector<std::string> patch_strides;  // indexed methods, denoising: S or SYxSX per run (empty: the default,
+                                             // kDefaultEpllDenoisePatchStride for indexed-shortlist, else 1)
   };
   auto args = std::make_shared<Args>();
   CLI::App& eval = command_group(r.root, "eval", "Measured evaluations on public data");
@@ -285,7 +288,8 @@ void register_eval_restore(Registration r) {
   auto* shortlist_opt =
       sub->add_option("--shortlist", args->shortlists,
                       "indexed-shortlist: candidates m per patch rescored exactly, comma-separated for one run each "
-                      "(default 8); --diagnose: the m of the top-m coverage columns (default 2,4,8)")
+                      "(default 64 for denoising, 8 for deblurring); --diagnose: the m of the top-m coverage columns "
+                      "(default 2,4,8)")
           ->delimiter(',')
           ->check(CLI::Range(1, 100000));
   sub->add_option("--rescore-rank", args->rescore_ranks,
@@ -300,7 +304,7 @@ void register_eval_restore(Registration r) {
       ->check(CLI::Range(0, 100000));
   sub->add_option("--patch-stride", args->patch_strides,
                   "indexed methods, denoising: patch sub-sampling S or SYxSX (rows x columns), comma-separated for "
-                  "one run each (default 1 = every patch)")
+                  "one run each (1 = every patch; default 4 for indexed-shortlist, 1 for the other methods)")
       ->delimiter(',');
   sub->add_flag("--diagnose", args->diagnose,
                 "Instead: index accuracy vs brute force per tree depth and training size (seed Figs. 5.5, 5.6) at the "
@@ -321,6 +325,8 @@ void register_eval_restore(Registration r) {
   add_common_options(*sub, r.common);
   sub->callback([args, shortlist_opt, &run = r.run, &common = r.common] {
     run = [args, shortlist_opt, &common] {
+      if (!args->diagnose && shortlist_opt->count() == 0 && args->task != "deblur")
+        args->shortlists = {kDefaultEpllDenoiseShortlist};
       if (args->diagnose) {
         if (shortlist_opt->count() == 0) args->shortlists = {2, 4, 8};
         return run_diagnose(*args, common);
@@ -352,7 +358,9 @@ void register_eval_restore(Registration r) {
         throw UsageError("--zstep-rank: denoising only");
       const bool zstep_labels = args->zstep_ranks.size() > 1 || args->zstep_ranks[0] != 0;
       // ... and once per --patch-stride ("-s<S>" where a stride other than 1 runs).
-      if (args->patch_strides.empty()) args->patch_strides = {"1"};
+      // Not given: the denoising default for indexed-shortlist, every patch for the other methods (no label).
+      const bool default_stride = args->patch_strides.empty();
+      if (default_stride) args->patch_strides = {"1"};
       std::vector<std::pair<int, int>> strides;
       for (const std::string& t : args->patch_strides) {
         int sy = 1, sx = 1;
@@ -362,6 +370,11 @@ void register_eval_restore(Registration r) {
       if (deblur && (strides.size() > 1 || strides[0] != std::pair<int, int>{1, 1}))
         throw UsageError("--patch-stride: denoising only");
       const bool stride_labels = strides.size() > 1 || strides[0] != std::pair<int, int>{1, 1};
+      const auto stride_of = [&](const std::string& m, std::size_t pi) {
+        if (default_stride && !deblur && m == "indexed-shortlist")
+          return std::pair<int, int>{kDefaultEpllDenoisePatchStride, kDefaultEpllDenoisePatchStride};
+        return strides[pi];
+      };
       std::vector<std::string> labels;
       for (const std::string& m : args->methods) {
         const bool per_m = m == "indexed-shortlist", per_z = m.rfind("indexed", 0) == 0;
@@ -377,8 +390,8 @@ void register_eval_restore(Registration r) {
                                                 .shortlist = args->shortlists[si],
                                                 .rescore_rank = per_m ? args->rescore_ranks[ri] : 0,
                                                 .zstep_rank = per_z ? args->zstep_ranks[zi] : 0,
-                                                .patch_stride_y = per_z ? strides[pi].first : 1,
-                                                .patch_stride_x = per_z ? strides[pi].second : 1};
+                                                .patch_stride_y = per_z ? stride_of(m, pi).first : 1,
+                                                .patch_stride_x = per_z ? stride_of(m, pi).second : 1};
                 std::string label = m;
                 if (per_m && args->shortlists.size() > 1) label += "-m" + std::to_string(args->shortlists[si]);
                 if (per_m && rank_labels) label += "-r" + std::to_string(args->rescore_ranks[ri]);

@@ -211,7 +211,16 @@ int run_restore_bench(const RestoreBenchOptions& o) {
   std::vector<Denoiser> denoisers;
   for (const std::string& m : o.methods) {
     const EpllDenoiser run =
-        make_epll_denoiser(m, {.prior = &prior, .prior_path = prior_path, .task = EpllTask::kDenoise});
+        make_epll_denoiser(m, {.prior = &prior,
+                               .prior_path = prior_path,
+                               .task = EpllTask::kDenoise,
+                               .index_path = {},
+                               .search = {},
+                               .shortlist = kDefaultEpllDenoiseShortlist,
+                               .rescore_rank = kDefaultEpllRescoreRank,
+                               .zstep_rank = 0,
+                               .patch_stride_y = m == "indexed-shortlist" ? kDefaultEpllDenoisePatchStride : 1,
+                               .patch_stride_x = m == "indexed-shortlist" ? kDefaultEpllDenoisePatchStride : 1});
     denoisers.push_back(
         {"epll_" + m, [run](const Eigen::MatrixXf& y, float s) { return run(y, s, EpllOptions{}, nullptr); }});
   }

@@ -32,6 +32,13 @@ enum class EpllTask { kDenoise, kDeblur };
 // the speed of exact rescoring. Deblurring keeps exact rescoring (0): not measured there.
 inline constexpr int kDefaultEpllRescoreRank = 8;
 
+// Denoising defaults of indexed-shortlist in mrf3d denoise, eval restore --task denoise and mrf3d-bench restore
+// (data/priors/README.md, round 4): with Zoran & Weiss's x-step m = 8 on every patch lost 0.4 dB to exact EPLL on
+// the Set12 crops; m = 64 on a stride-4 patch grid (r = 8) is within 0.1 dB on both sets at > 100× exact. The
+// method context below keeps m = 8 and stride 1 (deblurring shares it; not measured there).
+inline constexpr int kDefaultEpllDenoiseShortlist = 64;
+inline constexpr int kDefaultEpllDenoisePatchStride = 4;
+
 struct EpllMethodContext {
   const GaussianMixture* prior = nullptr;  // the patch prior, not null
   std::filesystem::path prior_path;        // its file (a method's own data, e.g. index trees, lies beside it)
