@@ -39,7 +39,7 @@ struct EpllDiagnostics {
   double z_step_seconds = 0;                          // selection + Wiener filter + patch sums, all iterations
   double selection_seconds = 0;                       // select_components calls alone (part of z_step_seconds)
   double x_step_seconds = 0;                          // x-steps, all iterations
-  std::int64_t patches = 0;                           // overlapping patches per iteration
+  std::int64_t patches = 0;                           // overlapping patches per iteration (mean, with sub-sampling)
   std::vector<double> betas;                          // β of each iteration
   std::vector<std::vector<std::int32_t>> components;  // k* per patch per iteration (keep_components only)
 };
