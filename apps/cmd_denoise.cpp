@@ -3,6 +3,7 @@
 // §5.5.3 does for deblurring). --add-noise first corrupts the input with N(0, σ²) per value (not clamped, not
 // quantised, as in the denoising benchmarks) and then reports PSNR / SSIM of the noisy and the written image
 // against the input.
+#include <algorithm>
 #include <chrono>
 #include <random>
 
@@ -38,10 +39,12 @@ void register_denoise(Registration r) {
   sub->add_option("--index", args->index,
                   "EPLL index for the indexed methods (default: beside the prior, .epll-index)");
   sub->add_flag("--no-pairwise", args->no_pairwise, "Indexed: unary term only (same as --method indexed-unary)");
-  sub->add_option("--shortlist", args->shortlist,
-                  "indexed-shortlist: index candidates per patch scored exactly, the best kept (default " +
-                      std::to_string(kDefaultEpllDenoiseShortlist) + ")")
-      ->check(CLI::Range(1, 100000));
+  CLI::Option* shortlist_opt =
+      sub->add_option("--shortlist", args->shortlist,
+                      "indexed-shortlist: index candidates per patch scored exactly, the best kept (default " +
+                          std::to_string(kDefaultEpllDenoiseShortlist) + ", at most K, on a stride-" +
+                          std::to_string(kDefaultEpllDenoisePatchStride) + " patch grid)")
+          ->check(CLI::Range(1, 100000));
   sub->add_option("--rescore-rank", args->rescore_rank,
                   "indexed-shortlist: flat-tail rescoring with r exact eigen-directions per component (0 = exact; "
                   "default 8)")
@@ -53,14 +56,15 @@ void register_denoise(Registration r) {
   sub->add_option("--patch-stride", args->patch_stride,
                   "indexed methods: patch sub-sampling, S or SYxSX (rows x columns): each iteration uses the patches "
                   "of a stride-S grid (offset cycling, borders kept; 1 = every patch; default " +
-                      std::to_string(kDefaultEpllDenoisePatchStride) + " for indexed-shortlist, 1 otherwise)");
+                      std::to_string(kDefaultEpllDenoisePatchStride) +
+                      " for indexed-shortlist with the default --shortlist, else 1)");
   sub->add_option("--lambda-factor", args->lambda_factor,
                   "Data weight lambda = factor / sigma^2 (0 = patch dimension, 64, as Zoran & Weiss)")
       ->check(CLI::NonNegativeNumber);
   sub->add_flag("--add-noise", args->add_noise, "Add N(0, sigma²) noise (--seed) first and report PSNR/SSIM");
   add_common_options(*sub, r.common);
-  sub->callback([args, &run = r.run, &common = r.common] {
-    run = [args, &common] {
+  sub->callback([args, shortlist_opt, &run = r.run, &common = r.common] {
+    run = [args, shortlist_opt, &common] {
       if (!(args->sigma > 0) || !std::isfinite(args->sigma))
         throw InputError("--sigma", "", "noise level must be a positive number, got " + std::to_string(args->sigma));
       const std::string method = args->method == "indexed" && args->no_pairwise ? "indexed-unary" : args->method;
@@ -68,15 +72,18 @@ void register_denoise(Registration r) {
       int stride_y = 1, stride_x = 1;
       if (!args->patch_stride.empty())
         parse_patch_stride(args->patch_stride, stride_y, stride_x);
-      else if (method == "indexed-shortlist")
-        stride_y = stride_x = kDefaultEpllDenoisePatchStride;
+      else if (method == "indexed-shortlist" && shortlist_opt->count() == 0)
+        stride_y = stride_x = kDefaultEpllDenoisePatchStride;  // the default configuration (m, stride) together
       const GaussianMixture prior = read_gaussian_mixture(args->prior);
+      // The default m, at most K (a small prior has fewer components).
+      const int shortlist =
+          shortlist_opt->count() > 0 ? args->shortlist : std::min(kDefaultEpllDenoiseShortlist, prior.size());
       const EpllDenoiser denoiser = make_epll_denoiser(method, {.prior = &prior,
                                                                 .prior_path = args->prior,
                                                                 .task = EpllTask::kDenoise,
                                                                 .index_path = args->index,
                                                                 .search = {},
-                                                                .shortlist = args->shortlist,
+                                                                .shortlist = shortlist,
                                                                 .rescore_rank = args->rescore_rank,
                                                                 .zstep_rank = args->zstep_rank,
                                                                 .patch_stride_y = stride_y,

@@ -9,8 +9,9 @@
 // a case does not depend on --limit. PSNR / SSIM (peak 1) are of the result clamped to [0, 1] against the clean image;
 // seconds is the wall time of the restoration call. With "exact" among the methods, each other method's mean gets
 // its speed-up over exact and its PSNR loss against exact. "indexed-shortlist" runs once per --shortlist m (default
-// 64 for denoising, 8 for deblurring; several m give columns "indexed-shortlist-m<M>") and per --patch-stride
-// (denoising default 4 for indexed-shortlist, 1 for the other indexed methods; "-s<S>" labels where given).
+// 64 (at most K) for denoising, 8 for deblurring; several m give columns "indexed-shortlist-m<M>") and per
+// --patch-stride ("-s<S>" labels where given; not given: 4 for indexed-shortlist with the default --shortlist — the
+// denoising default configuration —, else 1).
 // --out DIR writes DIR/restore.csv (one row per case and method, the degraded input as method "input") and
 // DIR/restore_psnr.png (PSNR per image per method and σ; deblurring: mean over kernels).
 // --diagnose instead runs diagnose_epll_index at the first --sigma (default 25): index trees trained on
@@ -288,7 +289,8 @@ void register_eval_restore(Registration r) {
   auto* shortlist_opt =
       sub->add_option("--shortlist", args->shortlists,
                       "indexed-shortlist: candidates m per patch rescored exactly, comma-separated for one run each "
-                      "(default 64 for denoising, 8 for deblurring); --diagnose: the m of the top-m coverage columns "
+                      "(default 64 — at most K — for denoising, then on a stride-4 grid unless --patch-stride is "
+                      "given; 8 for deblurring); --diagnose: the m of the top-m coverage columns "
                       "(default 2,4,8)")
           ->delimiter(',')
           ->check(CLI::Range(1, 100000));
@@ -302,9 +304,10 @@ void register_eval_restore(Registration r) {
                   "comma-separated for one run each (0 = the full filter; default 0)")
       ->delimiter(',')
       ->check(CLI::Range(0, 100000));
-  sub->add_option("--patch-stride", args->patch_strides,
-                  "indexed methods, denoising: patch sub-sampling S or SYxSX (rows x columns), comma-separated for "
-                  "one run each (1 = every patch; default 4 for indexed-shortlist, 1 for the other methods)")
+  sub->add_option(
+         "--patch-stride", args->patch_strides,
+         "indexed methods, denoising: patch sub-sampling S or SYxSX (rows x columns), comma-separated for "
+         "one run each (1 = every patch; default 4 for indexed-shortlist with the default --shortlist, else 1)")
       ->delimiter(',');
   sub->add_flag("--diagnose", args->diagnose,
                 "Instead: index accuracy vs brute force per tree depth and training size (seed Figs. 5.5, 5.6) at the "
@@ -325,8 +328,6 @@ void register_eval_restore(Registration r) {
   add_common_options(*sub, r.common);
   sub->callback([args, shortlist_opt, &run = r.run, &common = r.common] {
     run = [args, shortlist_opt, &common] {
-      if (!args->diagnose && shortlist_opt->count() == 0 && args->task != "deblur")
-        args->shortlists = {kDefaultEpllDenoiseShortlist};
       if (args->diagnose) {
         if (shortlist_opt->count() == 0) args->shortlists = {2, 4, 8};
         return run_diagnose(*args, common);
@@ -343,6 +344,10 @@ void register_eval_restore(Registration r) {
 
       const GaussianMixture prior = read_gaussian_mixture(args->prior);
       const int p = static_cast<int>(std::lround(std::sqrt(double(prior.dim()))));
+      // Denoising without --shortlist: the default configuration, m = kDefaultEpllDenoiseShortlist (at most K) on a
+      // stride-kDefaultEpllDenoisePatchStride grid unless --patch-stride says otherwise.
+      const bool default_shortlist = shortlist_opt->count() == 0 && !deblur;
+      if (default_shortlist) args->shortlists = {std::min(kDefaultEpllDenoiseShortlist, prior.size())};
       // One path per method: its selector in the deblurring loop, its denoiser for denoising.
       std::vector<EpllComponentSelector> selectors;
       std::vector<EpllDenoiser> denoisers;
@@ -371,7 +376,7 @@ void register_eval_restore(Registration r) {
         throw UsageError("--patch-stride: denoising only");
       const bool stride_labels = strides.size() > 1 || strides[0] != std::pair<int, int>{1, 1};
       const auto stride_of = [&](const std::string& m, std::size_t pi) {
-        if (default_stride && !deblur && m == "indexed-shortlist")
+        if (default_stride && default_shortlist && m == "indexed-shortlist")
           return std::pair<int, int>{kDefaultEpllDenoisePatchStride, kDefaultEpllDenoisePatchStride};
         return strides[pi];
       };

@@ -71,6 +71,9 @@ TEST(RestoreCli, TrainThenDenoise) {
       {{"--sigma", "25", "--prior", prior, (dir / "missing.png").string(), none}, "missing.png"},
       {{"--sigma", "25", "--prior", (dir / "cut.gmm").string(), in, none}, "cut.gmm"},
       {{"--sigma", "25", "--prior", prior, (dir / "tiny.png").string(), none}, "smaller"},
+      {{"--sigma", "25", "--prior", prior, "--patch-stride", "0", in, none}, "--patch-stride"},
+      {{"--sigma", "25", "--prior", prior, "--patch-stride", "2x", in, none}, "--patch-stride"},
+      {{"--sigma", "25", "--prior", prior, "--patch-stride", "2y3", in, none}, "--patch-stride"},
   };
   for (const auto& c : cases) {
     std::vector<std::string> args{"denoise"};
