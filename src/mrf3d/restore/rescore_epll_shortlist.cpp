@@ -18,11 +18,9 @@ namespace {
 constexpr std::int32_t kBlock = 256;   // (patch, candidate) pairs per matrix product
 constexpr Eigen::Index kChunk = 4096;  // patches whose pairs are sorted and scored together
 
-// The shared body: `score(k, block, squared_norms, scores, work)` scores one component for a block of patches
-// (squared_norms: the block's ‖c‖², filled only when need_norms).
-template <class Score>
-void rescore(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top, int k_count,
-             int prior_dim, bool need_norms, const Score& score_component, std::vector<std::int32_t>& chosen) {
+// Sizes and candidate ranges (every pair in [−1, K)).
+void check_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top, int k_count,
+                     int prior_dim) {
   const int d = static_cast<int>(patches.cols());
   const Eigen::Index n = patches.rows();
   if (top < 1) throw Error("EPLL shortlist: top must be >= 1, got " + std::to_string(top));
@@ -40,13 +38,23 @@ void rescore(const RowMatrixXf& patches, const std::vector<std::int32_t>& candid
       throw Error("EPLL shortlist: candidate " + std::to_string(k) + " of patch " + std::to_string(e / top) +
                   " out of range 0-" + std::to_string(k_count - 1));
   }
+}
+
+// The exact rescoring, component-major: `score(k, block, scores, work)` scores one component for a block of patches.
+template <class Score>
+void rescore(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top, int k_count,
+             int prior_dim, const Score& score_component, std::vector<std::int32_t>& chosen) {
+  check_shortlist(patches, candidates, top, k_count, prior_dim);
+  const int d = static_cast<int>(patches.cols());
+  const Eigen::Index n = patches.rows();
+  const std::size_t pairs = static_cast<std::size_t>(n) * static_cast<std::size_t>(top);
   // Chunks of kChunk patches (≈ 1 MB of d = 64 patches, cache-resident while their pairs are gathered), chunks in
   // parallel; inside a chunk the pairs are counting-sorted by component and scored in blocks of kBlock.
   std::vector<float> score(pairs, -std::numeric_limits<float>::infinity());
   const Eigen::Index chunks = (n + kChunk - 1) / kChunk;
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, chunks, 1), [&](const tbb::blocked_range<Eigen::Index>& cr) {
     Eigen::MatrixXf in(d, kBlock), work;
-    Eigen::RowVectorXf s(kBlock), sq(kBlock);
+    Eigen::RowVectorXf s(kBlock);
     std::vector<std::int32_t> begin(static_cast<std::size_t>(k_count) + 1), fill, order;
     for (Eigen::Index c = cr.begin(); c < cr.end(); ++c) {
       const std::size_t e0 = static_cast<std::size_t>(c * kChunk) * static_cast<std::size_t>(top);
@@ -60,8 +68,7 @@ void rescore(const RowMatrixXf& patches, const std::vector<std::int32_t>& candid
           for (int j = 0; j < count; ++j)
             std::memcpy(in.col(j).data(), patches.data() + Eigen::Index{idx[j] / top} * d,
                         sizeof(float) * static_cast<std::size_t>(d));
-          if (need_norms) sq.head(count) = in.leftCols(count).colwise().squaredNorm();
-          score_component(k, in.leftCols(count), sq.head(count), s.head(count), work);
+          score_component(k, in.leftCols(count), s.head(count), work);
           for (int j = 0; j < count; ++j) score[static_cast<std::size_t>(idx[j])] = s(j);
         }
     }
@@ -92,24 +99,51 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
   const int k_count = static_cast<int>(stage.whiten.size());
   if (stage.log_norm.size() != k_count) throw Error("EPLL shortlist: the stage has no components");
   rescore(
-      patches, candidates, top, k_count, k_count > 0 ? static_cast<int>(stage.whiten[0].cols()) : 0, false,
-      [&](int k, const auto& block, const auto&, auto scores, Eigen::MatrixXf& work) {
+      patches, candidates, top, k_count, k_count > 0 ? static_cast<int>(stage.whiten[0].cols()) : 0,
+      [&](int k, const auto& block, auto scores, Eigen::MatrixXf& work) {
         score_epll_component(stage, k, block, scores, work);
       },
       chosen);
 }
 
 void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top,
-                            const EpllFlatTailStage& stage, std::vector<std::int32_t>& chosen) {
+                            const EpllFlatTailStage& stage, std::vector<std::int32_t>& chosen, FlatTailKernel kernel) {
   const int k_count = static_cast<int>(stage.head.size());
-  if (stage.log_norm.size() != k_count || stage.tail_weight.size() != k_count)
+  const int d = k_count > 0 ? static_cast<int>(stage.head[0].cols()) : 0;
+  if (stage.log_norm.size() != k_count || stage.tail_weight.size() != k_count ||
+      stage.heads_by_dim.size() != static_cast<std::size_t>(k_count) * d * stage.lanes)
     throw Error("EPLL shortlist: the flat-tail stage has no components");
-  rescore(
-      patches, candidates, top, k_count, k_count > 0 ? static_cast<int>(stage.head[0].cols()) : 0, true,
-      [&](int k, const auto& block, const auto& sq, auto scores, Eigen::MatrixXf& work) {
-        score_epll_component_flat_tail(stage, k, block, sq, scores, work);
-      },
-      chosen);
+  check_shortlist(patches, candidates, top, k_count, d);
+  const Eigen::Index n = patches.rows();
+  // Patch-major: a patch (in cache) is scored against its candidates' heads (heads_by_dim, ≈ 2 KB each at r = 8,
+  // all K ≈ 400 KB, L2-resident), so no pair is gathered, sorted or scattered.
+  chosen.resize(static_cast<std::size_t>(n));
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    std::vector<std::int32_t> list(static_cast<std::size_t>(top));
+    std::vector<float> scores(static_cast<std::size_t>(top));
+    for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
+      const std::int32_t* cand = candidates.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(top);
+      int count = 0;
+      for (int j = 0; j < top; ++j)
+        if (cand[j] >= 0) list[static_cast<std::size_t>(count++)] = cand[j];
+      if (count == 0) throw Error("EPLL shortlist: patch " + std::to_string(i) + " has no candidate");
+      const float* c = patches.data() + i * d;
+      float cc = 0;
+      for (int t = 0; t < d; ++t) cc += c[t] * c[t];
+      score_epll_candidates_flat_tail(stage, c, cc, list.data(), count, scores.data(), kernel);
+      std::int32_t best_k = list[0];
+      float best = scores[0];
+      for (int j = 1; j < count; ++j) {
+        const std::int32_t k = list[static_cast<std::size_t>(j)];
+        const float s = scores[static_cast<std::size_t>(j)];
+        if (s > best || (s == best && k < best_k)) {
+          best = s;
+          best_k = k;
+        }
+      }
+      chosen[static_cast<std::size_t>(i)] = best_k;
+    }
+  });
 }
 
 }  // namespace mrf3d

@@ -12,6 +12,7 @@
 // eigenvector ∝ 1): where a component's smallest eigenvector is that DC direction it stays out of the tail (it
 // would drag λ̄ down although no patch has energy there); its log-determinant term is kept exactly.
 #include <Eigen/Core>
+#include <cstdint>
 #include <vector>
 
 #include "mrf3d/restore/gaussian_mixture.h"
@@ -29,6 +30,11 @@ struct EpllFlatTailStage {
   Eigen::VectorXf head_sign;          // K values ±1 (see above)
   Eigen::VectorXf tail_weight;        // K values w (0 where the tail is empty)
   Eigen::VectorXf log_norm;           // K values log π_k − ½ log|Σ̃_k + sI|
+  // The heads again, transposed and padded for score_epll_candidates_flat_tail: K contiguous blocks of d × lanes
+  // floats, block k's element (i, j) = head_k(j, i), rows j ≥ head_k.rows() zero (they add 0 to ‖head_k c‖²);
+  // lanes = rank rounded up to 8, so that one patch's candidates stream through one block each.
+  int lanes = 0;
+  std::vector<float> heads_by_dim;  // K·d·lanes
 };
 
 // Inputs: prior (eigenvalues ascending), β > 0, rank r in [1, d]; r ≥ the non-null directions = no tail (the exact
@@ -43,5 +49,20 @@ void score_epll_component_flat_tail(const EpllFlatTailStage& stage, int k,
                                     const Eigen::Ref<const Eigen::MatrixXf>& patches,
                                     const Eigen::Ref<const Eigen::RowVectorXf>& squared_norms,
                                     Eigen::Ref<Eigen::RowVectorXf> scores, Eigen::MatrixXf& work);
+
+// The same scores for one patch against a list of components (the shortlist's patch-major rescoring):
+//   scores[e] = log_norm_k − ½ (sign_k ‖head_k c‖² + w_k ‖c‖²), k = components[e].
+// Inputs: stage, patch c (d floats, DC-removed), squared_norm ‖c‖², components (count ids in [0, K)), kernel.
+// Output: scores (count values). Equal to score_epll_component_flat_tail up to float rounding (the kernels sum in
+// other orders). kAuto picks the AVX2 + FMA kernel where the CPU has it (checked once), else the portable one.
+// Throws mrf3d::Error when kAvx2 is asked for on a CPU without AVX2 and FMA; sizes are the caller's responsibility.
+enum class FlatTailKernel { kAuto, kPortable, kAvx2 };
+void score_epll_candidates_flat_tail(const EpllFlatTailStage& stage, const float* patch, float squared_norm,
+                                     const std::int32_t* components, int count, float* scores,
+                                     FlatTailKernel kernel = FlatTailKernel::kAuto);
+
+// Whether this CPU runs the AVX2 + FMA kernel, and the name of the kAuto kernel ("avx2-fma" or "portable").
+bool flat_tail_avx2_supported();
+const char* flat_tail_kernel_name();
 
 }  // namespace mrf3d
