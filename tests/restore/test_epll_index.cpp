@@ -332,20 +332,20 @@ TEST(FlatTailScore, EqualsTheGaussianOfTheFlatTailCovariance) {
                Error);
 }
 
-// The patch-major candidate kernels (portable, and AVX2 + FMA where the CPU has it) against the component-major
-// score of the test above, on random priors with and without a DC null direction: d = 64 (an 8×8 patch) and an
-// odd d = 9; ranks 1, 8 and 12 (one and two 8-row slabs); candidate lists with repeats and lengths not a multiple
-// of 4 (the AVX2 kernel's group). Then the shortlist rescoring with either kernel picks the same components.
-TEST(FlatTailScore, CandidateKernelsEqualTheComponentScore) {
+// The pointer-based kernels (portable, and AVX2 + FMA where the CPU has it) against the block score of the test
+// above, on random priors with a DC null direction: d = 64 (an 8×8 patch) and an odd d = 9; ranks 1, 8 and 12 (one
+// and two 8-row slabs); patch lists with repeats and lengths not a multiple of 4 (the AVX2 kernel's group). Then
+// the shortlist rescoring with either kernel picks the same components.
+TEST(FlatTailScore, PointerKernelsEqualTheBlockScore) {
   const bool avx2 = flat_tail_avx2_supported();
   if (!avx2) {
-    EXPECT_THROW(score_epll_candidates_flat_tail({}, nullptr, 0, nullptr, 0, nullptr, FlatTailKernel::kAvx2), Error);
+    EXPECT_THROW(score_epll_component_flat_tail({}, 0, nullptr, nullptr, 0, nullptr, FlatTailKernel::kAvx2), Error);
   }
   for (int d : {64, 9}) {
     const int k_count = 7, n = 50;
     Rng rng(static_cast<std::uint64_t>(d));
     std::normal_distribution<double> n01;
-    std::uniform_int_distribution<int> pick(0, k_count - 1);
+    std::uniform_int_distribution<int> pick(0, k_count - 1), pick_patch(0, n - 1);
     std::vector<Eigen::MatrixXd> covs;
     const Eigen::MatrixXd centre = Eigen::MatrixXd::Identity(d, d) - Eigen::MatrixXd::Constant(d, d, 1.0 / d);
     for (int k = 0; k < k_count; ++k) {
@@ -357,35 +357,41 @@ TEST(FlatTailScore, CandidateKernelsEqualTheComponentScore) {
     RowMatrixXf patches(n, d);
     for (int i = 0; i < patches.size(); ++i) patches(i) = static_cast<float>(0.3 * n01(rng));
     patches.colwise() -= patches.rowwise().mean();
+    const Eigen::MatrixXf block = patches.transpose();
+    const Eigen::RowVectorXf sq = block.colwise().squaredNorm();
     for (int rank : {1, 8, 12}) {
       if (rank >= d) continue;
       const EpllFlatTailStage stage = prepare_epll_flat_tail_stage(g, 40.0, rank);
       EXPECT_EQ(stage.lanes, rank <= 8 ? 8 : 16);
-      for (int i = 0; i < n; ++i) {
-        const int count = 1 + i % 11;
-        std::vector<std::int32_t> comp(static_cast<std::size_t>(count));
-        for (auto& k : comp) k = pick(rng);
-        const Eigen::MatrixXf c = patches.row(i).transpose();
-        const Eigen::RowVectorXf sq = c.colwise().squaredNorm();
-        std::vector<float> portable(comp.size()), fast(comp.size());
-        score_epll_candidates_flat_tail(stage, c.data(), sq(0), comp.data(), count, portable.data(),
-                                        FlatTailKernel::kPortable);
-        if (avx2)
-          score_epll_candidates_flat_tail(stage, c.data(), sq(0), comp.data(), count, fast.data(),
-                                          FlatTailKernel::kAvx2);
-        for (int e = 0; e < count; ++e) {
-          Eigen::MatrixXf work;
-          Eigen::RowVectorXf want(1);
-          score_epll_component_flat_tail(stage, comp[e], c, sq, want, work);
-          const float tol = 1e-5f * std::max(1.0f, std::fabs(want(0)));
-          EXPECT_NEAR(portable[e], want(0), tol) << "d " << d << " rank " << rank << " patch " << i;
-          if (avx2) {
-            EXPECT_NEAR(fast[e], portable[e], tol) << "d " << d << " rank " << rank << " patch " << i;
+      for (int k = 0; k < k_count; ++k) {
+        Eigen::MatrixXf work;
+        Eigen::RowVectorXf want(n);
+        score_epll_component_flat_tail(stage, k, block, sq, want, work);
+        for (int count : {1, 3, 4, 11, 24}) {
+          std::vector<int> which(static_cast<std::size_t>(count));
+          std::vector<const float*> ptr;
+          std::vector<float> norms, portable(which.size()), fast(which.size());
+          for (int& i : which) {
+            i = pick_patch(rng);
+            ptr.push_back(block.col(i).data());
+            norms.push_back(sq(i));
+          }
+          score_epll_component_flat_tail(stage, k, ptr.data(), norms.data(), count, portable.data(),
+                                         FlatTailKernel::kPortable);
+          if (avx2)
+            score_epll_component_flat_tail(stage, k, ptr.data(), norms.data(), count, fast.data(),
+                                           FlatTailKernel::kAvx2);
+          for (int e = 0; e < count; ++e) {
+            const float w = want(which[static_cast<std::size_t>(e)]), tol = 1e-5f * std::max(1.0f, std::fabs(w));
+            EXPECT_NEAR(portable[e], w, tol) << "d " << d << " rank " << rank << " k " << k;
+            if (avx2) {
+              EXPECT_NEAR(fast[e], portable[e], tol) << "d " << d << " rank " << rank << " k " << k;
+            }
           }
         }
       }
       if (!avx2) continue;
-      // Whole shortlists (a −1 "no candidate" entry included): both kernels choose alike.
+      // Whole shortlists (a −1 "no candidate" entry and repeats included): both kernels choose alike.
       const int top = 9;
       std::vector<std::int32_t> cand(static_cast<std::size_t>(n) * top), a, b;
       for (auto& k : cand) k = pick(rng);

@@ -115,33 +115,64 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
     throw Error("EPLL shortlist: the flat-tail stage has no components");
   check_shortlist(patches, candidates, top, k_count, d);
   const Eigen::Index n = patches.rows();
-  // Patch-major: a patch (in cache) is scored against its candidates' heads (heads_by_dim, ≈ 2 KB each at r = 8,
-  // all K ≈ 400 KB, L2-resident), so no pair is gathered, sorted or scattered.
+  // Tiles of kTile neighbouring patches: their pairs are grouped by component (neighbours share most candidates)
+  // and each component's head (≈ 2 KB at r = 8) is loaded once for all its patches of the tile, which are read in
+  // place (no gather). Streaming a head per pair instead was bound by the L2 bandwidth.
+  constexpr Eigen::Index kTile = 64;
   chosen.resize(static_cast<std::size_t>(n));
-  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 256), [&](const tbb::blocked_range<Eigen::Index>& r) {
-    std::vector<std::int32_t> list(static_cast<std::size_t>(top));
-    std::vector<float> scores(static_cast<std::size_t>(top));
-    for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
-      const std::int32_t* cand = candidates.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(top);
-      int count = 0;
-      for (int j = 0; j < top; ++j)
-        if (cand[j] >= 0) list[static_cast<std::size_t>(count++)] = cand[j];
-      if (count == 0) throw Error("EPLL shortlist: patch " + std::to_string(i) + " has no candidate");
-      const float* c = patches.data() + i * d;
-      float cc = 0;
-      for (int t = 0; t < d; ++t) cc += c[t] * c[t];
-      score_epll_candidates_flat_tail(stage, c, cc, list.data(), count, scores.data(), kernel);
-      std::int32_t best_k = list[0];
-      float best = scores[0];
-      for (int j = 1; j < count; ++j) {
-        const std::int32_t k = list[static_cast<std::size_t>(j)];
-        const float s = scores[static_cast<std::size_t>(j)];
-        if (s > best || (s == best && k < best_k)) {
-          best = s;
-          best_k = k;
+  const Eigen::Index tiles = (n + kTile - 1) / kTile;
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, tiles, 4), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    const std::size_t m = static_cast<std::size_t>(top), kc = static_cast<std::size_t>(k_count);
+    // The tile's pairs by component: patch pointer, ‖c‖², patch within the tile; scores; best so far per patch.
+    std::vector<std::int32_t> start(kc + 1), fill(kc), who(static_cast<std::size_t>(kTile) * m), best_k(kTile);
+    std::vector<const float*> ptr(static_cast<std::size_t>(kTile) * m);
+    std::vector<float> sq(kTile), norm(ptr.size()), out(ptr.size()), best(kTile);
+    for (Eigen::Index t = r.begin(); t < r.end(); ++t) {
+      const Eigen::Index i0 = t * kTile, i1 = std::min(n, i0 + kTile);
+      const int tile = static_cast<int>(i1 - i0);
+      std::fill(start.begin(), start.end(), 0);
+      for (int il = 0; il < tile; ++il) {
+        const float* c = patches.data() + (i0 + il) * d;
+        float cc = 0;
+        for (int j = 0; j < d; ++j) cc += c[j] * c[j];
+        sq[static_cast<std::size_t>(il)] = cc;
+        const std::int32_t* cand = candidates.data() + static_cast<std::size_t>(i0 + il) * m;
+        for (std::size_t j = 0; j < m; ++j)
+          if (cand[j] >= 0) ++start[static_cast<std::size_t>(cand[j]) + 1];
+      }
+      for (std::size_t k = 0; k < kc; ++k) start[k + 1] += start[k];
+      std::copy(start.begin(), start.end() - 1, fill.begin());
+      for (int il = 0; il < tile; ++il) {
+        const float* c = patches.data() + (i0 + il) * d;
+        const std::int32_t* cand = candidates.data() + static_cast<std::size_t>(i0 + il) * m;
+        for (std::size_t j = 0; j < m; ++j) {
+          if (cand[j] < 0) continue;
+          const auto pos = static_cast<std::size_t>(fill[static_cast<std::size_t>(cand[j])]++);
+          ptr[pos] = c;
+          norm[pos] = sq[static_cast<std::size_t>(il)];
+          who[pos] = il;
         }
       }
-      chosen[static_cast<std::size_t>(i)] = best_k;
+      std::fill(best_k.begin(), best_k.end(), -1);
+      // Components in increasing order and a strict > : ties keep the lowest component id, as the exact scan.
+      for (std::size_t k = 0; k < kc; ++k) {
+        const std::size_t b0 = static_cast<std::size_t>(start[k]), b1 = static_cast<std::size_t>(start[k + 1]);
+        if (b0 == b1) continue;
+        score_epll_component_flat_tail(stage, static_cast<int>(k), ptr.data() + b0, norm.data() + b0,
+                                       static_cast<int>(b1 - b0), out.data() + b0, kernel);
+        for (std::size_t pos = b0; pos < b1; ++pos) {
+          const auto il = static_cast<std::size_t>(who[pos]);
+          if (best_k[il] < 0 || out[pos] > best[il]) {
+            best[il] = out[pos];
+            best_k[il] = static_cast<std::int32_t>(k);
+          }
+        }
+      }
+      for (int il = 0; il < tile; ++il) {
+        if (best_k[static_cast<std::size_t>(il)] < 0)
+          throw Error("EPLL shortlist: patch " + std::to_string(i0 + il) + " has no candidate");
+        chosen[static_cast<std::size_t>(i0 + il)] = best_k[static_cast<std::size_t>(il)];
+      }
     }
   });
 }

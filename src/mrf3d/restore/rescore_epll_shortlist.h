@@ -30,8 +30,9 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
 // The same choice with the flat-tail score (score_epll_component_flat_tail.h: r exact eigen-directions per
 // component, the rest at their mean eigenvalue; cost ≈ m·r·d per patch instead of m·d²). An approximation of the
 // exact rescoring; with r ≥ d − 1 on a DC-null prior (or r = d) it scores as the exact one up to float rounding.
-// Patch-major (score_epll_candidates_flat_tail per patch; `kernel` picks its AVX2 or portable kernel, the choice
-// may differ between the two only where two scores tie up to float rounding).
+// Tiles of 64 neighbouring patches, their pairs grouped by component and scored in place by the pointer kernel
+// of score_epll_component_flat_tail.h (`kernel`: its AVX2 or portable code; the two may choose differently only
+// where two scores tie up to float rounding).
 void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top,
                             const EpllFlatTailStage& stage, std::vector<std::int32_t>& chosen,
                             FlatTailKernel kernel = FlatTailKernel::kAuto);

@@ -21,13 +21,12 @@ inline float flat_tail_score(const EpllFlatTailStage& stage, int k, float q, flo
   return stage.log_norm(k) - 0.5f * (stage.head_sign(k) * q + stage.tail_weight(k) * cc);
 }
 
-void candidates_portable(const EpllFlatTailStage& stage, const float* c, float cc, const std::int32_t* components,
-                         int count, float* scores) {
+void patches_portable(const EpllFlatTailStage& stage, int k, const float* const* patches, const float* squared_norms,
+                      int count, float* scores) {
   const int d = static_cast<int>(stage.head[0].cols()), lanes = stage.lanes;
-  const std::size_t block = static_cast<std::size_t>(d) * static_cast<std::size_t>(lanes);
+  const float* h = stage.heads_by_dim.data() + static_cast<std::size_t>(k) * static_cast<std::size_t>(d) * lanes;
   for (int e = 0; e < count; ++e) {
-    const int k = components[e];
-    const float* h = stage.heads_by_dim.data() + static_cast<std::size_t>(k) * block;
+    const float* c = patches[e];
     float q = 0;
     for (int s = 0; s < lanes; s += 8) {
       float a[8] = {0, 0, 0, 0, 0, 0, 0, 0};  // 8 rows of head_k c (vectorises as 2 SSE registers)
@@ -37,47 +36,43 @@ void candidates_portable(const EpllFlatTailStage& stage, const float* c, float c
       }
       for (int j = 0; j < 8; ++j) q += a[j] * a[j];
     }
-    scores[e] = flat_tail_score(stage, k, q, cc);
+    scores[e] = flat_tail_score(stage, k, q, squared_norms[e]);
   }
 }
 
 #if defined(__x86_64__)
-// Four candidates at a time share each broadcast c_i; two accumulators per candidate (even / odd i) hide the FMA
-// latency. 8 head rows per ymm register, summed over the lanes / 8 slabs.
-__attribute__((target("avx2,fma"))) void candidates_avx2(const EpllFlatTailStage& stage, const float* c, float cc,
-                                                         const std::int32_t* components, int count, float* scores) {
+// Four patches at a time share each load of the head (8 rows per ymm register, the lanes / 8 slabs in turn); two
+// accumulators per patch (even / odd i) hide the FMA latency.
+__attribute__((target("avx2,fma"))) void patches_avx2(const EpllFlatTailStage& stage, int k,
+                                                      const float* const* patches, const float* squared_norms,
+                                                      int count, float* scores) {
   const int d = static_cast<int>(stage.head[0].cols()), lanes = stage.lanes;
-  const std::size_t block = static_cast<std::size_t>(d) * static_cast<std::size_t>(lanes);
-  const float* base = stage.heads_by_dim.data();
+  const float* h = stage.heads_by_dim.data() + static_cast<std::size_t>(k) * static_cast<std::size_t>(d) * lanes;
   int e = 0;
   for (; e + 4 <= count; e += 4) {
-    const float* h0 = base + static_cast<std::size_t>(components[e]) * block;
-    const float* h1 = base + static_cast<std::size_t>(components[e + 1]) * block;
-    const float* h2 = base + static_cast<std::size_t>(components[e + 2]) * block;
-    const float* h3 = base + static_cast<std::size_t>(components[e + 3]) * block;
+    const float *c0 = patches[e], *c1 = patches[e + 1], *c2 = patches[e + 2], *c3 = patches[e + 3];
     __m256 q0 = _mm256_setzero_ps(), q1 = q0, q2 = q0, q3 = q0;
     for (int s = 0; s < lanes; s += 8) {
       __m256 a0 = _mm256_setzero_ps(), a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
       int i = 0;
       for (; i + 2 <= d; i += 2) {
-        const std::size_t o = static_cast<std::size_t>(i) * lanes + s, o2 = o + lanes;
-        const __m256 x = _mm256_broadcast_ss(c + i), y = _mm256_broadcast_ss(c + i + 1);
-        a0 = _mm256_fmadd_ps(x, _mm256_loadu_ps(h0 + o), a0);
-        a1 = _mm256_fmadd_ps(x, _mm256_loadu_ps(h1 + o), a1);
-        a2 = _mm256_fmadd_ps(x, _mm256_loadu_ps(h2 + o), a2);
-        a3 = _mm256_fmadd_ps(x, _mm256_loadu_ps(h3 + o), a3);
-        b0 = _mm256_fmadd_ps(y, _mm256_loadu_ps(h0 + o2), b0);
-        b1 = _mm256_fmadd_ps(y, _mm256_loadu_ps(h1 + o2), b1);
-        b2 = _mm256_fmadd_ps(y, _mm256_loadu_ps(h2 + o2), b2);
-        b3 = _mm256_fmadd_ps(y, _mm256_loadu_ps(h3 + o2), b3);
+        const std::size_t o = static_cast<std::size_t>(i) * lanes + s;
+        const __m256 x = _mm256_loadu_ps(h + o), y = _mm256_loadu_ps(h + o + lanes);
+        a0 = _mm256_fmadd_ps(_mm256_broadcast_ss(c0 + i), x, a0);
+        a1 = _mm256_fmadd_ps(_mm256_broadcast_ss(c1 + i), x, a1);
+        a2 = _mm256_fmadd_ps(_mm256_broadcast_ss(c2 + i), x, a2);
+        a3 = _mm256_fmadd_ps(_mm256_broadcast_ss(c3 + i), x, a3);
+        b0 = _mm256_fmadd_ps(_mm256_broadcast_ss(c0 + i + 1), y, b0);
+        b1 = _mm256_fmadd_ps(_mm256_broadcast_ss(c1 + i + 1), y, b1);
+        b2 = _mm256_fmadd_ps(_mm256_broadcast_ss(c2 + i + 1), y, b2);
+        b3 = _mm256_fmadd_ps(_mm256_broadcast_ss(c3 + i + 1), y, b3);
       }
       if (i < d) {
-        const std::size_t o = static_cast<std::size_t>(i) * lanes + s;
-        const __m256 x = _mm256_broadcast_ss(c + i);
-        a0 = _mm256_fmadd_ps(x, _mm256_loadu_ps(h0 + o), a0);
-        a1 = _mm256_fmadd_ps(x, _mm256_loadu_ps(h1 + o), a1);
-        a2 = _mm256_fmadd_ps(x, _mm256_loadu_ps(h2 + o), a2);
-        a3 = _mm256_fmadd_ps(x, _mm256_loadu_ps(h3 + o), a3);
+        const __m256 x = _mm256_loadu_ps(h + static_cast<std::size_t>(i) * lanes + s);
+        a0 = _mm256_fmadd_ps(_mm256_broadcast_ss(c0 + i), x, a0);
+        a1 = _mm256_fmadd_ps(_mm256_broadcast_ss(c1 + i), x, a1);
+        a2 = _mm256_fmadd_ps(_mm256_broadcast_ss(c2 + i), x, a2);
+        a3 = _mm256_fmadd_ps(_mm256_broadcast_ss(c3 + i), x, a3);
       }
       a0 = _mm256_add_ps(a0, b0);
       a1 = _mm256_add_ps(a1, b1);
@@ -92,10 +87,10 @@ __attribute__((target("avx2,fma"))) void candidates_avx2(const EpllFlatTailStage
     const __m256 t = _mm256_hadd_ps(_mm256_hadd_ps(q0, q1), _mm256_hadd_ps(q2, q3));
     alignas(16) float q[4];
     _mm_store_ps(q, _mm_add_ps(_mm256_castps256_ps128(t), _mm256_extractf128_ps(t, 1)));
-    for (int j = 0; j < 4; ++j) scores[e + j] = flat_tail_score(stage, components[e + j], q[j], cc);
+    for (int j = 0; j < 4; ++j) scores[e + j] = flat_tail_score(stage, k, q[j], squared_norms[e + j]);
   }
   for (; e < count; ++e) {
-    const float* h = base + static_cast<std::size_t>(components[e]) * block;
+    const float* c = patches[e];
     __m256 qv = _mm256_setzero_ps();
     for (int s = 0; s < lanes; s += 8) {
       __m256 a = _mm256_setzero_ps(), b = a;
@@ -114,7 +109,7 @@ __attribute__((target("avx2,fma"))) void candidates_avx2(const EpllFlatTailStage
     const __m128 h4 = _mm_add_ps(_mm256_castps256_ps128(qv), _mm256_extractf128_ps(qv, 1));
     const __m128 h2 = _mm_add_ps(h4, _mm_movehl_ps(h4, h4));
     const float q = _mm_cvtss_f32(_mm_add_ss(h2, _mm_shuffle_ps(h2, h2, 1)));
-    scores[e] = flat_tail_score(stage, components[e], q, cc);
+    scores[e] = flat_tail_score(stage, k, q, squared_norms[e]);
   }
 }
 #endif
@@ -200,18 +195,18 @@ bool flat_tail_avx2_supported() {
 
 const char* flat_tail_kernel_name() { return flat_tail_avx2_supported() ? "avx2-fma" : "portable"; }
 
-void score_epll_candidates_flat_tail(const EpllFlatTailStage& stage, const float* patch, float squared_norm,
-                                     const std::int32_t* components, int count, float* scores, FlatTailKernel kernel) {
+void score_epll_component_flat_tail(const EpllFlatTailStage& stage, int k, const float* const* patches,
+                                    const float* squared_norms, int count, float* scores, FlatTailKernel kernel) {
   if (kernel == FlatTailKernel::kAvx2 && !flat_tail_avx2_supported())
     throw Error("EPLL flat tail: the AVX2 + FMA kernel was asked for, but this CPU lacks AVX2 or FMA");
   if (count <= 0) return;
 #if defined(__x86_64__)
   if (kernel != FlatTailKernel::kPortable && flat_tail_avx2_supported()) {
-    candidates_avx2(stage, patch, squared_norm, components, count, scores);
+    patches_avx2(stage, k, patches, squared_norms, count, scores);
     return;
   }
 #endif
-  candidates_portable(stage, patch, squared_norm, components, count, scores);
+  patches_portable(stage, k, patches, squared_norms, count, scores);
 }
 
 }  // namespace mrf3d

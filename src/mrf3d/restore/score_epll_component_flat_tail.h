@@ -12,7 +12,6 @@
 // eigenvector ∝ 1): where a component's smallest eigenvector is that DC direction it stays out of the tail (it
 // would drag λ̄ down although no patch has energy there); its log-determinant term is kept exactly.
 #include <Eigen/Core>
-#include <cstdint>
 #include <vector>
 
 #include "mrf3d/restore/gaussian_mixture.h"
@@ -32,7 +31,7 @@ struct EpllFlatTailStage {
   Eigen::VectorXf log_norm;           // K values log π_k − ½ log|Σ̃_k + sI|
   // The heads again, transposed and padded for score_epll_candidates_flat_tail: K contiguous blocks of d × lanes
   // floats, block k's element (i, j) = head_k(j, i), rows j ≥ head_k.rows() zero (they add 0 to ‖head_k c‖²);
-  // lanes = rank rounded up to 8, so that one patch's candidates stream through one block each.
+  // lanes = rank rounded up to 8 (one AVX2 register per 8 rows).
   int lanes = 0;
   std::vector<float> heads_by_dim;  // K·d·lanes
 };
@@ -50,16 +49,16 @@ void score_epll_component_flat_tail(const EpllFlatTailStage& stage, int k,
                                     const Eigen::Ref<const Eigen::RowVectorXf>& squared_norms,
                                     Eigen::Ref<Eigen::RowVectorXf> scores, Eigen::MatrixXf& work);
 
-// The same scores for one patch against a list of components (the shortlist's patch-major rescoring):
-//   scores[e] = log_norm_k − ½ (sign_k ‖head_k c‖² + w_k ‖c‖²), k = components[e].
-// Inputs: stage, patch c (d floats, DC-removed), squared_norm ‖c‖², components (count ids in [0, K)), kernel.
-// Output: scores (count values). Equal to score_epll_component_flat_tail up to float rounding (the kernels sum in
-// other orders). kAuto picks the AVX2 + FMA kernel where the CPU has it (checked once), else the portable one.
+// The same scores for patches given by pointers (no gather; the shortlist's rescoring of a tile of patches):
+//   scores[e] = log_norm_k − ½ (sign_k ‖head_k c_e‖² + w_k ‖c_e‖²), c_e = patches[e] (d floats, DC-removed).
+// Inputs: stage, component k, patches (count pointers), squared_norms (count values ‖c_e‖²), kernel.
+// Output: scores (count values). Equal to the overload above up to float rounding (the kernels sum in other
+// orders). kAuto picks the AVX2 + FMA kernel where the CPU has it (checked once), else the portable one.
 // Throws mrf3d::Error when kAvx2 is asked for on a CPU without AVX2 and FMA; sizes are the caller's responsibility.
 enum class FlatTailKernel { kAuto, kPortable, kAvx2 };
-void score_epll_candidates_flat_tail(const EpllFlatTailStage& stage, const float* patch, float squared_norm,
-                                     const std::int32_t* components, int count, float* scores,
-                                     FlatTailKernel kernel = FlatTailKernel::kAuto);
+void score_epll_component_flat_tail(const EpllFlatTailStage& stage, int k, const float* const* patches,
+                                    const float* squared_norms, int count, float* scores,
+                                    FlatTailKernel kernel = FlatTailKernel::kAuto);
 
 // Whether this CPU runs the AVX2 + FMA kernel, and the name of the kAuto kernel ("avx2-fma" or "portable").
 bool flat_tail_avx2_supported();
