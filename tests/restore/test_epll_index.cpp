@@ -25,6 +25,7 @@
 #include "mrf3d/restore/grey_image.h"
 #include "mrf3d/restore/guided_filter.h"
 #include "mrf3d/restore/image_metrics.h"
+#include "mrf3d/restore/make_patch_grid.h"
 #include "mrf3d/restore/rescore_epll_shortlist.h"
 #include "mrf3d/restore/score_epll_component.h"
 #include "mrf3d/restore/score_epll_component_flat_tail.h"
@@ -211,6 +212,40 @@ TEST(EpllZStepByComponent, EqualsTheBlockedZStepWithGivenComponents) {
                Error);
 }
 
+// 8×8 patches (d = 64): the d×d Wiener filters run the AVX2 + FMA in-place kernel where the CPU has it; it equals
+// the portable GEMMs up to float rounding and both equal the blocked z-step with the same components.
+TEST(EpllZStepByComponent, Avx2KernelEqualsThePortableGemm) {
+  const GaussianMixture g = elongated_prior(6, 64, 5);
+  Rng rng(3);
+  std::uniform_real_distribution<float> u(0, 1);
+  Eigen::MatrixXf x(30, 27);
+  for (Eigen::Index i = 0; i < x.size(); ++i) x(i) = u(rng);
+  const double beta = 50;
+  std::vector<std::int32_t> given(23 * 20);
+  std::uniform_int_distribution<int> pick(0, 5);
+  for (auto& k : given) k = pick(rng);
+  Eigen::MatrixXf ref, portable, fast;
+  epll_z_step(x, prepare_epll_stage(g, beta), ref, &given);
+  const WienerBank bank = prepare_wiener_bank(g, beta, {}, 0.0);
+  const PatchGrid grid = make_patch_grid(30, 27, 8);
+  RowMatrixXf patches, filtered;
+  Eigen::VectorXf means;
+  extract_grid_patches(x, 8, patches, means);
+  filtered = patches;
+  epll_z_step_by_component(30, 27, grid, filtered, means, given, bank, portable, SimdKernel::kPortable);
+  EXPECT_LT((ref - portable).cwiseAbs().maxCoeff(), 1e-4f);
+  if (!avx2_fma_supported()) {
+    EXPECT_THROW(epll_z_step_by_component(30, 27, grid, filtered, means, given, bank, fast, SimdKernel::kAvx2), Error);
+    return;
+  }
+  const RowMatrixXf portable_patches = filtered;
+  filtered = patches;
+  epll_z_step_by_component(30, 27, grid, filtered, means, given, bank, fast, SimdKernel::kAvx2);
+  EXPECT_LT((portable_patches - filtered).cwiseAbs().maxCoeff(), 1e-5f);
+  EXPECT_LT((portable - fast).cwiseAbs().maxCoeff(), 1e-5f * 64);
+  EXPECT_GT((portable_patches - patches).cwiseAbs().maxCoeff(), 0.01f);  // the filter did change the patches
+}
+
 // The flat-tail Wiener bank is the exact Wiener filter Σ̃ (Σ̃ + sI)⁻¹ of the flat-tail covariance of
 // score_epll_component_flat_tail.h (r exact directions, the rest at their mean, the DC null direction kept out), on
 // DC-free patches, in both of its forms (rank-r + identity for 2r < d, one d×d matrix otherwise).
@@ -337,9 +372,9 @@ TEST(FlatTailScore, EqualsTheGaussianOfTheFlatTailCovariance) {
 // and two 8-row slabs); patch lists with repeats and lengths not a multiple of 4 (the AVX2 kernel's group). Then
 // the shortlist rescoring with either kernel picks the same components.
 TEST(FlatTailScore, PointerKernelsEqualTheBlockScore) {
-  const bool avx2 = flat_tail_avx2_supported();
+  const bool avx2 = avx2_fma_supported();
   if (!avx2) {
-    EXPECT_THROW(score_epll_component_flat_tail({}, 0, nullptr, nullptr, 0, nullptr, FlatTailKernel::kAvx2), Error);
+    EXPECT_THROW(score_epll_component_flat_tail({}, 0, nullptr, nullptr, 0, nullptr, SimdKernel::kAvx2), Error);
   }
   for (int d : {64, 9}) {
     const int k_count = 7, n = 50;
@@ -377,10 +412,9 @@ TEST(FlatTailScore, PointerKernelsEqualTheBlockScore) {
             norms.push_back(sq(i));
           }
           score_epll_component_flat_tail(stage, k, ptr.data(), norms.data(), count, portable.data(),
-                                         FlatTailKernel::kPortable);
+                                         SimdKernel::kPortable);
           if (avx2)
-            score_epll_component_flat_tail(stage, k, ptr.data(), norms.data(), count, fast.data(),
-                                           FlatTailKernel::kAvx2);
+            score_epll_component_flat_tail(stage, k, ptr.data(), norms.data(), count, fast.data(), SimdKernel::kAvx2);
           for (int e = 0; e < count; ++e) {
             const float w = want(which[static_cast<std::size_t>(e)]), tol = 1e-5f * std::max(1.0f, std::fabs(w));
             EXPECT_NEAR(portable[e], w, tol) << "d " << d << " rank " << rank << " k " << k;
@@ -396,8 +430,8 @@ TEST(FlatTailScore, PointerKernelsEqualTheBlockScore) {
       std::vector<std::int32_t> cand(static_cast<std::size_t>(n) * top), a, b;
       for (auto& k : cand) k = pick(rng);
       cand[3] = -1;
-      rescore_epll_shortlist(patches, cand, top, stage, a, FlatTailKernel::kPortable);
-      rescore_epll_shortlist(patches, cand, top, stage, b, FlatTailKernel::kAvx2);
+      rescore_epll_shortlist(patches, cand, top, stage, a, SimdKernel::kPortable);
+      rescore_epll_shortlist(patches, cand, top, stage, b, SimdKernel::kAvx2);
       EXPECT_EQ(a, b) << "d " << d << " rank " << rank;
     }
   }

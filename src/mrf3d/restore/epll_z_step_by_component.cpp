@@ -10,6 +10,10 @@
 #include "mrf3d/restore/group_by_component.h"
 #include "mrf3d/util/error.h"
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 namespace mrf3d {
 
 namespace {
@@ -27,6 +31,38 @@ void check_grid(const PatchGrid& grid, int h, int w, int p) {
   if (!ok(grid.ys, h) || !ok(grid.xs, w))
     throw Error("EPLL patch grid: origins must be ascending and leave a whole patch inside the image");
 }
+
+#if defined(__x86_64__)
+// c ← W c for the listed 64-value patches, in place (W: 64×64 column-major): c's 64 outputs in 8 ymm
+// accumulators, W c = Σ_i c_i W.col(i) with c_i broadcast. No gather or scatter; W (16 KB) stays in L1.
+__attribute__((target("avx2,fma"))) void wiener_in_place_avx2_64(const float* w, float* patches,
+                                                                 const std::int32_t* idx, int count) {
+  for (int j = 0; j < count; ++j) {
+    float* c = patches + static_cast<std::ptrdiff_t>(idx[j]) * 64;
+    __m256 o0 = _mm256_setzero_ps(), o1 = o0, o2 = o0, o3 = o0, o4 = o0, o5 = o0, o6 = o0, o7 = o0;
+    for (int i = 0; i < 64; ++i) {
+      const __m256 x = _mm256_broadcast_ss(c + i);
+      const float* col = w + i * 64;
+      o0 = _mm256_fmadd_ps(x, _mm256_loadu_ps(col), o0);
+      o1 = _mm256_fmadd_ps(x, _mm256_loadu_ps(col + 8), o1);
+      o2 = _mm256_fmadd_ps(x, _mm256_loadu_ps(col + 16), o2);
+      o3 = _mm256_fmadd_ps(x, _mm256_loadu_ps(col + 24), o3);
+      o4 = _mm256_fmadd_ps(x, _mm256_loadu_ps(col + 32), o4);
+      o5 = _mm256_fmadd_ps(x, _mm256_loadu_ps(col + 40), o5);
+      o6 = _mm256_fmadd_ps(x, _mm256_loadu_ps(col + 48), o6);
+      o7 = _mm256_fmadd_ps(x, _mm256_loadu_ps(col + 56), o7);
+    }
+    _mm256_storeu_ps(c, o0);
+    _mm256_storeu_ps(c + 8, o1);
+    _mm256_storeu_ps(c + 16, o2);
+    _mm256_storeu_ps(c + 24, o3);
+    _mm256_storeu_ps(c + 32, o4);
+    _mm256_storeu_ps(c + 40, o5);
+    _mm256_storeu_ps(c + 48, o6);
+    _mm256_storeu_ps(c + 56, o7);
+  }
+}
+#endif
 }  // namespace
 
 void extract_grid_patches(const Eigen::MatrixXf& x, int p, RowMatrixXf& patches, Eigen::VectorXf& means) {
@@ -144,7 +180,7 @@ void epll_z_step_by_component(int height, int width, RowMatrixXf& patches, const
 
 void epll_z_step_by_component(int height, int width, const PatchGrid& grid, RowMatrixXf& patches,
                               const Eigen::VectorXf& means, const std::vector<std::int32_t>& components,
-                              const WienerBank& bank, Eigen::MatrixXf& patch_sum) {
+                              const WienerBank& bank, Eigen::MatrixXf& patch_sum, SimdKernel kernel) {
   const int k_count = static_cast<int>(bank.full.size());
   const int d = static_cast<int>(patches.cols());
   const int p = static_cast<int>(std::lround(std::sqrt(double(d))));
@@ -167,7 +203,9 @@ void epll_z_step_by_component(int height, int width, const PatchGrid& grid, RowM
         throw Error("EPLL z-step: component " + std::to_string(k) + " has no prepared Wiener filter");
   }
   // Chunks of kChunk patches (cache-resident while gathered and written back), chunks in parallel; inside a chunk
-  // the patches are counting-sorted by component and filtered in blocks of at most kBlock (one GEMM each).
+  // the patches are counting-sorted by component and filtered in blocks of at most kBlock (one GEMM each), or,
+  // for a d×d filter of 8×8 patches on an AVX2 CPU, in place one patch at a time (wiener_in_place_avx2_64).
+  const bool avx2 = use_avx2_kernel(kernel) && d == 64;
   const Eigen::Index chunks = (n + kChunk - 1) / kChunk;
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, chunks, 1), [&](const tbb::blocked_range<Eigen::Index>& cr) {
     Eigen::MatrixXf in(d, kBlock), out(d, kBlock), mid;
@@ -176,14 +214,20 @@ void epll_z_step_by_component(int height, int width, const PatchGrid& grid, RowM
       const Eigen::Index i0 = c * kChunk, i1 = std::min(n, i0 + kChunk);
       group_by_component(components, static_cast<std::size_t>(i0), static_cast<std::size_t>(i1), k_count, begin, fill,
                          order);
-      for (int k = 0; k < k_count; ++k)
-        for (std::int32_t b0 = begin[static_cast<std::size_t>(k)]; b0 < begin[static_cast<std::size_t>(k) + 1];
-             b0 += kBlock) {
-          const int count = std::min<std::int32_t>(kBlock, begin[static_cast<std::size_t>(k) + 1] - b0);
+      for (int k = 0; k < k_count; ++k) {
+        const auto kk = static_cast<std::size_t>(k);
+#if defined(__x86_64__)
+        if (avx2 && bank.full[kk].size() > 0) {
+          wiener_in_place_avx2_64(bank.full[kk].data(), patches.data(), order.data() + begin[kk],
+                                  begin[kk + 1] - begin[kk]);
+          continue;
+        }
+#endif
+        for (std::int32_t b0 = begin[kk]; b0 < begin[kk + 1]; b0 += kBlock) {
+          const int count = std::min<std::int32_t>(kBlock, begin[kk + 1] - b0);
           const std::int32_t* idx = order.data() + b0;
           for (int j = 0; j < count; ++j)
             std::memcpy(in.col(j).data(), patches.data() + Eigen::Index{idx[j]} * d, sizeof(float) * d);
-          const auto kk = static_cast<std::size_t>(k);
           if (bank.full[kk].size() > 0) {
             out.leftCols(count).noalias() = bank.full[kk] * in.leftCols(count);
           } else {
@@ -194,6 +238,7 @@ void epll_z_step_by_component(int height, int width, const PatchGrid& grid, RowM
           for (int j = 0; j < count; ++j)
             std::memcpy(patches.data() + Eigen::Index{idx[j]} * d, out.col(j).data(), sizeof(float) * d);
         }
+      }
     }
   });
   // Sum back: bands of patches whose origins x0 lie in [band·p, band·p + p), bands two apart at once (disjoint

@@ -12,6 +12,7 @@
 #include "mrf3d/core/split_proposer.h"
 #include "mrf3d/restore/gaussian_mixture.h"
 #include "mrf3d/restore/make_patch_grid.h"
+#include "mrf3d/restore/simd_kernel.h"
 
 namespace mrf3d {
 
@@ -60,9 +61,11 @@ void epll_z_step_by_component(int height, int width, RowMatrixXf& patches, const
                               Eigen::MatrixXf& patch_sum);
 
 // The same for the patches of a grid (extract_grid_patches with that grid): patch_sum = Σ_{i ∈ grid} P_iᵀ z_i.
-// The full grid gives the function above's output bit for bit.
+// The full grid gives the function above's output bit for bit. `kernel` (simd_kernel.h): the d×d filters of 8×8
+// patches run an AVX2 + FMA kernel where chosen (equal to the portable GEMMs up to float rounding).
 void epll_z_step_by_component(int height, int width, const PatchGrid& grid, RowMatrixXf& patches,
                               const Eigen::VectorXf& means, const std::vector<std::int32_t>& components,
-                              const WienerBank& bank, Eigen::MatrixXf& patch_sum);
+                              const WienerBank& bank, Eigen::MatrixXf& patch_sum,
+                              SimdKernel kernel = SimdKernel::kAuto);
 
 }  // namespace mrf3d

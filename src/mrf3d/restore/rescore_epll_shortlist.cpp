@@ -107,7 +107,7 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
 }
 
 void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top,
-                            const EpllFlatTailStage& stage, std::vector<std::int32_t>& chosen, FlatTailKernel kernel) {
+                            const EpllFlatTailStage& stage, std::vector<std::int32_t>& chosen, SimdKernel kernel) {
   const int k_count = static_cast<int>(stage.head.size());
   const int d = k_count > 0 ? static_cast<int>(stage.head[0].cols()) : 0;
   if (stage.log_norm.size() != k_count || stage.tail_weight.size() != k_count ||

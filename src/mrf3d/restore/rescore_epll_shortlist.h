@@ -35,6 +35,6 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
 // where two scores tie up to float rounding).
 void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top,
                             const EpllFlatTailStage& stage, std::vector<std::int32_t>& chosen,
-                            FlatTailKernel kernel = FlatTailKernel::kAuto);
+                            SimdKernel kernel = SimdKernel::kAuto);
 
 }  // namespace mrf3d

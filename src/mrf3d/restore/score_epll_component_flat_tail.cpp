@@ -114,14 +114,6 @@ __attribute__((target("avx2,fma"))) void patches_avx2(const EpllFlatTailStage& s
 }
 #endif
 
-bool detect_avx2() {
-#if defined(__x86_64__)
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-#else
-  return false;
-#endif
-}
-
 }  // namespace
 
 EpllFlatTailStage prepare_epll_flat_tail_stage(const GaussianMixture& gmm, double beta, int rank) {
@@ -188,20 +180,12 @@ void score_epll_component_flat_tail(const EpllFlatTailStage& stage, int k,
                                        stage.tail_weight(k) * squared_norms.array());
 }
 
-bool flat_tail_avx2_supported() {
-  static const bool supported = detect_avx2();
-  return supported;
-}
-
-const char* flat_tail_kernel_name() { return flat_tail_avx2_supported() ? "avx2-fma" : "portable"; }
-
 void score_epll_component_flat_tail(const EpllFlatTailStage& stage, int k, const float* const* patches,
-                                    const float* squared_norms, int count, float* scores, FlatTailKernel kernel) {
-  if (kernel == FlatTailKernel::kAvx2 && !flat_tail_avx2_supported())
-    throw Error("EPLL flat tail: the AVX2 + FMA kernel was asked for, but this CPU lacks AVX2 or FMA");
+                                    const float* squared_norms, int count, float* scores, SimdKernel kernel) {
+  const bool avx2 = use_avx2_kernel(kernel);
   if (count <= 0) return;
 #if defined(__x86_64__)
-  if (kernel != FlatTailKernel::kPortable && flat_tail_avx2_supported()) {
+  if (avx2) {
     patches_avx2(stage, k, patches, squared_norms, count, scores);
     return;
   }

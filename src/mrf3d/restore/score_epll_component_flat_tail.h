@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "mrf3d/restore/gaussian_mixture.h"
+#include "mrf3d/restore/simd_kernel.h"
 
 namespace mrf3d {
 
@@ -53,15 +54,9 @@ void score_epll_component_flat_tail(const EpllFlatTailStage& stage, int k,
 //   scores[e] = log_norm_k − ½ (sign_k ‖head_k c_e‖² + w_k ‖c_e‖²), c_e = patches[e] (d floats, DC-removed).
 // Inputs: stage, component k, patches (count pointers), squared_norms (count values ‖c_e‖²), kernel.
 // Output: scores (count values). Equal to the overload above up to float rounding (the kernels sum in other
-// orders). kAuto picks the AVX2 + FMA kernel where the CPU has it (checked once), else the portable one.
-// Throws mrf3d::Error when kAvx2 is asked for on a CPU without AVX2 and FMA; sizes are the caller's responsibility.
-enum class FlatTailKernel { kAuto, kPortable, kAvx2 };
+// orders); kernel: simd_kernel.h. Throws mrf3d::Error as use_avx2_kernel; sizes are the caller's responsibility.
 void score_epll_component_flat_tail(const EpllFlatTailStage& stage, int k, const float* const* patches,
                                     const float* squared_norms, int count, float* scores,
-                                    FlatTailKernel kernel = FlatTailKernel::kAuto);
-
-// Whether this CPU runs the AVX2 + FMA kernel, and the name of the kAuto kernel ("avx2-fma" or "portable").
-bool flat_tail_avx2_supported();
-const char* flat_tail_kernel_name();
+                                    SimdKernel kernel = SimdKernel::kAuto);
 
 }  // namespace mrf3d
