@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <string>
 
 #include "mrf3d/util/error.h"
@@ -21,20 +22,62 @@ inline float flat_tail_score(const EpllFlatTailStage& stage, int k, float q, flo
   return stage.log_norm(k) - 0.5f * (stage.head_sign(k) * q + stage.tail_weight(k) * cc);
 }
 
+// Portable: 4 float lanes (GCC / Clang vector extension: SSE / NEON, scalar code elsewhere), four patches at a time
+// for independent accumulators (the SSE2 build has no FMA; a single patch's chain was latency-bound).
+using Lanes4 = float __attribute__((vector_size(16)));
+
+inline Lanes4 load4(const float* p) {
+  Lanes4 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+inline float sum_squares(Lanes4 a, Lanes4 b) {
+  const Lanes4 q = a * a + b * b;
+  return (q[0] + q[1]) + (q[2] + q[3]);
+}
+
 void patches_portable(const EpllFlatTailStage& stage, int k, const float* const* patches, const float* squared_norms,
                       int count, float* scores) {
   const int d = static_cast<int>(stage.head[0].cols()), lanes = stage.lanes;
   const float* h = stage.heads_by_dim.data() + static_cast<std::size_t>(k) * static_cast<std::size_t>(d) * lanes;
-  for (int e = 0; e < count; ++e) {
+  int e = 0;
+  for (; e + 4 <= count; e += 4) {
+    const float *c0 = patches[e], *c1 = patches[e + 1], *c2 = patches[e + 2], *c3 = patches[e + 3];
+    float q[4] = {0, 0, 0, 0};
+    for (int s = 0; s < lanes; s += 8) {
+      const Lanes4 zero = {0, 0, 0, 0};
+      Lanes4 a0 = zero, b0 = zero, a1 = zero, b1 = zero, a2 = zero, b2 = zero, a3 = zero, b3 = zero;
+      for (int i = 0; i < d; ++i) {
+        const float* row = h + static_cast<std::size_t>(i) * lanes + s;
+        const Lanes4 lo = load4(row), hi = load4(row + 4);
+        a0 += c0[i] * lo;
+        b0 += c0[i] * hi;
+        a1 += c1[i] * lo;
+        b1 += c1[i] * hi;
+        a2 += c2[i] * lo;
+        b2 += c2[i] * hi;
+        a3 += c3[i] * lo;
+        b3 += c3[i] * hi;
+      }
+      q[0] += sum_squares(a0, b0);
+      q[1] += sum_squares(a1, b1);
+      q[2] += sum_squares(a2, b2);
+      q[3] += sum_squares(a3, b3);
+    }
+    for (int j = 0; j < 4; ++j) scores[e + j] = flat_tail_score(stage, k, q[j], squared_norms[e + j]);
+  }
+  for (; e < count; ++e) {
     const float* c = patches[e];
     float q = 0;
     for (int s = 0; s < lanes; s += 8) {
-      float a[8] = {0, 0, 0, 0, 0, 0, 0, 0};  // 8 rows of head_k c (vectorises as 2 SSE registers)
+      Lanes4 a = {0, 0, 0, 0}, b = a;
       for (int i = 0; i < d; ++i) {
         const float* row = h + static_cast<std::size_t>(i) * lanes + s;
-        for (int j = 0; j < 8; ++j) a[j] += c[i] * row[j];
+        a += c[i] * load4(row);
+        b += c[i] * load4(row + 4);
       }
-      for (int j = 0; j < 8; ++j) q += a[j] * a[j];
+      q += sum_squares(a, b);
     }
     scores[e] = flat_tail_score(stage, k, q, squared_norms[e]);
   }
