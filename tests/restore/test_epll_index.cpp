@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <set>
@@ -424,15 +425,35 @@ TEST(FlatTailScore, PointerKernelsEqualTheBlockScore) {
           }
         }
       }
-      if (!avx2) continue;
-      // Whole shortlists (a −1 "no candidate" entry and repeats included): both kernels choose alike.
+      // Whole shortlists (a −1 "no candidate" entry and repeats included): both kernels choose alike, and each
+      // patch's choice is the best of its listed candidates by the block score.
       const int top = 9;
       std::vector<std::int32_t> cand(static_cast<std::size_t>(n) * top), a, b;
       for (auto& k : cand) k = pick(rng);
       cand[3] = -1;
       rescore_epll_shortlist(patches, cand, top, stage, a, SimdKernel::kPortable);
-      rescore_epll_shortlist(patches, cand, top, stage, b, SimdKernel::kAvx2);
-      EXPECT_EQ(a, b) << "d " << d << " rank " << rank;
+      for (int i = 0; i < n; ++i) {
+        float best = -std::numeric_limits<float>::infinity();
+        for (int j = 0; j < top; ++j) {
+          const std::int32_t k = cand[static_cast<std::size_t>(i) * top + j];
+          if (k < 0) continue;
+          Eigen::MatrixXf work;
+          Eigen::RowVectorXf one(1);
+          score_epll_component_flat_tail(stage, k, block.col(i), sq.segment(i, 1), one, work);
+          best = std::max(best, one(0));
+        }
+        Eigen::MatrixXf work;
+        Eigen::RowVectorXf got(1);
+        score_epll_component_flat_tail(stage, a[static_cast<std::size_t>(i)], block.col(i), sq.segment(i, 1), got,
+                                       work);
+        EXPECT_NEAR(got(0), best, 1e-5f * std::max(1.0f, std::fabs(best))) << "d " << d << " patch " << i;
+      }
+      if (avx2) {
+        rescore_epll_shortlist(patches, cand, top, stage, b, SimdKernel::kAvx2);
+        EXPECT_EQ(a, b) << "d " << d << " rank " << rank;
+      }
+      std::fill(cand.begin() + top, cand.begin() + 2 * top, -1);  // patch 1 without a candidate
+      EXPECT_THROW(rescore_epll_shortlist(patches, cand, top, stage, a), Error);
     }
   }
 }

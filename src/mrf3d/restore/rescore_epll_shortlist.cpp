@@ -18,7 +18,8 @@ namespace {
 constexpr std::int32_t kBlock = 256;   // (patch, candidate) pairs per matrix product
 constexpr Eigen::Index kChunk = 4096;  // patches whose pairs are sorted and scored together
 
-// Sizes and candidate ranges (every pair in [−1, K)).
+// Sizes, candidate ranges (every pair in [−1, K)) and at least one candidate per patch (checked before any work,
+// so the error names the first such patch whatever the thread count).
 void check_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top, int k_count,
                      int prior_dim) {
   const int d = static_cast<int>(patches.cols());
@@ -32,11 +33,17 @@ void check_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>
   if (candidates.size() != pairs)
     throw Error("EPLL shortlist: " + std::to_string(candidates.size()) + " candidates for " + std::to_string(n) +
                 " patches × " + std::to_string(top));
-  for (std::size_t e = 0; e < pairs; ++e) {
-    const std::int32_t k = candidates[e];
-    if (k < -1 || k >= k_count)
-      throw Error("EPLL shortlist: candidate " + std::to_string(k) + " of patch " + std::to_string(e / top) +
-                  " out of range 0-" + std::to_string(k_count - 1));
+  const auto m = static_cast<std::size_t>(top);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    bool any = false;
+    for (std::size_t e = static_cast<std::size_t>(i) * m; e < static_cast<std::size_t>(i + 1) * m; ++e) {
+      const std::int32_t k = candidates[e];
+      if (k < -1 || k >= k_count)
+        throw Error("EPLL shortlist: candidate " + std::to_string(k) + " of patch " + std::to_string(i) +
+                    " out of range 0-" + std::to_string(k_count - 1));
+      any = any || k >= 0;
+    }
+    if (!any) throw Error("EPLL shortlist: patch " + std::to_string(i) + " has no candidate");
   }
 }
 
@@ -168,11 +175,8 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
           }
         }
       }
-      for (int il = 0; il < tile; ++il) {
-        if (best_k[static_cast<std::size_t>(il)] < 0)
-          throw Error("EPLL shortlist: patch " + std::to_string(i0 + il) + " has no candidate");
+      for (int il = 0; il < tile; ++il)
         chosen[static_cast<std::size_t>(i0 + il)] = best_k[static_cast<std::size_t>(il)];
-      }
     }
   });
 }
