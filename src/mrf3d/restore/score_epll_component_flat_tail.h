@@ -30,7 +30,7 @@ struct EpllFlatTailStage {
   Eigen::VectorXf head_sign;          // K values ±1 (see above)
   Eigen::VectorXf tail_weight;        // K values w (0 where the tail is empty)
   Eigen::VectorXf log_norm;           // K values log π_k − ½ log|Σ̃_k + sI|
-  // The heads again, transposed and padded for score_epll_candidates_flat_tail: K contiguous blocks of d × lanes
+  // The heads again, transposed and padded for the pointer overload below: K contiguous blocks of d × lanes
   // floats, block k's element (i, j) = head_k(j, i), rows j ≥ head_k.rows() zero (they add 0 to ‖head_k c‖²);
   // lanes = rank rounded up to 8 (one AVX2 register per 8 rows).
   int lanes = 0;
