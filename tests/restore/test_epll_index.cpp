@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <numeric>
 #include <random>
 #include <set>
@@ -25,6 +26,7 @@
 #include "mrf3d/restore/grey_image.h"
 #include "mrf3d/restore/guided_filter.h"
 #include "mrf3d/restore/image_metrics.h"
+#include "mrf3d/restore/make_patch_grid.h"
 #include "mrf3d/restore/rescore_epll_shortlist.h"
 #include "mrf3d/restore/score_epll_component.h"
 #include "mrf3d/restore/score_epll_component_flat_tail.h"
@@ -211,6 +213,40 @@ TEST(EpllZStepByComponent, EqualsTheBlockedZStepWithGivenComponents) {
                Error);
 }
 
+// 8×8 patches (d = 64): the d×d Wiener filters run the AVX2 + FMA in-place kernel where the CPU has it; it equals
+// the portable GEMMs up to float rounding and both equal the blocked z-step with the same components.
+TEST(EpllZStepByComponent, Avx2KernelEqualsThePortableGemm) {
+  const GaussianMixture g = elongated_prior(6, 64, 5);
+  Rng rng(3);
+  std::uniform_real_distribution<float> u(0, 1);
+  Eigen::MatrixXf x(30, 27);
+  for (Eigen::Index i = 0; i < x.size(); ++i) x(i) = u(rng);
+  const double beta = 50;
+  std::vector<std::int32_t> given(23 * 20);
+  std::uniform_int_distribution<int> pick(0, 5);
+  for (auto& k : given) k = pick(rng);
+  Eigen::MatrixXf ref, portable, fast;
+  epll_z_step(x, prepare_epll_stage(g, beta), ref, &given);
+  const WienerBank bank = prepare_wiener_bank(g, beta, {}, 0.0);
+  const PatchGrid grid = make_patch_grid(30, 27, 8);
+  RowMatrixXf patches, filtered;
+  Eigen::VectorXf means;
+  extract_grid_patches(x, 8, patches, means);
+  filtered = patches;
+  epll_z_step_by_component(30, 27, grid, filtered, means, given, bank, portable, SimdKernel::kPortable);
+  EXPECT_LT((ref - portable).cwiseAbs().maxCoeff(), 1e-4f);
+  if (!avx2_fma_supported()) {
+    EXPECT_THROW(epll_z_step_by_component(30, 27, grid, filtered, means, given, bank, fast, SimdKernel::kAvx2), Error);
+    return;
+  }
+  const RowMatrixXf portable_patches = filtered;
+  filtered = patches;
+  epll_z_step_by_component(30, 27, grid, filtered, means, given, bank, fast, SimdKernel::kAvx2);
+  EXPECT_LT((portable_patches - filtered).cwiseAbs().maxCoeff(), 1e-5f);
+  EXPECT_LT((portable - fast).cwiseAbs().maxCoeff(), 1e-5f * 64);
+  EXPECT_GT((portable_patches - patches).cwiseAbs().maxCoeff(), 0.01f);  // the filter did change the patches
+}
+
 // The flat-tail Wiener bank is the exact Wiener filter Σ̃ (Σ̃ + sI)⁻¹ of the flat-tail covariance of
 // score_epll_component_flat_tail.h (r exact directions, the rest at their mean, the DC null direction kept out), on
 // DC-free patches, in both of its forms (rank-r + identity for 2r < d, one d×d matrix otherwise).
@@ -330,6 +366,96 @@ TEST(FlatTailScore, EqualsTheGaussianOfTheFlatTailCovariance) {
   EXPECT_THROW(prepare_epll_flat_tail_stage(
                    make_gaussian_mixture(Eigen::VectorXd::Ones(1), {Eigen::MatrixXd::Identity(4, 4)}, "t"), 0.0, 2),
                Error);
+}
+
+// The pointer-based kernels (portable, and AVX2 + FMA where the CPU has it) against the block score of the test
+// above, on random priors with a DC null direction: d = 64 (an 8×8 patch) and an odd d = 9; ranks 1, 8 and 12 (one
+// and two 8-row slabs); patch lists with repeats and lengths not a multiple of 4 (the AVX2 kernel's group). Then
+// the shortlist rescoring with either kernel picks the same components.
+TEST(FlatTailScore, PointerKernelsEqualTheBlockScore) {
+  const bool avx2 = avx2_fma_supported();
+  if (!avx2) {
+    EXPECT_THROW(score_epll_component_flat_tail({}, 0, nullptr, nullptr, 0, nullptr, SimdKernel::kAvx2), Error);
+  }
+  for (int d : {64, 9}) {
+    const int k_count = 7, n = 50;
+    Rng rng(static_cast<std::uint64_t>(d));
+    std::normal_distribution<double> n01;
+    std::uniform_int_distribution<int> pick(0, k_count - 1), pick_patch(0, n - 1);
+    std::vector<Eigen::MatrixXd> covs;
+    const Eigen::MatrixXd centre = Eigen::MatrixXd::Identity(d, d) - Eigen::MatrixXd::Constant(d, d, 1.0 / d);
+    for (int k = 0; k < k_count; ++k) {
+      Eigen::MatrixXd a(d, d);
+      for (int i = 0; i < a.size(); ++i) a(i) = n01(rng) * std::exp(-0.15 * (i % d));
+      covs.push_back(centre * a * a.transpose() * centre / d + 1e-4 * Eigen::MatrixXd::Identity(d, d));
+    }
+    const GaussianMixture g = make_gaussian_mixture(Eigen::VectorXd::Constant(k_count, 1.0 / k_count), covs, "t");
+    RowMatrixXf patches(n, d);
+    for (int i = 0; i < patches.size(); ++i) patches(i) = static_cast<float>(0.3 * n01(rng));
+    patches.colwise() -= patches.rowwise().mean();
+    const Eigen::MatrixXf block = patches.transpose();
+    const Eigen::RowVectorXf sq = block.colwise().squaredNorm();
+    for (int rank : {1, 8, 12}) {
+      if (rank >= d) continue;
+      const EpllFlatTailStage stage = prepare_epll_flat_tail_stage(g, 40.0, rank);
+      EXPECT_EQ(stage.lanes, rank <= 8 ? 8 : 16);
+      for (int k = 0; k < k_count; ++k) {
+        Eigen::MatrixXf work;
+        Eigen::RowVectorXf want(n);
+        score_epll_component_flat_tail(stage, k, block, sq, want, work);
+        for (int count : {1, 3, 4, 11, 24}) {
+          std::vector<int> which(static_cast<std::size_t>(count));
+          std::vector<const float*> ptr;
+          std::vector<float> norms, portable(which.size()), fast(which.size());
+          for (int& i : which) {
+            i = pick_patch(rng);
+            ptr.push_back(block.col(i).data());
+            norms.push_back(sq(i));
+          }
+          score_epll_component_flat_tail(stage, k, ptr.data(), norms.data(), count, portable.data(),
+                                         SimdKernel::kPortable);
+          if (avx2)
+            score_epll_component_flat_tail(stage, k, ptr.data(), norms.data(), count, fast.data(), SimdKernel::kAvx2);
+          for (int e = 0; e < count; ++e) {
+            const float w = want(which[static_cast<std::size_t>(e)]), tol = 1e-5f * std::max(1.0f, std::fabs(w));
+            EXPECT_NEAR(portable[e], w, tol) << "d " << d << " rank " << rank << " k " << k;
+            if (avx2) {
+              EXPECT_NEAR(fast[e], portable[e], tol) << "d " << d << " rank " << rank << " k " << k;
+            }
+          }
+        }
+      }
+      // Whole shortlists (a −1 "no candidate" entry and repeats included): both kernels choose alike, and each
+      // patch's choice is the best of its listed candidates by the block score.
+      const int top = 9;
+      std::vector<std::int32_t> cand(static_cast<std::size_t>(n) * top), a, b;
+      for (auto& k : cand) k = pick(rng);
+      cand[3] = -1;
+      rescore_epll_shortlist(patches, cand, top, stage, a, SimdKernel::kPortable);
+      for (int i = 0; i < n; ++i) {
+        float best = -std::numeric_limits<float>::infinity();
+        for (int j = 0; j < top; ++j) {
+          const std::int32_t k = cand[static_cast<std::size_t>(i) * top + j];
+          if (k < 0) continue;
+          Eigen::MatrixXf work;
+          Eigen::RowVectorXf one(1);
+          score_epll_component_flat_tail(stage, k, block.col(i), sq.segment(i, 1), one, work);
+          best = std::max(best, one(0));
+        }
+        Eigen::MatrixXf work;
+        Eigen::RowVectorXf got(1);
+        score_epll_component_flat_tail(stage, a[static_cast<std::size_t>(i)], block.col(i), sq.segment(i, 1), got,
+                                       work);
+        EXPECT_NEAR(got(0), best, 1e-5f * std::max(1.0f, std::fabs(best))) << "d " << d << " patch " << i;
+      }
+      if (avx2) {
+        rescore_epll_shortlist(patches, cand, top, stage, b, SimdKernel::kAvx2);
+        EXPECT_EQ(a, b) << "d " << d << " rank " << rank;
+      }
+      std::fill(cand.begin() + top, cand.begin() + 2 * top, -1);  // patch 1 without a candidate
+      EXPECT_THROW(rescore_epll_shortlist(patches, cand, top, stage, a), Error);
+    }
+  }
 }
 
 // One small prior, index and crop shared by the remaining tests.

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "mrf3d/restore/gaussian_mixture.h"
+#include "mrf3d/restore/simd_kernel.h"
 
 namespace mrf3d {
 
@@ -29,6 +30,11 @@ struct EpllFlatTailStage {
   Eigen::VectorXf head_sign;          // K values ±1 (see above)
   Eigen::VectorXf tail_weight;        // K values w (0 where the tail is empty)
   Eigen::VectorXf log_norm;           // K values log π_k − ½ log|Σ̃_k + sI|
+  // The heads again, transposed and padded for the pointer overload below: K contiguous blocks of d × lanes
+  // floats, block k's element (i, j) = head_k(j, i), rows j ≥ head_k.rows() zero (they add 0 to ‖head_k c‖²);
+  // lanes = rank rounded up to 8 (one AVX2 register per 8 rows).
+  int lanes = 0;
+  std::vector<float> heads_by_dim;  // K·d·lanes
 };
 
 // Inputs: prior (eigenvalues ascending), β > 0, rank r in [1, d]; r ≥ the non-null directions = no tail (the exact
@@ -43,5 +49,14 @@ void score_epll_component_flat_tail(const EpllFlatTailStage& stage, int k,
                                     const Eigen::Ref<const Eigen::MatrixXf>& patches,
                                     const Eigen::Ref<const Eigen::RowVectorXf>& squared_norms,
                                     Eigen::Ref<Eigen::RowVectorXf> scores, Eigen::MatrixXf& work);
+
+// The same scores for patches given by pointers (no gather; the shortlist's rescoring of a tile of patches):
+//   scores[e] = log_norm_k − ½ (sign_k ‖head_k c_e‖² + w_k ‖c_e‖²), c_e = patches[e] (d floats, DC-removed).
+// Inputs: stage, component k, patches (count pointers), squared_norms (count values ‖c_e‖²), kernel.
+// Output: scores (count values). Equal to the overload above up to float rounding (the kernels sum in other
+// orders); kernel: simd_kernel.h. Throws mrf3d::Error as use_avx2_kernel; sizes are the caller's responsibility.
+void score_epll_component_flat_tail(const EpllFlatTailStage& stage, int k, const float* const* patches,
+                                    const float* squared_norms, int count, float* scores,
+                                    SimdKernel kernel = SimdKernel::kAuto);
 
 }  // namespace mrf3d
