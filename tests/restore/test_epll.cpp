@@ -16,6 +16,7 @@
 #include "mrf3d/restore/gaussian_mixture.h"
 #include "mrf3d/restore/grey_image.h"
 #include "mrf3d/restore/image_metrics.h"
+#include "mrf3d/restore/simd_kernel.h"
 #include "mrf3d/util/error.h"
 #include "test_data.h"
 
@@ -103,6 +104,25 @@ TEST(Epll, ZStepEqualsTheDirectMinimiserOfItsEnergy) {
   EXPECT_THROW(epll_z_step(x, stage, again, &bad), Error);
   EXPECT_THROW(epll_z_step(Eigen::MatrixXf::Zero(7, 20), stage, again), Error);
   (void)distinct;
+}
+
+// On an AVX2 + FMA CPU the exact selection scores with the indexed rescoring's kernel at rank d (stage.scan); it
+// must choose what Eigen's per-component GEMMs choose, and give the same patch sums.
+TEST(Epll, ExactScanKernelChoosesAsTheGemmScores) {
+  const GaussianMixture g = random_prior();
+  const EpllStage stage = prepare_epll_stage(g, 400.0);
+  EXPECT_EQ(stage.scan.heads_by_dim.empty(), !avx2_fma_supported());
+  if (stage.scan.heads_by_dim.empty()) GTEST_SKIP() << "no AVX2 + FMA on this CPU";
+  EpllStage gemm = stage;
+  gemm.scan = {};
+  const Eigen::MatrixXf x = random_image(45, 38, 9);
+  Eigen::MatrixXf fast, ref;
+  std::vector<std::int32_t> chosen_fast, chosen_ref;
+  epll_z_step(x, stage, fast, nullptr, &chosen_fast);
+  epll_z_step(x, gemm, ref, nullptr, &chosen_ref);
+  EXPECT_EQ(chosen_fast, chosen_ref);
+  EXPECT_LT((fast - ref).cwiseAbs().maxCoeff(), 1e-5f);
+  EXPECT_EQ(prepare_epll_stage(g, 400.0, /*with_wiener=*/false).scan.heads_by_dim.size(), 0u);
 }
 
 TEST(Epll, XStepEqualsDirectMinimisation) {

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "mrf3d/restore/score_epll_component.h"
+#include "mrf3d/restore/simd_kernel.h"
 #include "mrf3d/util/error.h"
 
 namespace mrf3d {
@@ -43,6 +44,7 @@ EpllStage prepare_epll_stage(const GaussianMixture& gmm, double beta, bool with_
       stage.wiener[k] = (u * (lam.array() / shifted).matrix().asDiagonal() * u.transpose()).cast<float>();
     stage.log_norm(k) = static_cast<float>(std::log(std::max(gmm.weights(k), 1e-300)) - 0.5 * shifted.log().sum());
   });
+  if (with_wiener && avx2_fma_supported()) stage.scan = prepare_epll_flat_tail_stage(gmm, beta, d);
   return stage;
 }
 
@@ -77,6 +79,10 @@ void epll_z_step(const Eigen::MatrixXf& x, const EpllStage& stage, Eigen::Matrix
     std::vector<std::int32_t> label(kBlock);
     std::vector<int> member;
     member.reserve(kBlock);
+    // The AVX2 scan (stage.scan): column pointers of the block; its tail weight is 0, so the norms are unused.
+    const bool scan = !stage.scan.heads_by_dim.empty() && stage.scan.head.size() == stage.whiten.size();
+    std::vector<const float*> columns(scan ? kBlock : 0);
+    std::vector<float> zero_norms(scan ? kBlock : 0, 0.0f);
     for (Eigen::Index j0 = 0; j0 < band_patches; j0 += kBlock) {
       const Eigen::Index b = std::min(kBlock, band_patches - j0);
       // Gather the block: patch j ↦ origin (y0, x0) in band order.
@@ -97,8 +103,15 @@ void epll_z_step(const Eigen::MatrixXf& x, const EpllStage& stage, Eigen::Matrix
         }
       } else {
         best.head(b).setConstant(-std::numeric_limits<float>::infinity());
+        if (scan) {
+          for (Eigen::Index j = 0; j < b; ++j) columns[j] = block.col(j).data();
+        }
         for (int k = 0; k < k_count; ++k) {
-          score_epll_component(stage, k, block, score.head(b), y);
+          if (scan)
+            score_epll_component_flat_tail(stage.scan, k, columns.data(), zero_norms.data(), static_cast<int>(b),
+                                           score.data(), SimdKernel::kAvx2);
+          else
+            score_epll_component(stage, k, block, score.head(b), y);
           for (Eigen::Index j = 0; j < b; ++j)
             if (score(j) > best(j)) {
               best(j) = score(j);

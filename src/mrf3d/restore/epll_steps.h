@@ -10,6 +10,7 @@
 
 #include "mrf3d/restore/gaussian_mixture.h"
 #include "mrf3d/restore/make_patch_grid.h"
+#include "mrf3d/restore/score_epll_component_flat_tail.h"
 
 namespace mrf3d {
 
@@ -23,6 +24,11 @@ struct EpllStage {
   std::vector<Eigen::MatrixXf> whiten;  // K d×d matrices
   std::vector<Eigen::MatrixXf> wiener;  // K d×d matrices
   Eigen::VectorXf log_norm;             // K constants
+  // With the Wiener filters, on a CPU with AVX2 + FMA: the same scores at rank d (no flat tail: the exact score up
+  // to float rounding) laid out for the indexed rescoring's AVX2 kernel, which the exact selection of epll_z_step
+  // then uses, so that exact EPLL runs on the indexed method's own kernel (issue 3: the speed-up must measure the
+  // algorithm). Empty otherwise (Eigen's GEMMs score).
+  EpllFlatTailStage scan;
 };
 
 // Precomputes the factors for one β (parallel over components). with_wiener = false leaves `wiener` empty (for a
