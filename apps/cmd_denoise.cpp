@@ -78,8 +78,7 @@ void register_denoise(Registration r) {
         stride_y = stride_x = kDefaultEpllDenoisePatchStride;  // the default configuration (m, stride) together
       const GaussianMixture prior = read_gaussian_mixture(args->prior);
       // The default m, at most K (a small prior has fewer components).
-      const int shortlist =
-          shortlist_opt->count() > 0 ? args->shortlist : std::min(kDefaultEpllDenoiseShortlist, prior.size());
+      const int shortlist = shortlist_opt->count() > 0 ? args->shortlist : default_epll_denoise_shortlist(prior.size());
       const EpllDenoiser denoiser = make_epll_denoiser(method, {.prior = &prior,
                                                                 .prior_path = args->prior,
                                                                 .task = EpllTask::kDenoise,

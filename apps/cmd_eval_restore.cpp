@@ -339,7 +339,7 @@ void register_eval_restore(Registration r) {
       // Denoising without --shortlist: the default configuration, m = kDefaultEpllDenoiseShortlist (at most K) on a
       // stride-kDefaultEpllDenoisePatchStride grid unless --patch-stride says otherwise.
       const bool default_shortlist = shortlist_opt->count() == 0 && !deblur;
-      if (default_shortlist) args->shortlists = {std::min(kDefaultEpllDenoiseShortlist, prior.size())};
+      if (default_shortlist) args->shortlists = {default_epll_denoise_shortlist(prior.size())};
       // One path per method: its selector in the deblurring loop, its denoiser for denoising.
       std::vector<EpllComponentSelector> selectors;
       std::vector<EpllDenoiser> denoisers;

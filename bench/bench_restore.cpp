@@ -216,7 +216,7 @@ int run_restore_bench(const RestoreBenchOptions& o) {
                                .task = EpllTask::kDenoise,
                                .index_path = {},
                                .search = {},
-                               .shortlist = std::min(kDefaultEpllDenoiseShortlist, prior.size()),
+                               .shortlist = default_epll_denoise_shortlist(prior.size()),
                                .rescore_rank = kDefaultEpllRescoreRank,
                                .zstep_rank = 0,
                                .patch_stride_y = m == "indexed-shortlist" ? kDefaultEpllDenoisePatchStride : 1,

@@ -39,6 +39,11 @@ inline constexpr int kDefaultEpllRescoreRank = 8;
 inline constexpr int kDefaultEpllDenoiseShortlist = 64;
 inline constexpr int kDefaultEpllDenoisePatchStride = 4;
 
+// The default m for a prior of `components` Gaussians: kDefaultEpllDenoiseShortlist, at most K.
+inline constexpr int default_epll_denoise_shortlist(int components) {
+  return components < kDefaultEpllDenoiseShortlist ? components : kDefaultEpllDenoiseShortlist;
+}
+
 struct EpllMethodContext {
   const GaussianMixture* prior = nullptr;  // the patch prior, not null
   std::filesystem::path prior_path;        // its file (a method's own data, e.g. index trees, lies beside it)

@@ -80,7 +80,7 @@ void epll_z_step(const Eigen::MatrixXf& x, const EpllStage& stage, Eigen::Matrix
     std::vector<int> member;
     member.reserve(kBlock);
     // The AVX2 scan (stage.scan): column pointers of the block; its tail weight is 0, so the norms are unused.
-    const bool scan = !stage.scan.heads_by_dim.empty() && stage.scan.head.size() == stage.whiten.size();
+    const bool scan = !stage.scan.heads_by_dim.empty();
     std::vector<const float*> columns(scan ? kBlock : 0);
     std::vector<float> zero_norms(scan ? kBlock : 0, 0.0f);
     for (Eigen::Index j0 = 0; j0 < band_patches; j0 += kBlock) {
