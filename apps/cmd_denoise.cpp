@@ -28,6 +28,8 @@ void register_denoise(Registration r) {
     double sigma = 0, lambda_factor = 0;
     int shortlist = kDefaultEpllDenoiseShortlist, rescore_rank = kDefaultEpllRescoreRank, zstep_rank = 0;
     bool add_noise = false, no_pairwise = false;
+    int full_scan_iterations = kDefaultEpllDenoiseFullScanIterations;  // indexed-shortlist's other candidate
+    int previous_radius = kDefaultEpllDenoisePreviousRadius;           // sources (ignored by the other methods)
     EpllIndexSearch search;  // indexed methods: --index-* options (pairwise is set by the method)
   };
   auto args = std::make_shared<Args>();
@@ -64,6 +66,7 @@ void register_denoise(Registration r) {
       ->check(CLI::NonNegativeNumber);
   sub->add_flag("--add-noise", args->add_noise, "Add N(0, sigma²) noise (--seed) first and report PSNR/SSIM");
   add_index_search_options(*sub, args->search);
+  add_shortlist_source_options(*sub, args->full_scan_iterations, args->previous_radius);
   add_common_options(*sub, r.common);
   sub->callback([args, shortlist_opt, &run = r.run, &common = r.common] {
     run = [args, shortlist_opt, &common] {
@@ -88,7 +91,9 @@ void register_denoise(Registration r) {
                                                                 .rescore_rank = args->rescore_rank,
                                                                 .zstep_rank = args->zstep_rank,
                                                                 .patch_stride_y = stride_y,
-                                                                .patch_stride_x = stride_x});
+                                                                .patch_stride_x = stride_x,
+                                                                .full_scan_iterations = args->full_scan_iterations,
+                                                                .previous_label_radius = args->previous_radius});
       const ColorImage image = read_restore_input(args->in, prior);
       const std::vector<Eigen::MatrixXf> clean = image_planes(image);
       const int channels = static_cast<int>(clean.size());

@@ -9,7 +9,7 @@
 // a case does not depend on --limit. PSNR / SSIM (peak 1) are of the result clamped to [0, 1] against the clean image;
 // seconds is the wall time of the restoration call. With "exact" among the methods, each other method's mean gets
 // its speed-up over exact and its PSNR loss against exact. "indexed-shortlist" runs once per --shortlist m (default
-// 64 (at most K) for denoising, 8 for deblurring; several m give columns "indexed-shortlist-m<M>") and per
+// 40 (at most K) for denoising, 8 for deblurring; several m give columns "indexed-shortlist-m<M>") and per
 // --patch-stride ("-s<S>" labels where given; not given: 4 for indexed-shortlist with the default --shortlist — the
 // denoising default configuration —, else 1).
 // --out DIR writes DIR/restore.csv (one row per case and method, the degraded input as method "input") and
@@ -254,6 +254,8 @@ void register_eval_restore(Registration r) {
     std::vector<int> zstep_ranks;    // indexed methods, denoising: flat-tail Wiener rank per run (empty = the default)
     std::vector<std::string> patch_strides;  // indexed methods, denoising: S or SYxSX per run (empty: the default,
                                              // kDefaultEpllDenoisePatchStride for indexed-shortlist, else 1)
+    int full_scan_iterations = kDefaultEpllDenoiseFullScanIterations;  // indexed-shortlist, denoising: the other
+    int previous_radius = kDefaultEpllDenoisePreviousRadius;           // candidate sources (IndexedEpllOptions)
   };
   auto args = std::make_shared<Args>();
   CLI::App& eval = command_group(r.root, "eval", "Measured evaluations on public data");
@@ -278,10 +280,11 @@ void register_eval_restore(Registration r) {
       ->check(CLI::Range(0, 10000));
   sub->add_option("--out", args->out, "Folder for restore.csv and restore_psnr.png (--diagnose: diagnose.csv, plots)");
   add_index_search_options(*sub, args->search);
+  add_shortlist_source_options(*sub, args->full_scan_iterations, args->previous_radius);
   auto* shortlist_opt =
       sub->add_option("--shortlist", args->shortlists,
                       "indexed-shortlist: candidates m per patch rescored exactly, comma-separated for one run each "
-                      "(default 64 — at most K — for denoising, then on a stride-4 grid unless --patch-stride is "
+                      "(default 40 — at most K — for denoising, then on a stride-4 grid unless --patch-stride is "
                       "given; 8 for deblurring); --diagnose: the m of the top-m coverage columns "
                       "(default 2,4,8)")
           ->delimiter(',')
@@ -379,16 +382,19 @@ void register_eval_restore(Registration r) {
           for (std::size_t ri = 0; ri < (per_m ? args->rescore_ranks.size() : 1); ++ri)
             for (std::size_t zi = 0; zi < (per_z ? args->zstep_ranks.size() : 1); ++zi)
               for (std::size_t pi = 0; pi < (per_z ? strides.size() : 1); ++pi) {
-                const EpllMethodContext context{.prior = &prior,
-                                                .prior_path = args->prior,
-                                                .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise,
-                                                .index_path = args->index,
-                                                .search = args->search,
-                                                .shortlist = args->shortlists[si],
-                                                .rescore_rank = per_m ? args->rescore_ranks[ri] : 0,
-                                                .zstep_rank = per_z ? args->zstep_ranks[zi] : 0,
-                                                .patch_stride_y = per_z ? stride_of(m, pi).first : 1,
-                                                .patch_stride_x = per_z ? stride_of(m, pi).second : 1};
+                const EpllMethodContext context{
+                    .prior = &prior,
+                    .prior_path = args->prior,
+                    .task = deblur ? EpllTask::kDeblur : EpllTask::kDenoise,
+                    .index_path = args->index,
+                    .search = args->search,
+                    .shortlist = args->shortlists[si],
+                    .rescore_rank = per_m ? args->rescore_ranks[ri] : 0,
+                    .zstep_rank = per_z ? args->zstep_ranks[zi] : 0,
+                    .patch_stride_y = per_z ? stride_of(m, pi).first : 1,
+                    .patch_stride_x = per_z ? stride_of(m, pi).second : 1,
+                    .full_scan_iterations = per_m && !deblur ? args->full_scan_iterations : 0,
+                    .previous_label_radius = per_m && !deblur ? args->previous_radius : -1};
                 std::string label = m;
                 if (per_m && args->shortlists.size() > 1) label += "-m" + std::to_string(args->shortlists[si]);
                 if (per_m && rank_labels) label += "-r" + std::to_string(args->rescore_ranks[ri]);

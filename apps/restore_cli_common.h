@@ -12,6 +12,7 @@
 #include "mrf3d/io/read_image.h"
 #include "mrf3d/restore/epll_component_index.h"
 #include "mrf3d/restore/epll_denoise.h"
+#include "mrf3d/restore/epll_methods.h"
 #include "mrf3d/restore/gaussian_mixture.h"
 #include "mrf3d/restore/grey_image.h"
 #include "mrf3d/restore/image_metrics.h"
@@ -30,6 +31,21 @@ inline void add_index_search_options(CLI::App& sub, EpllIndexSearch& search) {
   sub.add_option("--index-tile-labels", search.tile_labels,
                  "Indexed: labels filtered per tile, the most frequent (0 = all)")
       ->check(CLI::NonNegativeNumber);
+}
+
+// indexed-shortlist's candidate sources besides the index (--full-scan-iterations, --previous-radius), bound to
+// the two values; their defaults (the denoising configuration) are the caller's.
+inline void add_shortlist_source_options(CLI::App& sub, int& full_scan_iterations, int& previous_radius) {
+  sub.add_option("--full-scan-iterations", full_scan_iterations,
+                 "indexed-shortlist, denoising: the first N iterations score every component instead of the index's "
+                 "candidates (default " +
+                     std::to_string(kDefaultEpllDenoiseFullScanIterations) + ")")
+      ->check(CLI::Range(0, 1000));
+  sub.add_option("--previous-radius", previous_radius,
+                 "indexed-shortlist, denoising: also offer the components the previous iteration chose within R "
+                 "grid patches (-1 = off; default " +
+                     std::to_string(kDefaultEpllDenoisePreviousRadius) + ")")
+      ->check(CLI::Range(-1, 64));
 }
 
 // True when every pixel has R = G = B (a grey image stored as colour), or the image has one channel.

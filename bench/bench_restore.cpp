@@ -220,7 +220,9 @@ int run_restore_bench(const RestoreBenchOptions& o) {
                                .rescore_rank = kDefaultEpllRescoreRank,
                                .zstep_rank = 0,
                                .patch_stride_y = m == "indexed-shortlist" ? kDefaultEpllDenoisePatchStride : 1,
-                               .patch_stride_x = m == "indexed-shortlist" ? kDefaultEpllDenoisePatchStride : 1});
+                               .patch_stride_x = m == "indexed-shortlist" ? kDefaultEpllDenoisePatchStride : 1,
+                               .full_scan_iterations = kDefaultEpllDenoiseFullScanIterations,
+                               .previous_label_radius = kDefaultEpllDenoisePreviousRadius});
     denoisers.push_back(
         {"epll_" + m, [run](const Eigen::MatrixXf& y, float s) { return run(y, s, EpllOptions{}, nullptr); }});
   }

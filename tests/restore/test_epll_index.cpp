@@ -20,6 +20,7 @@
 #include "mrf3d/restore/epll_methods.h"
 #include "mrf3d/restore/epll_steps.h"
 #include "mrf3d/restore/epll_z_step_by_component.h"
+#include "mrf3d/restore/extend_shortlist_with_previous_labels.h"
 #include "mrf3d/restore/extract_patches.h"
 #include "mrf3d/restore/filter_sparse_cost_volume.h"
 #include "mrf3d/restore/gmm_split_proposer.h"
@@ -964,4 +965,91 @@ TEST_F(EpllIndexFixture, FlatTailRescoringApproachesExactRescoring) {
   EXPECT_GT(psnr_zflat - compute_psnr(clean, noisy), 8.0);
   io.zstep_rank = -1;
   EXPECT_THROW(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, io), Error);
+}
+
+// The previous iteration's choices fill the zero-cost tail of the index's shortlist: listed labels first, then the
+// previous labels nearest first (duplicates dropped), then the index's fillers, m kept.
+TEST(ShortlistExtension, PreviousLabelsFillTheZeroCostTail) {
+  const PatchGrid grid{{0, 4}, {0, 4}};                    // 2×2 patches, index ix·2 + iy
+  const PatchGrid previous{{1, 5}, {0, 4}};                // nearest previous origin of 0 is 1, of 4 is 5
+  const std::vector<std::int32_t> chosen{10, 11, 12, 13};  // previous (iy, ix) = (0,0), (1,0), (0,1), (1,1)
+  const std::vector<std::int32_t> index_candidates{3, 4, 0, 1, 5, 6, 7, 8, 0, 1, 2, 3, 11, 0, 1, 2};
+  const std::vector<float> costs{-0.5f, -0.2f, 0, 0, -1, -1, -1, -1, 0, 0, 0, 0, -0.9f, 0, 0, 0};
+  std::vector<std::int32_t> c = index_candidates;
+  extend_shortlist_with_previous_labels(c, costs, 4, grid, previous, chosen, 0, 20);
+  EXPECT_EQ(c, (std::vector<std::int32_t>{3, 4, 10, 0, 5, 6, 7, 8, 12, 0, 1, 2, 11, 13, 0, 1}));
+  c = index_candidates;
+  extend_shortlist_with_previous_labels(c, costs, 4, grid, previous, chosen, 1, 20);
+  // Patch 0: its own previous label, then the neighbours at L1 distance 1 (row below, then column right).
+  // Patch 3: 13, then 11 (listed already: dropped), 12, then the corner 10.
+  EXPECT_EQ(c, (std::vector<std::int32_t>{3, 4, 10, 11, 5, 6, 7, 8, 12, 10, 13, 11, 11, 13, 12, 10}));
+  c = index_candidates;
+  EXPECT_THROW(extend_shortlist_with_previous_labels(c, costs, 3, grid, previous, chosen, 1, 20), Error);
+  EXPECT_THROW(extend_shortlist_with_previous_labels(c, costs, 4, grid, previous, chosen, -1, 20), Error);
+  EXPECT_THROW(extend_shortlist_with_previous_labels(c, costs, 4, grid, previous, {10, 11, 12}, 1, 20), Error);
+  EXPECT_THROW(extend_shortlist_with_previous_labels(c, costs, 4, grid, previous, {10, 11, 12, 20}, 1, 20), Error);
+}
+
+// The flat-tail scan over all K equals the shortlist rescoring with every component listed, on either kernel.
+TEST_F(EpllIndexFixture, FlatTailFullScanEqualsTheShortlistOfEveryComponent) {
+  const Eigen::MatrixXf noisy = with_noise(test_crop(sanitized() ? 40 : 72), 25.0f / 255, 6);
+  RowMatrixXf patches;
+  Eigen::VectorXf means;
+  extract_grid_patches(noisy, 8, patches, means);
+  const int k_count = prior_->size();
+  const auto n = static_cast<std::size_t>(patches.rows());
+  std::vector<std::int32_t> every(n * static_cast<std::size_t>(k_count)), want, got;
+  for (std::size_t i = 0; i < n; ++i) std::iota(every.begin() + i * k_count, every.begin() + (i + 1) * k_count, 0);
+  std::vector<SimdKernel> kernels{SimdKernel::kPortable};
+  if (avx2_fma_supported()) kernels.push_back(SimdKernel::kAvx2);
+  for (int rank : {4, prior_->dim()})
+    for (SimdKernel kernel : kernels) {
+      const EpllFlatTailStage stage = prepare_epll_flat_tail_stage(*prior_, 200.0, rank);
+      rescore_epll_shortlist(patches, every, k_count, stage, want, kernel);
+      select_epll_components_flat_tail(patches, stage, got, kernel);
+      EXPECT_EQ(got, want) << "rank " << rank;
+    }
+  RowMatrixXf wrong(3, 10);
+  wrong.setZero();
+  EXPECT_THROW(select_epll_components_flat_tail(wrong, prepare_epll_flat_tail_stage(*prior_, 200.0, 4), got), Error);
+}
+
+// Indexed EPLL's other candidate sources: full scans in every iteration are the shortlist of all K; the previous
+// labels only reorder a shortlist that lists every component; on a small shortlist both keep the denoising.
+TEST_F(EpllIndexFixture, ShortlistSourcesKeepTheChoiceConsistent) {
+  const Eigen::MatrixXf clean = test_crop(sanitized() ? 48 : 96);
+  const float sigma = 25.0f / 255;
+  const Eigen::MatrixXf noisy = with_noise(clean, sigma, 7);
+  const int k_count = prior_->size();
+  IndexedEpllOptions all;
+  all.shortlist = k_count;
+  all.rescore_rank = 8;
+  const Eigen::MatrixXf every = epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, all);
+  IndexedEpllOptions scan = all;
+  scan.shortlist = 2;
+  scan.full_scan_iterations = 5;  // every iteration of the schedule
+  EXPECT_EQ(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, scan), every);
+  IndexedEpllOptions reordered = all;
+  reordered.previous_label_radius = 2;
+  EXPECT_EQ(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, reordered), every);
+
+  IndexedEpllOptions small;
+  small.shortlist = 2;
+  small.rescore_rank = 8;
+  small.patch_stride_y = small.patch_stride_x = 2;
+  const double before = compute_psnr(clean, noisy);
+  const double plain = compute_psnr(clean, epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, small));
+  IndexedEpllOptions sources = small;
+  sources.full_scan_iterations = 1;
+  sources.previous_label_radius = 2;
+  const Eigen::MatrixXf out = epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, sources);
+  EXPECT_EQ(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, sources), out);  // deterministic
+  const double with_sources = compute_psnr(clean, out);
+  EXPECT_GT(with_sources - before, 8.0);
+  EXPECT_GT(with_sources, plain - 0.05) << "plain " << plain;
+  std::printf(
+      "m = 2, stride 2: plain %.3f dB, with full scan + previous labels %.3f dB (exact shortlist of all %.3f)\n", plain,
+      with_sources, compute_psnr(clean, every));
+  sources.full_scan_iterations = -1;
+  EXPECT_THROW(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, sources), Error);
 }

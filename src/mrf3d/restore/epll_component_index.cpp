@@ -183,7 +183,8 @@ void EpllComponentIndex::search(const RowMatrixXf& patches, const Eigen::VectorX
 }
 
 void EpllComponentIndex::search(const RowMatrixXf& patches, const Eigen::VectorXf& means, int ny, double beta,
-                                const EpllIndexSearch& options, int top, std::vector<std::int32_t>& candidates) const {
+                                const EpllIndexSearch& options, int top, std::vector<std::int32_t>& candidates,
+                                std::vector<float>* costs) const {
   const LinearSplitTree& t = trees_[static_cast<std::size_t>(nearest_tree(beta))];
   const Eigen::Index n = patches.rows();
   if (patches.cols() != dim_) throw Error("EPLL index: patches have the wrong dimension");
@@ -194,6 +195,7 @@ void EpllComponentIndex::search(const RowMatrixXf& patches, const Eigen::VectorX
   std::vector<std::int32_t> leaf(static_cast<std::size_t>(n));
   t.leaf_indices(patches, leaf);
   candidates.resize(static_cast<std::size_t>(n) * m);
+  if (costs) costs->assign(static_cast<std::size_t>(n) * m, 0.0f);
   if (!options.pairwise) {
     tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, n, 1024), [&](const tbb::blocked_range<Eigen::Index>& r) {
       for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
@@ -201,6 +203,9 @@ void EpllComponentIndex::search(const RowMatrixXf& patches, const Eigen::VectorX
         std::int32_t* out = candidates.data() + static_cast<std::size_t>(i) * m;
         const std::size_t listed = std::min(dist.classes.size(), m);
         std::copy(dist.classes.begin(), dist.classes.begin() + static_cast<std::ptrdiff_t>(listed), out);
+        if (costs)
+          for (std::size_t j = 0; j < listed; ++j)
+            (*costs)[static_cast<std::size_t>(i) * m + j] = -dist.probabilities[j];
         // Fewer classes than m: the lowest component ids the leaf does not list (their φ is 0).
         std::size_t filled = listed;
         for (std::int32_t k = 0; filled < m && k < components_; ++k)
@@ -229,6 +234,7 @@ void EpllComponentIndex::search(const RowMatrixXf& patches, const Eigen::VectorX
   const CostVolumeTopLabels result = filter_sparse_cost_volume_top(guide, volume, {options.radius, options.epsilon},
                                                                    options.tile, options.tile_labels, top);
   std::copy(result.labels.begin(), result.labels.end(), candidates.begin());
+  if (costs) std::copy(result.costs.begin(), result.costs.end(), costs->begin());
 }
 
 void EpllComponentIndex::save(const std::filesystem::path& path) const {

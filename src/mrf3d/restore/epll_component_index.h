@@ -101,8 +101,11 @@ class EpllComponentIndex {
   // Inputs: as search, plus top = m in [1, K]. Output: candidates, N·m values patch-major (patch i owns
   // [i·m, i·m + m)), best first; −1 only where tile_labels > 0 leaves a patch fewer than m candidates.
   // Throws as search, and on m outside [1, K].
+  // costs (optional): each candidate's filtered cost (pairwise) or −φ (unary), ≤ 0 for the labels listed near a
+  // patch, 0 for the fillers.
   void search(const RowMatrixXf& patches, const Eigen::VectorXf& means, int ny, double beta,
-              const EpllIndexSearch& options, int top, std::vector<std::int32_t>& candidates) const;
+              const EpllIndexSearch& options, int top, std::vector<std::int32_t>& candidates,
+              std::vector<float>* costs = nullptr) const;
 
   // The tree used for β: nearest tree β on a log scale. Throws on an empty index.
   int nearest_tree(double beta) const;

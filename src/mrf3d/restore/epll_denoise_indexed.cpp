@@ -6,6 +6,7 @@
 
 #include "mrf3d/restore/epll_steps.h"
 #include "mrf3d/restore/epll_z_step_by_component.h"
+#include "mrf3d/restore/extend_shortlist_with_previous_labels.h"
 #include "mrf3d/restore/rescore_epll_shortlist.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/seconds_since.h"
@@ -29,6 +30,8 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
     throw Error("indexed EPLL: rescore rank must be >= 0, got " + std::to_string(indexed.rescore_rank));
   if (indexed.zstep_rank < 0)
     throw Error("indexed EPLL: z-step rank must be >= 0, got " + std::to_string(indexed.zstep_rank));
+  if (indexed.full_scan_iterations < 0)
+    throw Error("indexed EPLL: full-scan iterations must be >= 0, got " + std::to_string(indexed.full_scan_iterations));
   if (indexed.patch_stride_y < 1 || indexed.patch_stride_x < 1)
     throw Error("indexed EPLL: patch strides must be >= 1, got " + std::to_string(indexed.patch_stride_y) + "x" +
                 std::to_string(indexed.patch_stride_x));
@@ -47,7 +50,9 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
   Eigen::MatrixXf x = noisy, patch_sum;
   RowMatrixXf patches;
   Eigen::VectorXf means;
-  std::vector<std::int32_t> chosen, candidates;
+  std::vector<std::int32_t> chosen, candidates, previous_chosen, every_component;
+  std::vector<float> candidate_costs;
+  PatchGrid previous_grid;
   const int top = indexed.shortlist;
   const bool flat_tail = top > 1 && indexed.rescore_rank > 0 && indexed.rescore_rank < d;
   const int zstep_rank = indexed.zstep_rank < d ? indexed.zstep_rank : 0;
@@ -95,12 +100,31 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
       const auto t1 = std::chrono::steady_clock::now();
       if (top == 1) {
         index.search(patches, means, grid_rows, beta, indexed.search, chosen);
+      } else if (iteration <= indexed.full_scan_iterations) {
+        if (flat_tail) {
+          select_epll_components_flat_tail(patches, *tail_stage, chosen);
+        } else {  // the exact score of every component: the shortlist rescoring with all K listed
+          const auto k_count = static_cast<std::size_t>(gmm.size());
+          every_component.resize(static_cast<std::size_t>(patches.rows()) * k_count);
+          for (std::size_t e = 0; e < every_component.size(); ++e)
+            every_component[e] = static_cast<std::int32_t>(e % k_count);
+          rescore_epll_shortlist(patches, every_component, gmm.size(), *scoring, chosen);
+        }
       } else {
-        index.search(patches, means, grid_rows, beta, indexed.search, top, candidates);
+        const bool extend = indexed.previous_label_radius >= 0 && !previous_chosen.empty();
+        index.search(patches, means, grid_rows, beta, indexed.search, top, candidates,
+                     extend ? &candidate_costs : nullptr);
+        if (extend)
+          extend_shortlist_with_previous_labels(candidates, candidate_costs, top, grid, previous_grid, previous_chosen,
+                                                indexed.previous_label_radius, gmm.size());
         if (flat_tail)
           rescore_epll_shortlist(patches, candidates, top, *tail_stage, chosen);
         else
           rescore_epll_shortlist(patches, candidates, top, *scoring, chosen);
+      }
+      if (top > 1 && indexed.previous_label_radius >= 0) {
+        previous_chosen = chosen;
+        previous_grid = grid;
       }
       diag.selection_seconds += seconds_since(t1);
       const auto t2 = std::chrono::steady_clock::now();

@@ -27,6 +27,12 @@ struct IndexedEpllOptions {
                                     // offset cycling between iterations (make_patch_grid.h); the Potts filter runs
                                     // on that grid and the x-step averages the patches used (epll_x_step on a
                                     // grid); 1, 1 = every patch
+  int full_scan_iterations = 0;     // shortlist > 1: the first n iterations score every component (no index; with
+                                    // rescore_rank, select_epll_components_flat_tail), as they have no previous
+                                    // labels to offer and their noisy patches are the index's hardest
+  int previous_label_radius = -1;   // shortlist > 1: also offer the components the previous iteration chose at the
+                                    // (2r+1)² previous-grid patches around each patch, ahead of the index's cost-0
+                                    // fillers (extend_shortlist_with_previous_labels.h); −1 = off
   EpllStageCache* cache = nullptr;  // per-β factors shared across calls (built for gmm); nullptr = prepared here
 };
 
@@ -36,7 +42,7 @@ struct IndexedEpllOptions {
 // Outputs: the denoised image; diagnostics (selection_seconds = index search alone; precompute_seconds = Wiener
 // factors).
 // Throws mrf3d::Error as epll_denoise, or if the index is empty or was built for another K / d, or if the shortlist
-// is not in [1, K] or rescore_rank or zstep_rank < 0 or a patch stride < 1.
+// is not in [1, K] or rescore_rank, zstep_rank or full_scan_iterations < 0 or a patch stride < 1.
 Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, const GaussianMixture& gmm,
                                      const EpllComponentIndex& index, const EpllOptions& options = {},
                                      const IndexedEpllOptions& indexed = {}, EpllDiagnostics* diagnostics = nullptr);

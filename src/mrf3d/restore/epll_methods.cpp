@@ -30,6 +30,11 @@ void check_shortlist(const EpllMethodContext& c, int shortlist) {
   if (c.zstep_rank < 0 || c.zstep_rank > c.prior->dim())
     throw UsageError("EPLL z-step rank " + std::to_string(c.zstep_rank) + " is not in 0.." +
                      std::to_string(c.prior->dim()));
+  if (c.full_scan_iterations < 0)
+    throw UsageError("EPLL full-scan iterations must be >= 0, got " + std::to_string(c.full_scan_iterations));
+  if (c.previous_label_radius < -1 || c.previous_label_radius > 64)
+    throw UsageError("EPLL previous-label radius " + std::to_string(c.previous_label_radius) +
+                     " is not in -1..64 (-1 = off)");
 }
 
 EpllComponentSelector indexed_selector(const EpllMethodContext& c, bool pairwise, int shortlist) {
@@ -70,6 +75,8 @@ EpllDenoiser indexed_denoiser(const EpllMethodContext& c, bool pairwise, int sho
   indexed.zstep_rank = c.zstep_rank;
   indexed.patch_stride_y = c.patch_stride_y;
   indexed.patch_stride_x = c.patch_stride_x;
+  indexed.full_scan_iterations = c.full_scan_iterations;
+  indexed.previous_label_radius = c.previous_label_radius;
   const GaussianMixture* prior = c.prior;
   // One cache per denoiser: every image and call of this method reuses the per-β factors.
   auto cache = std::make_shared<EpllStageCache>(*prior);

@@ -33,11 +33,16 @@ enum class EpllTask { kDenoise, kDeblur };
 inline constexpr int kDefaultEpllRescoreRank = 8;
 
 // Denoising defaults of indexed-shortlist in mrf3d denoise, eval restore --task denoise and mrf3d-bench restore
-// (data/priors/README.md, round 4): with Zoran & Weiss's x-step m = 8 on every patch lost 0.4 dB to exact EPLL on
-// the Set12 crops; m = 64 on a stride-4 patch grid (r = 8) is within 0.1 dB on both sets at > 100× exact. The
-// method context below keeps m = 8 and stride 1 (deblurring shares it; not measured there).
-inline constexpr int kDefaultEpllDenoiseShortlist = 64;
+// (data/priors/README.md, rounds 4 and 6): with Zoran & Weiss's x-step m = 8 on every patch lost 0.4 dB to exact
+// EPLL on the Set12 crops; m = 64 on a stride-4 patch grid (r = 8) lost 0.08 / 0.10 dB on Set12 / BSD68 crops.
+// Round 6: the first iteration scores every component (it has no previous labels, and its noisy patches are the
+// index's hardest), the later ones offer the previous iteration's choices within 3 previous-grid patches as well
+// as the index's m = 40: 0.03 / 0.04 dB at a lower cost than m = 64 alone. The method context below keeps m = 8,
+// stride 1, neither extra (deblurring shares it; not measured there).
+inline constexpr int kDefaultEpllDenoiseShortlist = 40;
 inline constexpr int kDefaultEpllDenoisePatchStride = 4;
+inline constexpr int kDefaultEpllDenoiseFullScanIterations = 1;
+inline constexpr int kDefaultEpllDenoisePreviousRadius = 3;
 
 // The default m for a prior of `components` Gaussians: kDefaultEpllDenoiseShortlist, at most K.
 inline constexpr int default_epll_denoise_shortlist(int components) {
@@ -56,6 +61,8 @@ struct EpllMethodContext {
   int zstep_rank = 0;      // indexed methods, denoising: flat-tail Wiener z-step with r exact directions; 0 = full
   int patch_stride_y = 1;  // indexed methods, denoising: patch sub-sampling strides (rows, columns) of
   int patch_stride_x = 1;  // IndexedEpllOptions; 1, 1 = every patch
+  int full_scan_iterations = 0;    // indexed-shortlist, denoising: first iterations scored over every component
+  int previous_label_radius = -1;  // indexed-shortlist, denoising: previous choices offered (−1 = off)
 };
 
 // Denoises `noisy` (σ on the prior's scale) with the method's selection; fills diagnostics when not null.

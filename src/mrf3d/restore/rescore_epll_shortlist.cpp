@@ -181,4 +181,45 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
   });
 }
 
+void select_epll_components_flat_tail(const RowMatrixXf& patches, const EpllFlatTailStage& stage,
+                                      std::vector<std::int32_t>& chosen, SimdKernel kernel) {
+  const int k_count = static_cast<int>(stage.head.size());
+  const int d = k_count > 0 ? static_cast<int>(stage.head[0].cols()) : 0;
+  if (k_count < 1 || stage.log_norm.size() != k_count || stage.tail_weight.size() != k_count ||
+      stage.heads_by_dim.size() != static_cast<std::size_t>(k_count) * d * stage.lanes)
+    throw Error("EPLL flat-tail scan: the stage has no components");
+  if (patches.cols() != d)
+    throw Error("EPLL flat-tail scan: patches have " + std::to_string(patches.cols()) + " values, the prior " +
+                std::to_string(d));
+  const Eigen::Index n = patches.rows();
+  constexpr Eigen::Index kTile = 64;  // as the shortlist's tiles: a head is loaded once for 64 patches
+  chosen.resize(static_cast<std::size_t>(n));
+  const Eigen::Index tiles = (n + kTile - 1) / kTile;
+  tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, tiles, 4), [&](const tbb::blocked_range<Eigen::Index>& r) {
+    std::vector<const float*> ptr(kTile);
+    std::vector<float> sq(kTile), out(kTile), best(kTile);
+    for (Eigen::Index t = r.begin(); t < r.end(); ++t) {
+      const Eigen::Index i0 = t * kTile, i1 = std::min(n, i0 + kTile);
+      const int tile = static_cast<int>(i1 - i0);
+      for (int il = 0; il < tile; ++il) {
+        const float* c = patches.data() + (i0 + il) * d;
+        float cc = 0;
+        for (int j = 0; j < d; ++j) cc += c[j] * c[j];
+        ptr[static_cast<std::size_t>(il)] = c;
+        sq[static_cast<std::size_t>(il)] = cc;
+      }
+      std::int32_t* best_k = chosen.data() + i0;
+      // Components in increasing order and a strict > : ties keep the lowest component id, as the exact scan.
+      for (int k = 0; k < k_count; ++k) {
+        score_epll_component_flat_tail(stage, k, ptr.data(), sq.data(), tile, out.data(), kernel);
+        for (int il = 0; il < tile; ++il)
+          if (k == 0 || out[static_cast<std::size_t>(il)] > best[static_cast<std::size_t>(il)]) {
+            best[static_cast<std::size_t>(il)] = out[static_cast<std::size_t>(il)];
+            best_k[il] = k;
+          }
+      }
+    }
+  });
+}
+
 }  // namespace mrf3d

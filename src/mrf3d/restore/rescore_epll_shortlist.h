@@ -37,4 +37,12 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
                             const EpllFlatTailStage& stage, std::vector<std::int32_t>& chosen,
                             SimdKernel kernel = SimdKernel::kAuto);
 
+// The flat-tail choice over all K components (no shortlist): FEPLL's brute-force selection, for the iterations in
+// which indexed EPLL has no previous labels to offer (IndexedEpllOptions::full_scan_iterations). Tiles of 64
+// patches, every component's head applied to the whole tile by the same pointer kernel; equal to the function
+// above with every component listed for every patch. Output: chosen (N values), ties → the lowest component id.
+// Throws mrf3d::Error on a malformed stage or patches of another dimension.
+void select_epll_components_flat_tail(const RowMatrixXf& patches, const EpllFlatTailStage& stage,
+                                      std::vector<std::int32_t>& chosen, SimdKernel kernel = SimdKernel::kAuto);
+
 }  // namespace mrf3d
