@@ -208,29 +208,37 @@ int run_restore_bench(const RestoreBenchOptions& o) {
                                                 : fs::path(MRF3D_BENCH_SOURCE_DIR) / ".." / "shared" / "data";
   const GaussianMixture prior = read_gaussian_mixture(prior_path);
 
-  std::vector<Denoiser> denoisers;
-  for (const std::string& m : o.methods) {
-    const EpllDenoiser run =
-        make_epll_denoiser(m, {.prior = &prior,
-                               .prior_path = prior_path,
-                               .task = EpllTask::kDenoise,
-                               .index_path = {},
-                               .search = {},
-                               .shortlist = default_epll_denoise_shortlist(prior.size()),
-                               .rescore_rank = kDefaultEpllRescoreRank,
-                               .zstep_rank = 0,
-                               .patch_stride_y = m == "indexed-shortlist" ? kDefaultEpllDenoisePatchStride : 1,
-                               .patch_stride_x = m == "indexed-shortlist" ? kDefaultEpllDenoisePatchStride : 1,
-                               .full_scan_iterations = kDefaultEpllDenoiseFullScanIterations,
-                               .previous_label_radius = kDefaultEpllDenoisePreviousRadius});
-    denoisers.push_back(
-        {"epll_" + m, [run](const Eigen::MatrixXf& y, float s) { return run(y, s, EpllOptions{}, nullptr); }});
-  }
+  // The methods, each with fresh per-β caches (the one-core run below gets its own, so that its time includes the
+  // stage preparation a single image pays).
+  const auto make_denoisers = [&] {
+    std::vector<Denoiser> made;
+    for (const std::string& m : o.methods) {
+      const EpllDenoiser run =
+          make_epll_denoiser(m, {.prior = &prior,
+                                 .prior_path = prior_path,
+                                 .task = EpllTask::kDenoise,
+                                 .index_path = {},
+                                 .search = {},
+                                 .shortlist = default_epll_denoise_shortlist(prior.size()),
+                                 .rescore_rank = kDefaultEpllRescoreRank,
+                                 .zstep_rank = 0,
+                                 .patch_stride_y = m == "indexed-shortlist" ? kDefaultEpllDenoisePatchStride : 1,
+                                 .patch_stride_x = m == "indexed-shortlist" ? kDefaultEpllDenoisePatchStride : 1,
+                                 .full_scan_iterations = kDefaultEpllDenoiseFullScanIterations,
+                                 .previous_label_radius = kDefaultEpllDenoisePreviousRadius});
+      made.push_back(
+          {"epll_" + m, [run](const Eigen::MatrixXf& y, float s) { return run(y, s, EpllOptions{}, nullptr); }});
+    }
+#ifdef MRF3D_HAVE_OPENCV
+    made.push_back(
+        {"opencv_nlm", [h = o.nlm_h_factor](const Eigen::MatrixXf& y, float s) { return opencv_nlm(y, s, h); }});
+#endif
+    return made;
+  };
+  const std::vector<Denoiser> denoisers = make_denoisers();
   const bool have_opencv =
 #ifdef MRF3D_HAVE_OPENCV
       true;
-  denoisers.push_back(
-      {"opencv_nlm", [h = o.nlm_h_factor](const Eigen::MatrixXf& y, float s) { return opencv_nlm(y, s, h); }});
 #else
       false;
 #endif
@@ -279,7 +287,29 @@ int run_restore_bench(const RestoreBenchOptions& o) {
       per_sigma.push_back(
           {{"sigma", o.sigmas[si]}, {"psnr_noisy", psnr_noisy / n}, {"methods", methods}, {"ratios", ratios}});
     }
-    jsets.push_back({{"name", d.name}, {"images", d.files}, {"per_sigma", per_sigma}});
+    // Over all σ: the mean PSNR difference and the ratio of total times (the speed-up of the whole run).
+    nlohmann::json summary;
+    for (const Denoiser& dn : denoisers) {
+      if (dn.name == exact) continue;
+      double diff = 0, secs_m = 0, secs_e = 0, cpu_m = 0, cpu_e = 0;
+      bool have = true;
+      for (const auto& s : per_sigma) {
+        if (!s["ratios"].contains(dn.name) || s["methods"][dn.name].is_null()) {
+          have = false;
+          break;
+        }
+        diff += s["ratios"][dn.name]["psnr_minus_exact_db"].get<double>();
+        secs_m += s["methods"][dn.name]["seconds"].get<double>();
+        cpu_m += s["methods"][dn.name]["cpu_seconds"].get<double>();
+        secs_e += s["methods"][exact]["seconds"].get<double>();
+        cpu_e += s["methods"][exact]["cpu_seconds"].get<double>();
+      }
+      if (have && !per_sigma.empty())
+        summary[dn.name] = {{"psnr_minus_exact_db", diff / double(per_sigma.size())},
+                            {"speedup_vs_exact", secs_e / std::max(secs_m, 1e-12)},
+                            {"cpu_speedup_vs_exact", cpu_e / std::max(cpu_m, 1e-12)}};
+    }
+    jsets.push_back({{"name", d.name}, {"images", d.files}, {"per_sigma", per_sigma}, {"over_all_sigmas", summary}});
   }
 
   // One 512×512 grey image (centre of Set12 08.png) at σ = 25 on one core.
@@ -295,7 +325,7 @@ int run_restore_bench(const RestoreBenchOptions& o) {
     cv::setNumThreads(1);
 #endif
     nlohmann::json methods;
-    for (const Denoiser& dn : denoisers) {
+    for (const Denoiser& dn : make_denoisers()) {  // fresh caches: the stage preparation counts
       const auto t0 = Clock::now();
       const std::clock_t c0 = std::clock();
       const Eigen::MatrixXf out = clamp01(dn.run(noisy, sigma));
@@ -326,7 +356,11 @@ int run_restore_bench(const RestoreBenchOptions& o) {
   }
   std::printf("restore bench: prior %s (K = %d), threads %d\n", prior_path.c_str(), prior.size(),
               int(result["threads"].get<int>()));
-  for (const auto& d : jsets)
+  for (const auto& d : jsets) {
+    for (const auto& [name, f] : d["over_all_sigmas"].items())
+      std::printf("%-6s all sigmas: %-14s speed-up vs exact %7.2fx (CPU %7.2fx)  mean PSNR %+6.3f dB\n",
+                  d["name"].get<std::string>().c_str(), name.c_str(), f["speedup_vs_exact"].get<double>(),
+                  f["cpu_speedup_vs_exact"].get<double>(), f["psnr_minus_exact_db"].get<double>());
     for (const auto& s : d["per_sigma"]) {
       std::printf("%-6s sigma %5.1f  noisy %6.2f dB\n", d["name"].get<std::string>().c_str(), s["sigma"].get<double>(),
                   s["psnr_noisy"].get<double>());
@@ -344,6 +378,7 @@ int run_restore_bench(const RestoreBenchOptions& o) {
         std::printf("\n");
       }
     }
+  }
   if (!one_core.is_null())
     for (const auto& [name, f] : one_core["methods"].items())
       std::printf("one core %lldx%lld sigma 25: %-14s %8.3f s  PSNR %6.2f dB\n",

@@ -107,6 +107,21 @@ void extract_grid_patches(const Eigen::MatrixXf& x, int p, const PatchGrid& grid
   });
 }
 
+namespace {
+
+// U diag(g) Uᵀ for gains g ≥ 0 as the symmetric rank-r update (U diag(√g))(U diag(√g))ᵀ: half the flops of the
+// general product (200 filters of 64×64: 3.2 instead of 4.9 ms per β on one core), equal up to float rounding.
+Eigen::MatrixXf symmetric_filter(const Eigen::MatrixXf& u, const Eigen::VectorXf& g) {
+  if ((g.array() < 0).any()) return u * g.asDiagonal() * u.transpose();
+  const Eigen::MatrixXf v = u * g.cwiseSqrt().asDiagonal();
+  Eigen::MatrixXf full = Eigen::MatrixXf::Zero(u.rows(), u.rows());
+  full.selfadjointView<Eigen::Lower>().rankUpdate(v);
+  full.triangularView<Eigen::StrictlyUpper>() = full.transpose();
+  return full;
+}
+
+}  // namespace
+
 WienerBank prepare_wiener_bank(const GaussianMixture& gmm, double beta, const std::vector<std::uint8_t>& used,
                                double tolerance, int flat_tail_rank) {
   if (!(beta > 0) || !std::isfinite(beta)) throw Error("Wiener bank: beta must be positive and finite");
@@ -146,7 +161,7 @@ WienerBank prepare_wiener_bank(const GaussianMixture& gmm, double beta, const st
           bank.scaled[k] = gh.asDiagonal() * u.transpose();
           bank.tail_gain[static_cast<std::size_t>(k)] = static_cast<float>(gt);
         } else {  // one d×d product is cheaper
-          bank.full[k] = u * gh.asDiagonal() * u.transpose();
+          bank.full[k] = symmetric_filter(u, gh);
           bank.full[k].diagonal().array() += static_cast<float>(gt);
         }
         return;
@@ -162,7 +177,7 @@ WienerBank prepare_wiener_bank(const GaussianMixture& gmm, double beta, const st
         bank.scaled[k] = Eigen::MatrixXf::Zero(1, d);
       }
     } else {
-      bank.full[k] = u * gr.asDiagonal() * u.transpose();
+      bank.full[k] = symmetric_filter(u, gr);
     }
   });
   return bank;
