@@ -1032,6 +1032,15 @@ TEST_F(EpllIndexFixture, ShortlistSourcesKeepTheChoiceConsistent) {
   IndexedEpllOptions reordered = all;
   reordered.previous_label_radius = 2;
   EXPECT_EQ(epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, reordered), every);
+  // With exact rescoring the full scans score at rank d (the exact score up to rounding): as every component listed.
+  IndexedEpllOptions exact_all;
+  exact_all.shortlist = k_count;
+  IndexedEpllOptions exact_scan = exact_all;
+  exact_scan.shortlist = 2;
+  exact_scan.full_scan_iterations = 5;
+  const Eigen::MatrixXf exact_every = epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, exact_all);
+  EXPECT_LT((epll_denoise_indexed(noisy, sigma, *prior_, *index_, {}, exact_scan) - exact_every).cwiseAbs().maxCoeff(),
+            1e-4f);
 
   IndexedEpllOptions small;
   small.shortlist = 2;

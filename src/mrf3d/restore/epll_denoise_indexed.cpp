@@ -50,7 +50,7 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
   Eigen::MatrixXf x = noisy, patch_sum;
   RowMatrixXf patches;
   Eigen::VectorXf means;
-  std::vector<std::int32_t> chosen, candidates, previous_chosen, every_component;
+  std::vector<std::int32_t> chosen, candidates, previous_chosen;
   std::vector<float> candidate_costs;
   PatchGrid previous_grid;
   const int top = indexed.shortlist;
@@ -69,7 +69,7 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
     // the bank of the components in use).
     // From the cache when given (shared across images and calls), else prepared for this call.
     std::shared_ptr<const EpllStage> scoring;
-    std::shared_ptr<const EpllFlatTailStage> tail_stage;
+    std::shared_ptr<const EpllFlatTailStage> tail_stage, full_stage;  // full: rank d, the exact score (full scans)
     std::shared_ptr<const WienerBank> cached_bank;
     {
       const auto t0 = std::chrono::steady_clock::now();
@@ -80,6 +80,10 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
       else if (top > 1)
         scoring = indexed.cache ? indexed.cache->scoring_stage(beta)
                                 : std::make_shared<const EpllStage>(prepare_epll_stage(gmm, beta, false));
+      if (top > 1 && !flat_tail && indexed.full_scan_iterations > 0)
+        full_stage = indexed.cache
+                         ? indexed.cache->flat_tail_stage(beta, d)
+                         : std::make_shared<const EpllFlatTailStage>(prepare_epll_flat_tail_stage(gmm, beta, d));
       if (indexed.cache) cached_bank = indexed.cache->wiener_bank(beta, indexed.wiener_tolerance, zstep_rank);
       diag.precompute_seconds += seconds_since(t0);
     }
@@ -101,15 +105,7 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
       if (top == 1) {
         index.search(patches, means, grid_rows, beta, indexed.search, chosen);
       } else if (iteration <= indexed.full_scan_iterations) {
-        if (flat_tail) {
-          select_epll_components_flat_tail(patches, *tail_stage, chosen);
-        } else {  // the exact score of every component: the shortlist rescoring with all K listed
-          const auto k_count = static_cast<std::size_t>(gmm.size());
-          every_component.resize(static_cast<std::size_t>(patches.rows()) * k_count);
-          for (std::size_t e = 0; e < every_component.size(); ++e)
-            every_component[e] = static_cast<std::int32_t>(e % k_count);
-          rescore_epll_shortlist(patches, every_component, gmm.size(), *scoring, chosen);
-        }
+        select_epll_components_flat_tail(patches, flat_tail ? *tail_stage : *full_stage, chosen);
       } else {
         const bool extend = indexed.previous_label_radius >= 0 && !previous_chosen.empty();
         index.search(patches, means, grid_rows, beta, indexed.search, top, candidates,
