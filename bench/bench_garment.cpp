@@ -133,20 +133,41 @@ struct ScanFigures {
   double codes_per_cpu_s;        // codes per CPU second (= per core, whatever the machine's load)
   double code_shifts_per_cpu_s;  // codes × shifts per CPU second
   double ms_per_query;           // one query against the whole database (wall)
+  double ladder_fraction;        // share of the codes that went through the shift ladder
 };
 
-ScanFigures scan(const HammingIndex& index, const std::vector<std::uint64_t>& queries, HammingMetric metric) {
-  const std::size_t nq = queries.size() / static_cast<std::size_t>(index.words());
+// All queries in one search call (batched: the index computes each code's profile bounds for blocks of queries at
+// once) or one query per call (batched = false: the figure of a single recognition).
+ScanFigures scan(const HammingIndex& index, const std::vector<std::uint64_t>& queries, HammingMetric metric,
+                 bool batched = true) {
+  const std::size_t w = static_cast<std::size_t>(index.words()), nq = queries.size() / w;
   std::vector<float> d(nq);
   std::vector<std::int64_t> l(nq);
-  index.search(std::span(queries).subspan(0, static_cast<std::size_t>(index.words())), 1, std::span(d).subspan(0, 1),
-               std::span(l).subspan(0, 1), metric);  // warm-up
-  HammingSearchStats stats;
+  index.search(std::span(queries).subspan(0, w), 1, std::span(d).subspan(0, 1), std::span(l).subspan(0, 1),
+               metric);      // warm-up
+  HammingSearchStats stats;  // of the first pass
   const auto t0 = Clock::now();
   const double c0 = cpu_seconds();
-  index.search(queries, 1, d, l, metric, {}, &stats);
+  int passes = 0;
+  do {  // small databases (real codes) take well under a millisecond a pass: repeat for at least 0.1 CPU seconds
+    HammingSearchStats pass;
+    if (batched) {
+      index.search(queries, 1, d, l, metric, {}, &pass);
+    } else {
+      for (std::size_t q = 0; q < nq; ++q) {
+        HammingSearchStats one;
+        index.search(std::span(queries).subspan(q * w, w), 1, std::span(d).subspan(q, 1), std::span(l).subspan(q, 1),
+                     metric, {}, &one);
+        pass.scanned += one.scanned;
+        pass.exact += one.exact;
+        pass.shifts += one.shifts;
+        pass.ladder += one.ladder;
+      }
+    }
+    if (passes++ == 0) stats = pass;
+  } while (cpu_seconds() - c0 < 0.1);
   const double s = seconds_since(t0), c = cpu_seconds() - c0;
-  const double codes = static_cast<double>(index.ntotal()) * static_cast<double>(nq);
+  const double codes = static_cast<double>(index.ntotal()) * static_cast<double>(nq) * passes;
   const double sectors = index.layout().sectors;
   return {static_cast<double>(stats.exact) / static_cast<double>(std::max<std::int64_t>(stats.scanned, 1)),
           static_cast<double>(stats.shifts) /
@@ -155,7 +176,8 @@ ScanFigures scan(const HammingIndex& index, const std::vector<std::uint64_t>& qu
           codes * sectors / s,
           codes / c,
           codes * sectors / c,
-          1000 * s / static_cast<double>(nq)};
+          1000 * s / (static_cast<double>(nq) * passes),
+          static_cast<double>(stats.ladder) / static_cast<double>(std::max<std::int64_t>(stats.scanned, 1))};
 }
 
 }  // namespace
@@ -198,24 +220,28 @@ int run_garment_bench(const GarmentBenchOptions& o) {
         std::unique_ptr<tbb::global_control> limit;
         if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, 1);
         for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
-          for (const bool prune : {false, true}) {
-            index.set_pruning(prune);
-            const ScanFigures f = scan(index, queries, m);
-            scans.push_back({{"database", kind},
-                             {"database_codes", n},
-                             {"database_mb", static_cast<double>(n) * static_cast<double>(words) * 8 / 1e6},
-                             {"threads", threads == 1 ? 1 : tbb::info::default_concurrency()},
-                             {"metric", m == HammingMetric::plain ? "plain" : "weighted"},
-                             {"pruning", prune},
-                             {"exact_fraction", f.exact_fraction},
-                             {"exact_shift_fraction", f.shift_fraction},
-                             {"exact_shift_fraction", f.shift_fraction},
-                             {"codes_per_s", f.codes_per_s},
-                             {"code_shifts_per_s", f.code_shifts_per_s},
-                             {"codes_per_cpu_s", f.codes_per_cpu_s},
-                             {"code_shifts_per_cpu_s", f.code_shifts_per_cpu_s},
-                             {"ms_per_query", f.ms_per_query}});
-          }
+          for (const bool prune : {false, true})
+            for (const bool batched : {true, false}) {
+              if (!batched && (!prune || threads != 1)) continue;  // one query per call: the pruned one-core rows
+              index.set_pruning(prune);
+              const ScanFigures f = scan(index, queries, m, batched);
+              scans.push_back({{"database", kind},
+                               {"database_codes", n},
+                               {"database_mb", static_cast<double>(n) * static_cast<double>(words) * 8 / 1e6},
+                               {"threads", threads == 1 ? 1 : tbb::info::default_concurrency()},
+                               {"metric", m == HammingMetric::plain ? "plain" : "weighted"},
+                               {"pruning", prune},
+                               {"search", batched ? "batched" : "one query per call"},
+                               {"queries_per_call", batched ? o.queries : 1},
+                               {"exact_fraction", f.exact_fraction},
+                               {"exact_shift_fraction", f.shift_fraction},
+                               {"ladder_fraction", f.ladder_fraction},
+                               {"codes_per_s", f.codes_per_s},
+                               {"code_shifts_per_s", f.code_shifts_per_s},
+                               {"codes_per_cpu_s", f.codes_per_cpu_s},
+                               {"code_shifts_per_cpu_s", f.code_shifts_per_cpu_s},
+                               {"ms_per_query", f.ms_per_query}});
+            }
       }
     }
   }
@@ -257,22 +283,27 @@ int run_garment_bench(const GarmentBenchOptions& o) {
       }
     }
     for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
-      for (const bool prune : {false, true}) {
-        index.set_pruning(prune);
-        const ScanFigures f = scan(index, queries, m);
-        scans.push_back({{"database", "real codes (leave-one-out)"},
-                         {"database_codes", index.ntotal()},
-                         {"queries", queries.size() / words},
-                         {"threads", 1},
-                         {"metric", m == HammingMetric::plain ? "plain" : "weighted"},
-                         {"pruning", prune},
-                         {"exact_fraction", f.exact_fraction},
-                         {"exact_shift_fraction", f.shift_fraction},
-                         {"codes_per_s", f.codes_per_s},
-                         {"codes_per_cpu_s", f.codes_per_cpu_s},
-                         {"code_shifts_per_cpu_s", f.code_shifts_per_cpu_s},
-                         {"ms_per_query", f.ms_per_query}});
-      }
+      for (const bool prune : {false, true})
+        for (const bool batched : {true, false}) {
+          if (!batched && !prune) continue;
+          index.set_pruning(prune);
+          const ScanFigures f = scan(index, queries, m, batched);
+          scans.push_back({{"database", "real codes (leave-one-out)"},
+                           {"database_codes", index.ntotal()},
+                           {"queries", queries.size() / words},
+                           {"threads", 1},
+                           {"metric", m == HammingMetric::plain ? "plain" : "weighted"},
+                           {"pruning", prune},
+                           {"search", batched ? "batched" : "one query per call"},
+                           {"queries_per_call", batched ? queries.size() / words : 1},
+                           {"exact_fraction", f.exact_fraction},
+                           {"exact_shift_fraction", f.shift_fraction},
+                           {"ladder_fraction", f.ladder_fraction},
+                           {"codes_per_s", f.codes_per_s},
+                           {"codes_per_cpu_s", f.codes_per_cpu_s},
+                           {"code_shifts_per_cpu_s", f.code_shifts_per_cpu_s},
+                           {"ms_per_query", f.ms_per_query}});
+        }
   }
   out["scan"] = scans;
 

@@ -290,42 +290,103 @@ TEST(GarmentHamming, ProfileBoundNeverExceedsAnyShift) {
   }
 }
 
-TEST(GarmentHamming, CountBoundsNeverExceedTheShiftDistance) {
+// Exact mismatches of word group g (word g of every sector) at shift s.
+int reference_group_distance(const GarmentCode& a, const GarmentCode& b, const GarmentCodeLayout& l, int s, int g) {
+  int d = 0;
+  for (int sector = 0; sector < l.sectors; ++sector)
+    for (int j = 64 * g; j < std::min(64 * g + 64, l.bits_per_sector()); ++j) {
+      const int layer = j / l.rings, ring = j % l.rings;
+      d += code_bit(a, l, layer, ring, ((sector - s) % l.sectors + l.sectors) % l.sectors) !=
+           code_bit(b, l, layer, ring, sector);
+    }
+  return d;
+}
+
+TEST(GarmentHamming, MixedBoundsNeverExceedTheShiftDistance) {
   for (const GarmentCodeLayout l : {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}, GarmentCodeLayout{16, 32, 6}}) {
     Rng rng(21);
     std::vector<GarmentCode> codes = star_codes(l, 5, rng);
     for (int i = 0; i < 4; ++i) codes.push_back(random_code(l, rng, 0.2 + 0.2 * i));
-    const int w = l.words(), wps = l.words_per_sector();
-    std::vector<std::uint8_t> wa(static_cast<std::size_t>(w)), ba(8 * wa.size()), wb2(2 * wa.size()),
-        bb2(8 * wb2.size());
-    std::vector<int> all(static_cast<std::size_t>(l.sectors));
+    codes.push_back(rotate_sectors(codes[1], l, 2));  // a turned copy: bound 0 at its shift
+    const int w = l.words(), wps = l.words_per_sector(), np = l.bits_per_sector(), S = l.sectors;
+    std::vector<std::uint8_t> pa(static_cast<std::size_t>(np)), pb(pa.size()), ca(static_cast<std::size_t>(w)),
+        cqs(static_cast<std::size_t>(S * w));
+    std::vector<int> pg(static_cast<std::size_t>(wps)), lb(static_cast<std::size_t>(S)),
+        lbg(static_cast<std::size_t>(S * wps));
     for (std::size_t i = 0; i < codes.size(); ++i)
       for (std::size_t j = 0; j < codes.size(); ++j) {
         const GarmentCode b2 = double_code(codes[j]);
-        word_popcounts(codes[i].data(), w, wa.data());
-        byte_popcounts(codes[i].data(), w, ba.data());
-        word_popcounts(b2.data(), 2 * w, wb2.data());
-        byte_popcounts(b2.data(), 2 * w, bb2.data());
-        count_bounds_all_shifts(wa.data(), wb2.data(), w, wps, l.sectors, all.data());
-        for (int s = 0; s < l.sectors; ++s) {
+        sector_count_profile(codes[i].data(), l, pa.data());
+        sector_count_profile(codes[j].data(), l, pb.data());
+        EXPECT_EQ(group_profile_bounds(pa.data(), pb.data(), l, pg.data()),
+                  profile_lower_bound(pa.data(), pb.data(), np));
+        group_word_popcounts(codes[i].data(), l, ca.data());
+        shifted_group_word_popcounts(codes[j].data(), l, cqs.data());
+        mixed_count_bounds_all_shifts(ca.data(), pg.data(), cqs.data(), l, lb.data(), lbg.data());
+        int dmin = std::numeric_limits<int>::max(), smin = -1;
+        for (int s = 0; s < S; ++s) {
           const int ref = reference_distance(codes[i], codes[j], l, s);
-          const int word_bound = profile_lower_bound(wa.data(), wb2.data() + s * wps, w);
-          const int byte_bound = profile_lower_bound(ba.data(), bb2.data() + 8 * s * wps, 8 * w);
-          EXPECT_EQ(all[static_cast<std::size_t>(s)], word_bound) << "shift " << s;
-          EXPECT_LE(word_bound, byte_bound);  // a word's count difference is at most the sum of its bytes'
-          EXPECT_LE(byte_bound, ref) << i << " vs " << j << " shift " << s;
+          if (ref < dmin) {
+            dmin = ref;
+            smin = s;
+          }
+          EXPECT_LE(lb[static_cast<std::size_t>(s)], ref) << i << " vs " << j << " shift " << s;
+          int sum = 0;
+          for (int g = 0; g < wps; ++g) {
+            const int term = lbg[static_cast<std::size_t>(s * wps + g)];
+            EXPECT_LE(term, reference_group_distance(codes[i], codes[j], l, s, g)) << "group " << g;
+            EXPECT_GE(term, pg[static_cast<std::size_t>(g)]);  // the max with the group's profile bound
+            // The count part: the group's per-sector popcount differences at this shift.
+            int counts = 0;
+            for (int sector = 0; sector < S; ++sector)
+              counts += std::abs(std::popcount(codes[i][static_cast<std::size_t>(sector * wps + g)]) -
+                                 std::popcount(codes[j][static_cast<std::size_t>(((sector + s) % S) * wps + g)]));
+            EXPECT_EQ(term, std::max(pg[static_cast<std::size_t>(g)], counts));
+            sum += term;
+          }
+          EXPECT_EQ(lb[static_cast<std::size_t>(s)], sum);
           EXPECT_EQ(hamming_words(codes[i].data(), b2.data() + s * wps, w), ref);
         }
+        // The ladder: the exact minimum and smallest minimising shift when ≤ lim, else a value > lim.
+        for (const int lim : {std::numeric_limits<int>::max(), dmin + 7, dmin, dmin - 1, dmin / 2}) {
+          int shift = 99;
+          std::int64_t computed = 0;
+          const int d = bounded_min_shift_distance(codes[i].data(), b2.data(), l, lb.data(), lbg.data(), lim, S, &shift,
+                                                   &computed);
+          if (dmin <= lim) {
+            EXPECT_EQ(d, dmin) << i << " vs " << j << " lim " << lim;
+            EXPECT_EQ(shift, smin) << i << " vs " << j << " lim " << lim;
+          } else {
+            EXPECT_GT(d, lim);
+            EXPECT_EQ(shift, -1);
+          }
+          EXPECT_LE(computed, S);
+          // With no single shifts allowed after the first, it either gives up or still answers exactly.
+          shift = 99;
+          const int d0 = bounded_min_shift_distance(codes[i].data(), b2.data(), l, lb.data(), lbg.data(), lim, 0,
+                                                    &shift, &computed);
+          if (shift != -2) {
+            EXPECT_EQ(shift, dmin <= lim ? smin : -1);
+            if (dmin <= lim) {
+              EXPECT_EQ(d0, dmin);
+            }
+          }
+        }
       }
-    // Per-byte counts of a hand-made word.
-    GarmentCode c(static_cast<std::size_t>(w), 0);
-    c[0] = 0xff00000000000f01ull;
-    byte_popcounts(c.data(), w, ba.data());
-    word_popcounts(c.data(), w, wa.data());
-    EXPECT_EQ(ba[0], 1);
-    EXPECT_EQ(ba[1], 4);
-    EXPECT_EQ(ba[7], 8);
-    EXPECT_EQ(wa[0], 13);
+    // The batched profile bounds equal the single ones.
+    std::vector<std::uint8_t> profiles(codes.size() * static_cast<std::size_t>(np)), wq(static_cast<std::size_t>(np));
+    for (std::size_t i = 0; i < codes.size(); ++i)
+      sector_count_profile(codes[i].data(), l, profiles.data() + i * static_cast<std::size_t>(np));
+    for (auto& v : wq) v = static_cast<std::uint8_t>(rng() % 128);
+    std::vector<int> plain(codes.size()), weighted(codes.size());
+    profile_lower_bounds(profiles.data(), profiles.data(), static_cast<int>(codes.size()), np, plain.data());
+    weighted_profile_lower_bounds(profiles.data(), profiles.data(), static_cast<int>(codes.size()), wq.data(), np,
+                                  weighted.data());
+    for (std::size_t q = 0; q < codes.size(); ++q) {
+      const std::uint8_t* pq = profiles.data() + q * static_cast<std::size_t>(np);
+      EXPECT_EQ(plain[q], profile_lower_bound(profiles.data(), pq, np));
+      EXPECT_EQ(weighted[q], weighted_profile_lower_bound(profiles.data(), pq, wq.data(), np));
+    }
   }
 }
 
@@ -348,6 +409,19 @@ std::pair<HammingSearchStats, HammingSearchStats> expect_pruned_equals_full(Hamm
   EXPECT_EQ(d0, d1) << what;
   EXPECT_EQ(l0, l1) << what;
   EXPECT_EQ(s0, s1) << what;
+  // The batched search (queries in blocks, code-major bounds) equals searching the queries one by one.
+  const std::size_t w = static_cast<std::size_t>(index.words()), kk = static_cast<std::size_t>(k);
+  for (std::size_t q = 0; q < nq; ++q) {
+    std::vector<float> d(kk);
+    std::vector<std::int64_t> lab(kk);
+    std::vector<int> sh(kk);
+    index.search(queries.subspan(q * w, w), k, d, lab, m, sh);
+    for (std::size_t j = 0; j < kk; ++j) {
+      EXPECT_EQ(d[j], d1[q * kk + j]) << what << " query " << q;
+      EXPECT_EQ(lab[j], l1[q * kk + j]) << what << " query " << q;
+      EXPECT_EQ(sh[j], s1[q * kk + j]) << what << " query " << q;
+    }
+  }
   return {full, pruned};
 }
 
@@ -409,10 +483,13 @@ TEST(HammingIndex, PrunedSearchEqualsFullScanWithNearDuplicates) {
                                    " k=" + std::to_string(k) + " layers=" + std::to_string(l.layers);
           const auto [full, pruned] = expect_pruned_equals_full(index, queries, nq, k, m, what);
           EXPECT_EQ(full.shifts, full.scanned * l.sectors) << what;
-          EXPECT_LE(pruned.shifts, pruned.exact * l.sectors) << what;
+          // (Shifts include those the ladder started and abandoned for codes it then rejected, so they are not
+          // bounded by the scored codes' Φ each; the pruned search still never does the full scan's shift work.)
+          EXPECT_LT(pruned.shifts, full.shifts) << what;
         }
       // Coverage: on the garment-like queries (not the random one, whose candidates all take the Φ-shift kernel)
-      // the plain search's ladder ran, skipping shifts of the codes it scored, so the equalities above test it.
+      // the plain search's ladder ran on many codes, rejecting or scoring them with a fraction of their shifts, so
+      // the equalities above test it.
       const std::size_t nstar = nq - 1;
       std::vector<float> d(nstar);
       std::vector<std::int64_t> lab(nstar);
@@ -420,7 +497,8 @@ TEST(HammingIndex, PrunedSearchEqualsFullScanWithNearDuplicates) {
       index.search(std::span(queries).subspan(0, nstar * static_cast<std::size_t>(l.words())), 1, d, lab,
                    HammingMetric::plain, {}, &st);
       EXPECT_GT(st.exact, static_cast<std::int64_t>(nstar));  // more than the seeds (an empty heap: all shifts)
-      EXPECT_LT(st.shifts, st.exact * l.sectors) << "layers=" << l.layers;
+      EXPECT_GT(st.ladder, st.exact / 2) << "layers=" << l.layers;
+      EXPECT_LT(st.shifts, (st.exact + st.ladder) * l.sectors / 2) << "layers=" << l.layers;
     }
   }
 }
@@ -468,6 +546,44 @@ TEST(HammingIndex, PrunedSearchEqualsFullScan) {
       EXPECT_EQ(pruned.scanned, full.scanned);
       // Star codes differ in their profiles: most of the database is pruned.
       EXPECT_LT(pruned.exact, full.scanned / 2) << what;
+    }
+}
+
+// Many queries against a database of several blocks: query blocks and chunks, parallel database blocks and the
+// merge of their hits must give the full scan's results, and the same as one query at a time.
+TEST(HammingIndex, BatchedSearchOverSeveralBlocksEqualsFullScan) {
+  const GarmentCodeLayout l;
+  Rng rng(41);
+  const std::vector<GarmentCode> db = star_codes(l, 2600, rng);  // more than one 2048-code block
+  HammingIndex index(l);
+  for (std::size_t i = 0; i < db.size(); ++i) {
+    const std::int64_t id = static_cast<std::int64_t>(i);
+    index.add(db[i], std::span(&id, 1));
+  }
+  for (int i = 0; i < 8; ++i) {  // duplicates across the block boundary (ties)
+    const std::int64_t id = 9000 + i;
+    index.add(db[static_cast<std::size_t>(i * 5)], std::span(&id, 1));
+  }
+  std::vector<float> weights(static_cast<std::size_t>(l.words()) * 64);
+  std::uniform_real_distribution<float> u(0.2f, 2.0f);
+  for (int j = 0; j < l.bits_per_sector(); ++j) {
+    const float v = u(rng);
+    for (int s = 0; s < l.sectors; ++s) weights[static_cast<std::size_t>(s * l.words_per_sector() * 64 + j)] = v;
+  }
+  index.set_weights(weights);
+  std::vector<std::uint64_t> queries;
+  for (int q = 0; q < 70; ++q) {  // more than one 64-query chunk, not a multiple of the 8-query block
+    GarmentCode c = rotate_sectors(db[static_cast<std::size_t>((q * 37) % 2600)], l, q % 16);
+    for (int f = 0; f < q % 9; ++f) c[static_cast<std::size_t>(rng() % c.size())] ^= std::uint64_t{1} << (rng() % 64);
+    queries.insert(queries.end(), c.begin(), c.end());
+  }
+  const std::size_t nq = queries.size() / static_cast<std::size_t>(l.words());
+  for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
+    for (const int k : {1, 5}) {
+      const std::string what =
+          std::string(m == HammingMetric::plain ? "plain" : "weighted") + " k=" + std::to_string(k);
+      const auto [full, pruned] = expect_pruned_equals_full(index, queries, nq, k, m, what);
+      EXPECT_LT(pruned.exact, full.scanned / 4) << what;
     }
 }
 

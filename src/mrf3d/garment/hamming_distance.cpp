@@ -85,10 +85,6 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts_avx512(const std:
 
 using ProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, int);
 
-void word_popcounts_portable(const std::uint64_t* code, int words, std::uint8_t* out) {
-  for (int w = 0; w < words; ++w) out[w] = static_cast<std::uint8_t>(std::popcount(code[w]));
-}
-
 int profile_l1_portable(const std::uint8_t* pa, const std::uint8_t* pb, int n) {
   int sum = 0;  // GCC turns this loop into PSADBW at -O2 and above
   for (int j = 0; j < n; ++j) sum += std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j]));
@@ -241,55 +237,265 @@ __attribute__((target("avx2,popcnt"))) void shifts_avx2(const std::uint64_t* a, 
 }
 #endif
 
-using AllShiftsBoundKernel = void (*)(const std::uint8_t*, const std::uint8_t*, int, int, int, int*);
+using GroupProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, int, int, int*);
+using MixedBoundKernel = void (*)(const std::uint8_t*, const int*, const std::uint8_t*, int, int, int*, int*);
+using ManyProfilesKernel = void (*)(const std::uint8_t*, const std::uint8_t*, int, int, int*);
+using ManyWeightedProfilesKernel = void (*)(const std::uint8_t*, const std::uint8_t*, int, const std::uint8_t*, int,
+                                            int*);
 
-void count_bounds_portable(const std::uint8_t* ca, const std::uint8_t* cq2, int n, int stride, int shifts, int* out) {
-  for (int s = 0; s < shifts; ++s) out[s] = profile_l1_portable(ca, cq2 + static_cast<std::ptrdiff_t>(s) * stride, n);
+void many_weighted_profiles_portable(const std::uint8_t* pa, const std::uint8_t* pq, int nq, const std::uint8_t* wq,
+                                     int n, int* out) {
+  for (int q = 0; q < nq; ++q) out[q] = weighted_profile_portable(pa, pq + static_cast<std::ptrdiff_t>(q) * n, wq, n);
+}
+using LadderKernel = int (*)(const std::uint64_t*, const std::uint64_t*, int, int, const int*, const int*, int, int,
+                             int*, std::int64_t*);
+
+// The shift ladder (header); inlined into each target below so that the popcounts become POPCNT where it exists.
+// S, WPS: the layout's Φ and words per sector when known at compile time (0: take sectors, wps).
+template <int S, int WPS>
+__attribute__((always_inline)) inline int ladder_body(const std::uint64_t* a, const std::uint64_t* b2, int sectors,
+                                                      int wps, const int* lb, const int* lbg, int lim, int max_singles,
+                                                      int* shift, std::int64_t* computed) {
+  if constexpr (S > 0) sectors = S;
+  if constexpr (WPS > 0) wps = WPS;
+  int s0 = 0;
+  for (int s = 1; s < sectors; ++s) s0 = lb[s] < lb[s0] ? s : s0;
+  int best = std::numeric_limits<int>::max(), arg = -1;
+  std::int64_t started = 0;
+  // (Both lambdas must be inlined: outside the POPCNT target a popcount is a libgcc call.)
+  auto consider = [&](int s) __attribute__((always_inline)) {
+    const int cap = std::min(lim, s < arg ? best : best - 1);
+    if (lb[s] > cap) return;
+    ++started;
+    const std::uint64_t* b = b2 + static_cast<std::ptrdiff_t>(s) * wps;
+    const int* bg = lbg + static_cast<std::ptrdiff_t>(s) * wps;
+    auto group = [&](int g) __attribute__((always_inline)) {
+      long long d0 = 0, d1 = 0;
+      int k = 0;
+      for (; k + 2 <= sectors; k += 2) {
+        d0 += __builtin_popcountll(a[k * wps + g] ^ b[k * wps + g]);
+        d1 += __builtin_popcountll(a[(k + 1) * wps + g] ^ b[(k + 1) * wps + g]);
+      }
+      if (k < sectors) d0 += __builtin_popcountll(a[k * wps + g] ^ b[k * wps + g]);
+      return static_cast<int>(d0 + d1);
+    };
+    int h = 0;
+    if constexpr (WPS == 4) {
+      // The two groups with the largest bounds first (their mismatches are the likeliest to pass the cap: on real
+      // shorts codes 1.45 instead of 2.1 groups a shift), then the other two at once.
+      int g0 = 0;
+      for (int g = 1; g < 4; ++g) g0 = bg[g] > bg[g0] ? g : g0;
+      h = group(g0);
+      int rest = lb[s] - bg[g0];
+      if (h + rest > cap) return;
+      int g1 = g0 == 0 ? 1 : 0;
+      for (int g = 0; g < 4; ++g) g1 = g != g0 && bg[g] > bg[g1] ? g : g1;
+      h += group(g1);
+      rest -= bg[g1];
+      if (h + rest > cap) return;
+      for (int g = 0; g < 4; ++g) h += g == g0 || g == g1 ? 0 : group(g);
+      if (h > cap) return;
+    } else {
+      int rest = lb[s];
+      for (int g = 0; g < wps; ++g) {
+        h += group(g);
+        rest -= bg[g];
+        if (h + rest > cap) return;
+      }
+    }
+    best = h;  // ≤ cap: below the minimum so far, or equal to it at a smaller shift
+    arg = s;
+  };
+  if (lb[s0] <= lim) {
+    consider(s0);
+    if constexpr (S == 16) {
+      // The shifts whose bound admits the code at all, as a bit mask (few on garment codes): no branch per shift.
+      const int cap = std::min(lim, best);
+      unsigned mask = 0;
+      for (int s = 0; s < 16; ++s) mask |= static_cast<unsigned>(lb[s] <= cap) << s;
+      mask &= ~(1u << s0);
+      if (std::popcount(mask) > max_singles) {  // the bounds reject too few shifts: the caller's Φ-shift kernel
+        *computed += started;
+        *shift = -2;
+        return 0;
+      }
+      while (mask) {
+        consider(std::countr_zero(mask));
+        mask &= mask - 1;
+      }
+    } else {
+      int left = 0;
+      for (int s = 0; s < sectors; ++s) left += s != s0 && lb[s] <= std::min(lim, best);
+      if (left > max_singles) {
+        *computed += started;
+        *shift = -2;
+        return 0;
+      }
+      for (int s = 0; s < sectors; ++s)
+        if (s != s0) consider(s);
+    }
+  }
+  *computed += started;
+  *shift = arg;
+  return arg < 0 ? (lim == std::numeric_limits<int>::max() ? lim : lim + 1) : best;
 }
 
-using BytePopcountKernel = void (*)(const std::uint64_t*, int, std::uint8_t*);
-
-void byte_popcounts_portable(const std::uint64_t* code, int words, std::uint8_t* out) {
-  for (int w = 0; w < words; ++w)
-    for (int b = 0; b < 8; ++b)
-      out[8 * w + b] = static_cast<std::uint8_t>(std::popcount(static_cast<unsigned>((code[w] >> (8 * b)) & 0xff)));
+int ladder_portable(const std::uint64_t* a, const std::uint64_t* b2, int sectors, int wps, const int* lb,
+                    const int* lbg, int lim, int max_singles, int* shift, std::int64_t* computed) {
+  if (sectors == 16 && wps == 4)
+    return ladder_body<16, 4>(a, b2, sectors, wps, lb, lbg, lim, max_singles, shift, computed);
+  return ladder_body<0, 0>(a, b2, sectors, wps, lb, lbg, lim, max_singles, shift, computed);
 }
 
 #if defined(__x86_64__)
-__attribute__((target("popcnt"))) void word_popcounts_popcnt(const std::uint64_t* code, int words, std::uint8_t* out) {
-  for (int w = 0; w < words; ++w) out[w] = static_cast<std::uint8_t>(__builtin_popcountll(code[w]));
+__attribute__((target("popcnt"))) int ladder_popcnt(const std::uint64_t* a, const std::uint64_t* b2, int sectors,
+                                                    int wps, const int* lb, const int* lbg, int lim, int max_singles,
+                                                    int* shift, std::int64_t* computed) {
+  if (sectors == 16 && wps == 4)
+    return ladder_body<16, 4>(a, b2, sectors, wps, lb, lbg, lim, max_singles, shift, computed);
+  return ladder_body<0, 0>(a, b2, sectors, wps, lb, lbg, lim, max_singles, shift, computed);
 }
+#endif
 
-// Nibble lookup (VPSHUFB): the popcount of every byte.
-__attribute__((target("avx2"))) void byte_popcounts_avx2(const std::uint64_t* code, int words, std::uint8_t* out) {
-  const __m256i table =
-      _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4);
-  const __m256i low = _mm256_set1_epi8(0x0f);
-  int w = 0;
-  for (; w + 4 <= words; w += 4) {
-    const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(code + w));
-    const __m256i c = _mm256_add_epi8(_mm256_shuffle_epi8(table, _mm256_and_si256(v, low)),
-                                      _mm256_shuffle_epi8(table, _mm256_and_si256(_mm256_srli_epi16(v, 4), low)));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 8 * w), c);
+int group_profile_portable(const std::uint8_t* pa, const std::uint8_t* pb, int n, int wps, int* pg) {
+  int total = 0;
+  for (int g = 0; g < wps; ++g) {
+    const int end = std::min(n, 64 * g + 64);
+    int sum = 0;
+    for (int j = 64 * g; j < end; ++j) sum += std::abs(static_cast<int>(pa[j]) - static_cast<int>(pb[j]));
+    pg[g] = sum;
+    total += sum;
   }
-  byte_popcounts_portable(code + w, words - w, out + 8 * w);
+  return total;
 }
 
-// All shifts of one code: a's counts stay in registers when they fit 64 bytes (word counts of 16 × 16 × 16 codes).
-__attribute__((target("avx2"))) void count_bounds_avx2(const std::uint8_t* ca, const std::uint8_t* cq2, int n,
-                                                       int stride, int shifts, int* out) {
-  if (n == 64) {
-    const __m256i a0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ca));
-    const __m256i a1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ca + 32));
-    for (int s = 0; s < shifts; ++s) {
-      const std::uint8_t* q = cq2 + static_cast<std::ptrdiff_t>(s) * stride;
-      out[s] = lane_sum_avx2(
-          _mm256_add_epi64(_mm256_sad_epu8(a0, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q))),
-                           _mm256_sad_epu8(a1, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q + 32)))));
+void mixed_bounds_portable(const std::uint8_t* ca, const int* pg, const std::uint8_t* cqs, int sectors, int wps,
+                           int* out, int* out_groups) {
+  const std::ptrdiff_t words = static_cast<std::ptrdiff_t>(sectors) * wps;
+  for (int s = 0; s < sectors; ++s) {
+    const std::uint8_t* q = cqs + s * words;
+    int total = 0;
+    for (int g = 0; g < wps; ++g) {
+      const std::ptrdiff_t o = static_cast<std::ptrdiff_t>(g) * sectors;
+      int sum = 0;
+      for (int k = 0; k < sectors; ++k) sum += std::abs(static_cast<int>(ca[o + k]) - static_cast<int>(q[o + k]));
+      total += std::max(pg[g], sum);
+      out_groups[s * wps + g] = std::max(pg[g], sum);
     }
+    out[s] = total;
+  }
+}
+
+void many_profiles_portable(const std::uint8_t* pa, const std::uint8_t* pq, int nq, int n, int* out) {
+  for (int q = 0; q < nq; ++q) out[q] = profile_l1_portable(pa, pq + static_cast<std::ptrdiff_t>(q) * n, n);
+}
+
+#if defined(__x86_64__)
+// 16 × 16 × 16 codes: four word groups of 64 profile entries.
+__attribute__((target("avx2"))) int group_profile_avx2(const std::uint8_t* pa, const std::uint8_t* pb, int n, int wps,
+                                                       int* pg) {
+  if (n != 256 || wps != 4) return group_profile_portable(pa, pb, n, wps, pg);
+  int total = 0;
+  for (int g = 0; g < 4; ++g) {
+    const __m256i* a = reinterpret_cast<const __m256i*>(pa + 64 * g);
+    const __m256i* b = reinterpret_cast<const __m256i*>(pb + 64 * g);
+    pg[g] = lane_sum_avx2(_mm256_add_epi64(_mm256_sad_epu8(_mm256_loadu_si256(a), _mm256_loadu_si256(b)),
+                                           _mm256_sad_epu8(_mm256_loadu_si256(a + 1), _mm256_loadu_si256(b + 1))));
+    total += pg[g];
+  }
+  return total;
+}
+
+// One shift's half-group sums of the mixed bound (below), in lanes [g0 lo, g0 hi, g2 lo, g2 hi | g1 lo, g1 hi, g3 lo,
+// g3 hi].
+__attribute__((target("avx2"))) inline __m256i mixed_pair_avx2(__m256i a0, __m256i a1, const std::uint8_t* cq) {
+  const __m256i* q = reinterpret_cast<const __m256i*>(cq);
+  const __m256i x = _mm256_sad_epu8(a0, _mm256_loadu_si256(q));
+  const __m256i y = _mm256_sad_epu8(a1, _mm256_loadu_si256(q + 1));
+  return _mm256_shuffle_epi32(_mm256_or_si256(x, _mm256_slli_epi64(y, 32)), 0xD8);
+}
+
+// 16 sectors × 4 word groups: a's 64 group-major counts stay in two registers; VPSADBW sums each half group (8
+// sectors), the halves are paired in 32-bit lanes, and the max with the groups' profile bounds taken per lane.
+__attribute__((target("avx2"))) void mixed_bounds_avx2(const std::uint8_t* ca, const int* pg, const std::uint8_t* cqs,
+                                                       int sectors, int wps, int* out, int* out_groups) {
+  if (sectors != 16 || wps != 4) {
+    mixed_bounds_portable(ca, pg, cqs, sectors, wps, out, out_groups);
     return;
   }
-  for (int s = 0; s < shifts; ++s) out[s] = profile_l1_avx2(ca, cq2 + static_cast<std::ptrdiff_t>(s) * stride, n);
+  const __m256i a0 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ca));
+  const __m256i a1 = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(ca + 32));
+  // Per shift, VPSADBW gives [g0 lo, g0 hi | g1 lo, g1 hi] and [g2 lo, g2 hi | g3 lo, g3 hi] (halves of 8 sectors);
+  // paired into 32-bit lanes [g0 lo, g0 hi, g2 lo, g2 hi | g1 lo, g1 hi, g3 lo, g3 hi], two shifts s, t summed by
+  // VPHADDD into [G0s, G2s, G0t, G2t | G1s, G3s, G1t, G3t], and the max with the groups' profile bounds taken per
+  // lane. Four shifts a pass.
+  const __m256i p = _mm256_setr_epi32(pg[0], pg[2], pg[0], pg[2], pg[1], pg[3], pg[1], pg[3]);
+  const __m256i order = _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7);  // → [G0s, G1s, G2s, G3s, G0t, …]
+  for (int s = 0; s < 16; s += 4) {
+    const std::uint8_t* q = cqs + 64 * s;
+    const __m256i m01 =
+        _mm256_max_epu32(_mm256_hadd_epi32(mixed_pair_avx2(a0, a1, q), mixed_pair_avx2(a0, a1, q + 64)), p);
+    const __m256i m23 =
+        _mm256_max_epu32(_mm256_hadd_epi32(mixed_pair_avx2(a0, a1, q + 128), mixed_pair_avx2(a0, a1, q + 192)), p);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_groups + 4 * s), _mm256_permutevar8x32_epi32(m01, order));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out_groups + 4 * s + 8), _mm256_permutevar8x32_epi32(m23, order));
+    const __m256i t = _mm256_hadd_epi32(m01, m23);  // [G0+G2 of s … s+3 | G1+G3 of s … s+3]
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + s),
+                     _mm_add_epi32(_mm256_castsi256_si128(t), _mm256_extracti128_si256(t, 1)));
+  }
+}
+
+// One code's profile against several queries' with 7-bit weights (weighted_profile_lower_bound): a's 256 entries in
+// eight registers, the weights reloaded from L1.
+__attribute__((target("avx2"))) void many_weighted_profiles_avx2(const std::uint8_t* pa, const std::uint8_t* pq, int nq,
+                                                                 const std::uint8_t* wq, int n, int* out) {
+  if (n != 256) {
+    for (int q = 0; q < nq; ++q) out[q] = weighted_profile_avx2(pa, pq + static_cast<std::ptrdiff_t>(q) * n, wq, n);
+    return;
+  }
+  __m256i a[8];
+  for (int j = 0; j < 8; ++j) a[j] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pa) + j);
+  const __m256i ones = _mm256_set1_epi16(1);
+  for (int q = 0; q < nq; ++q) {
+    const __m256i* b = reinterpret_cast<const __m256i*>(pq + static_cast<std::ptrdiff_t>(q) * 256);
+    __m256i acc = _mm256_setzero_si256();
+    for (int j = 0; j < 8; ++j) {
+      const __m256i bj = _mm256_loadu_si256(b + j);
+      const __m256i d = _mm256_sub_epi8(_mm256_max_epu8(a[j], bj), _mm256_min_epu8(a[j], bj));
+      const __m256i p16 = _mm256_maddubs_epi16(d, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(wq) + j));
+      acc = _mm256_add_epi32(acc, _mm256_madd_epi16(p16, ones));
+    }
+    alignas(32) std::int32_t lanes[8];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), acc);
+    int sum = 0;
+    for (const std::int32_t v : lanes) sum += v;
+    out[q] = sum;
+  }
+}
+
+// One code's 256-entry profile in eight registers against every query's.
+__attribute__((target("avx2"))) void many_profiles_avx2(const std::uint8_t* pa, const std::uint8_t* pq, int nq, int n,
+                                                        int* out) {
+  if (n != 256) {
+    for (int q = 0; q < nq; ++q) out[q] = profile_l1_avx2(pa, pq + static_cast<std::ptrdiff_t>(q) * n, n);
+    return;
+  }
+  const __m256i* a = reinterpret_cast<const __m256i*>(pa);
+  const __m256i a0 = _mm256_loadu_si256(a), a1 = _mm256_loadu_si256(a + 1), a2 = _mm256_loadu_si256(a + 2),
+                a3 = _mm256_loadu_si256(a + 3), a4 = _mm256_loadu_si256(a + 4), a5 = _mm256_loadu_si256(a + 5),
+                a6 = _mm256_loadu_si256(a + 6), a7 = _mm256_loadu_si256(a + 7);
+  for (int q = 0; q < nq; ++q) {
+    const __m256i* b = reinterpret_cast<const __m256i*>(pq + static_cast<std::ptrdiff_t>(q) * 256);
+    const __m256i s01 =
+        _mm256_add_epi64(_mm256_sad_epu8(a0, _mm256_loadu_si256(b)), _mm256_sad_epu8(a1, _mm256_loadu_si256(b + 1)));
+    const __m256i s23 = _mm256_add_epi64(_mm256_sad_epu8(a2, _mm256_loadu_si256(b + 2)),
+                                         _mm256_sad_epu8(a3, _mm256_loadu_si256(b + 3)));
+    const __m256i s45 = _mm256_add_epi64(_mm256_sad_epu8(a4, _mm256_loadu_si256(b + 4)),
+                                         _mm256_sad_epu8(a5, _mm256_loadu_si256(b + 5)));
+    const __m256i s67 = _mm256_add_epi64(_mm256_sad_epu8(a6, _mm256_loadu_si256(b + 6)),
+                                         _mm256_sad_epu8(a7, _mm256_loadu_si256(b + 7)));
+    out[q] = lane_sum_avx2(_mm256_add_epi64(_mm256_add_epi64(s01, s23), _mm256_add_epi64(s45, s67)));
+  }
 }
 #endif
 
@@ -382,10 +588,12 @@ struct Dispatch {
   WeightedProfileKernel weighted_profile = weighted_profile_portable;  // and the weighted one's
   WeightedShiftKernel weighted_shift = weighted_shift_portable;        // eq. 4.4 at one shift
   WordsKernel words = words_portable;                                  // one shift's plain distance
-  AllShiftsBoundKernel count_bounds = count_bounds_portable;           // count bounds of every shift
-  BytePopcountKernel byte_popcounts = byte_popcounts_portable;         // per-byte popcounts
-  BytePopcountKernel word_popcounts = word_popcounts_portable;         // per-word popcounts
-  const char* name = "portable";                                       // the shift kernel's name
+  GroupProfileKernel group_profile = group_profile_portable;           // per-word-group profile bounds
+  MixedBoundKernel mixed_bounds = mixed_bounds_portable;               // mixed bounds of every shift
+  ManyProfilesKernel many_profiles = many_profiles_portable;           // one profile against several
+  ManyWeightedProfilesKernel many_weighted = many_weighted_profiles_portable;  // and weighted
+  LadderKernel ladder = ladder_portable;                                       // bounded_min_shift_distance
+  const char* name = "portable";                                               // the shift kernel's name
   Dispatch() {
 #if defined(__x86_64__)
     __builtin_cpu_init();
@@ -410,12 +618,14 @@ struct Dispatch {
       name = "popcnt";
     }
     if (__builtin_cpu_supports("popcnt")) {
+      ladder = ladder_popcnt;
       words = words_popcnt;
-      word_popcounts = word_popcounts_popcnt;
     }
     if (__builtin_cpu_supports("avx2")) {
-      count_bounds = count_bounds_avx2;
-      byte_popcounts = byte_popcounts_avx2;
+      group_profile = group_profile_avx2;
+      mixed_bounds = mixed_bounds_avx2;
+      many_profiles = many_profiles_avx2;
+      many_weighted = many_weighted_profiles_avx2;
     }
 #endif
   }
@@ -463,19 +673,52 @@ void sector_count_profile(const std::uint64_t* code, const GarmentCodeLayout& la
 
 int hamming_words(const std::uint64_t* a, const std::uint64_t* b, int words) { return dispatch().words(a, b, words); }
 
-void word_popcounts(const std::uint64_t* code, int words, std::uint8_t* out) {
-  dispatch().word_popcounts(code, words, out);
-}
-
-void byte_popcounts(const std::uint64_t* code, int words, std::uint8_t* out) {
-  dispatch().byte_popcounts(code, words, out);
-}
-
-void count_bounds_all_shifts(const std::uint8_t* ca, const std::uint8_t* cq2, int n, int stride, int shifts, int* out) {
-  dispatch().count_bounds(ca, cq2, n, stride, shifts, out);
-}
-
 int profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, int n) { return dispatch().profile(pa, pb, n); }
+
+void group_word_popcounts(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out) {
+  const int sectors = layout.sectors, wps = layout.words_per_sector();
+  for (int sector = 0; sector < sectors; ++sector)
+    for (int g = 0; g < wps; ++g)
+      out[g * sectors + sector] = static_cast<std::uint8_t>(std::popcount(code[sector * wps + g]));
+}
+
+void shifted_group_word_popcounts(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out) {
+  const int sectors = layout.sectors, wps = layout.words_per_sector(), words = layout.words();
+  // Each group's counts twice in a row, then every shift a window of them (a copy, no modulo per byte).
+  std::vector<std::uint8_t> twice(2 * static_cast<std::size_t>(sectors));
+  for (int g = 0; g < wps; ++g) {
+    for (int sector = 0; sector < sectors; ++sector)
+      twice[static_cast<std::size_t>(sector)] = twice[static_cast<std::size_t>(sector + sectors)] =
+          static_cast<std::uint8_t>(std::popcount(code[sector * wps + g]));
+    for (int s = 0; s < sectors; ++s)
+      std::copy_n(twice.begin() + s, sectors, out + static_cast<std::ptrdiff_t>(s) * words + g * sectors);
+  }
+}
+
+int group_profile_bounds(const std::uint8_t* pa, const std::uint8_t* pb, const GarmentCodeLayout& layout, int* pg) {
+  return dispatch().group_profile(pa, pb, layout.bits_per_sector(), layout.words_per_sector(), pg);
+}
+
+void mixed_count_bounds_all_shifts(const std::uint8_t* ca, const int* pg, const std::uint8_t* cqs,
+                                   const GarmentCodeLayout& layout, int* out, int* out_groups) {
+  dispatch().mixed_bounds(ca, pg, cqs, layout.sectors, layout.words_per_sector(), out, out_groups);
+}
+
+int bounded_min_shift_distance(const std::uint64_t* a, const std::uint64_t* b2, const GarmentCodeLayout& layout,
+                               const int* lb, const int* lbg, int lim, int max_singles, int* shift,
+                               std::int64_t* computed) {
+  return dispatch().ladder(a, b2, layout.sectors, layout.words_per_sector(), lb, lbg, lim, max_singles, shift,
+                           computed);
+}
+
+void profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, int n, int* out) {
+  dispatch().many_profiles(pa, pq, nq, n, out);
+}
+
+void weighted_profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, const std::uint8_t* wq,
+                                   int n, int* out) {
+  dispatch().many_weighted(pa, pq, nq, wq, n, out);
+}
 
 int weighted_profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, const std::uint8_t* wq, int n) {
   return dispatch().weighted_profile(pa, pb, wq, n);

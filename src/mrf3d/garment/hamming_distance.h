@@ -61,17 +61,44 @@ int weighted_profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb,
 // ‖a ⊕ b‖₁ over `words` words (one shift of hamming_all_shifts: b = b2 + s·words_per_sector()). POPCNT kernel.
 int hamming_words(const std::uint64_t* a, const std::uint64_t* b, int words);
 
-// Per-shift count bounds (cheap filters before a shift's exact distance): out[i] = popcount of word i
-// (word_popcounts, `words` entries) or of byte i (byte_popcounts, 8·words entries) of the code. For any two codes
-// and any chunk, ‖x ⊕ y‖₁ over the chunk ≥ |popcount x − popcount y|, so profile_lower_bound of a's counts against
-// the doubled query's counts at offset s·words_per_sector() (words) or 8·s·words_per_sector() (bytes) bounds
-// ‖R_s a ⊕ b‖₁ below for that shift s; weighted_profile_lower_bound with per-chunk minimum weights bounds eq. 4.4
-// at that shift. Byte counts are the tighter (and 8× dearer) of the two.
-void word_popcounts(const std::uint64_t* code, int words, std::uint8_t* out);
-void byte_popcounts(const std::uint64_t* code, int words, std::uint8_t* out);
+// Mixed per-shift bound (cheap filter before a shift's exact distance; tighter than either of its parts). The cells
+// of one word group g (word g of every sector: g < words_per_sector()) hold at shift s at least
+// Σ_σ |popcount a(σ, g) − popcount b(σ + s, g)| mismatches (per-word counts) and at least Σ_{j in g} |pa[j] − pb[j]|
+// (the columns' sector counts, shift-invariant), so Σ_g max of the two bounds ‖R_s a ⊕ b‖₁ below.
+//   group_word_popcounts: out[g·Φ + σ] = popcount of word g of sector σ (words() bytes; group-major, so that a
+//     shift of one group is a rotation of Φ consecutive bytes).
+//   shifted_group_word_popcounts: the same of every shift, for the fixed code b: out[s·words() + g·Φ + σ] =
+//     popcount of word g of sector (σ + s) mod Φ (Φ·words() bytes).
+//   group_profile_bounds: pg[g] = Σ_{j in word g} |pa[j] − pb[j]| over the bits_per_sector() profile entries;
+//     returns Σ_g pg[g] (= profile_lower_bound).
+//   mixed_count_bounds_all_shifts: out[s] = Σ_g out_groups[s·words_per_sector() + g] for s = 0 … Φ−1, with
+//     out_groups[…] = max(pg[g], Σ_σ |ca[g·Φ + σ] − cqs[s·words() + g·Φ + σ]|) (ca from group_word_popcounts of
+//     a, cqs from shifted_group_word_popcounts of b).
+//   bounded_min_shift_distance (the shift ladder of one code): inputs a, b2 (b twice, as for hamming_all_shifts),
+//     lb[s] and lbg[s·words_per_sector() + g] from mixed_count_bounds_all_shifts, lim. Output: when eq. 4.3's
+//     D(a, b) ≤ lim, D(a, b) with *shift = ŝ (the smallest minimising shift); otherwise a value > lim (or
+//     INT_MAX) with *shift = −1. The smallest-bound shift first, then the others; a shift is dropped once its
+//     bound, or the exact mismatches of its word groups done so far plus the other groups' bounds, exceed
+//     min(lim, the minimum so far) (at equality only a smaller shift can still become ŝ). lim = INT_MAX: the exact
+//     D and ŝ whatever they are. When, after the first shift, more than max_singles others still have a bound
+//     ≤ min(lim, its distance), it gives up (*shift = −2): the Φ-shift kernel is then the cheaper way.
+//     *computed += shifts whose exact count was started.
+// AVX2 kernels for the 16 × 16 × 16 layout.
+void group_word_popcounts(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out);
+void shifted_group_word_popcounts(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out);
+int group_profile_bounds(const std::uint8_t* pa, const std::uint8_t* pb, const GarmentCodeLayout& layout, int* pg);
+void mixed_count_bounds_all_shifts(const std::uint8_t* ca, const int* pg, const std::uint8_t* cqs,
+                                   const GarmentCodeLayout& layout, int* out, int* out_groups);
+int bounded_min_shift_distance(const std::uint64_t* a, const std::uint64_t* b2, const GarmentCodeLayout& layout,
+                               const int* lb, const int* lbg, int lim, int max_singles, int* shift,
+                               std::int64_t* computed);
 
-// out[s] = profile_lower_bound(ca, cq2 + s·stride, n) for s = 0 … shifts−1 (one call for a code's every shift).
-void count_bounds_all_shifts(const std::uint8_t* ca, const std::uint8_t* cq2, int n, int stride, int shifts, int* out);
+// out[q] = profile_lower_bound(pa, pq + q·n, n) for q = 0 … nq−1: one stored code's profile against several
+// queries' (a batched search loads each code's profile once).
+void profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, int n, int* out);
+// The same with weights: out[q] = weighted_profile_lower_bound(pa, pq + q·n, wq, n).
+void weighted_profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, const std::uint8_t* wq,
+                                   int n, int* out);
 
 // Which kernel hamming_all_shifts uses on this CPU: "avx512-vpopcntdq", "avx2-pshufb", "popcnt" or "portable".
 const char* hamming_kernel_name();

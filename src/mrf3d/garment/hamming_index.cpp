@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <string>
 
@@ -18,12 +19,19 @@ namespace mrf3d {
 
 namespace {
 
-// The plain search's shift ladder runs when the byte bound of a code's most promising shift is at least this share
-// of the cutoff; below it (random-like codes, bounds far under the cutoff) the Φ-shift kernel is cheaper.
-constexpr double kLadderRatio = 0.5;
-// The same test first on the profile bound (already at hand), before any per-shift bound is computed: random codes
-// then lose ~5 % to pruning instead of ~25 % (measured, 5 000 random codes).
+// The plain search's Φ-shift kernel replaces the shift ladder when a code's profile bound is below this share of
+// the cutoff (random-like codes: the ladder would reject few shifts); measured, 5 000 random codes.
 constexpr float kProfileRatio = 0.5f;
+// A ladder that has computed this many single shifts finishes with the Φ-shift kernel (a code whose bounds reject
+// few shifts: random-like, or the weighted metric before a cutoff exists).
+// The ladder hands a code to the Φ-shift kernel when, after its first shift, more shifts than this still need an
+// exact distance (flat bounds: random-like codes, or far codes under the weighted metric, whose ŝ has no cutoff).
+constexpr int kLadderSingles = 6;
+// Queries whose profile bounds are computed together, code-major (each code's profile loaded once for all), and
+// queries whose derived forms are held at once.
+constexpr std::size_t kQueryBlock = 8;
+constexpr std::size_t kQueryChunk = 64;
+constexpr std::int64_t kBlock = 2048;  // database codes per task
 
 struct Hit {
   float distance;     // plain or weighted
@@ -32,10 +40,10 @@ struct Hit {
   bool operator<(const Hit& o) const { return distance < o.distance || (distance == o.distance && slot < o.slot); }
 };
 
-// Keeps the k best hits seen (a max-heap on (distance, slot)).
+// Keeps the k best hits seen (a max-heap on (distance, slot)) in a caller's buffer.
 class TopK {
  public:
-  explicit TopK(int k) : k_(static_cast<std::size_t>(k)) { heap_.reserve(k_ + 1); }
+  TopK(std::vector<Hit>& heap, int k) : heap_(heap), k_(static_cast<std::size_t>(k)) { heap_.clear(); }
   float worst() const { return heap_.size() < k_ ? std::numeric_limits<float>::infinity() : heap_.front().distance; }
   // Slot of the k-th best hit (meaningful once the heap is full).
   std::int64_t worst_slot() const {
@@ -51,11 +59,55 @@ class TopK {
       std::push_heap(heap_.begin(), heap_.end());
     }
   }
-  std::vector<Hit>& hits() { return heap_; }
 
  private:
+  std::vector<Hit>& heap_;
   std::size_t k_;
-  std::vector<Hit> heap_;
+};
+
+// What the bounds need of a chunk of queries (computed once per query, reused by every database block).
+struct QueryForms {
+  std::vector<std::uint64_t> doubled;  // per query: the code twice (hamming_all_shifts, single shifts)
+  std::vector<std::uint8_t> profiles;  // per query: sector_count_profile
+  std::vector<std::uint8_t> counts;    // per query: shifted_group_word_popcounts (mixed bounds)
+  std::vector<Hit> hits;               // per query × block: the block's k best (count in `found`)
+  std::vector<int> found;
+  std::vector<Hit> merged;  // one query's hits of every block
+  bool busy = false;        // in use by a search on this thread (a nested search gets its own)
+};
+
+// Per-task buffers of one database block.
+struct BlockScratch {
+  std::vector<float> bounds;  // kQueryBlock × block: profile bounds, code-major
+  std::vector<int> tile;      // kQueryBlock: one code's bounds against the query block
+  std::vector<std::int64_t> seeds;
+  std::vector<char> seeded;
+  std::vector<int> d, mixed;      // per shift: distances, mixed bounds
+  std::vector<int> mixed_groups;  // per shift × word group: the mixed bound's terms
+  std::vector<int> groups;        // per word group: profile bounds
+  std::vector<Hit> heap;
+  bool busy = false;
+};
+
+// A thread's buffers of type T, or fresh ones when they are in use (a search nested in a task of another search on
+// the same thread).
+template <class T>
+class Borrowed {
+ public:
+  Borrowed() {
+    thread_local T mine;
+    p_ = mine.busy ? (own_ = std::make_unique<T>()).get() : &mine;
+    p_->busy = true;
+  }
+  ~Borrowed() { p_->busy = false; }
+  Borrowed(const Borrowed&) = delete;
+  Borrowed& operator=(const Borrowed&) = delete;
+  T& operator*() const { return *p_; }
+  T* operator->() const { return p_; }
+
+ private:
+  std::unique_ptr<T> own_;
+  T* p_ = nullptr;
 };
 
 }  // namespace
@@ -78,12 +130,9 @@ void HammingIndex::append_profiles(std::size_t added) {
   if (!profiles_usable()) return;
   const std::size_t w = static_cast<std::size_t>(words()), p = static_cast<std::size_t>(layout_.bits_per_sector());
   const std::size_t first = ids_.size() - added;
-  word_counts_.resize(ids_.size() * w);
-  byte_counts_.resize(ids_.size() * w * 8);
-  for (std::size_t i = first; i < ids_.size(); ++i) {
-    word_popcounts(codes_.data() + i * w, static_cast<int>(w), word_counts_.data() + i * w);
-    byte_popcounts(codes_.data() + i * w, static_cast<int>(w), byte_counts_.data() + i * w * 8);
-  }
+  group_counts_.resize(ids_.size() * w);
+  for (std::size_t i = first; i < ids_.size(); ++i)
+    group_word_popcounts(codes_.data() + i * w, layout_, group_counts_.data() + i * w);
   profiles_.resize(ids_.size() * p);
   for (std::size_t i = first; i < ids_.size(); ++i)
     sector_count_profile(codes_.data() + i * w, layout_, profiles_.data() + i * p);
@@ -134,172 +183,185 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   if (metric == HammingMetric::weighted && weights_.empty())
     throw Error("HammingIndex::search: the weighted metric needs weights (learn them first)");
   const std::int64_t n = ntotal();
-  const std::int64_t block = 2048;
-  const std::int64_t blocks = (n + block - 1) / block;
+  const std::int64_t blocks = (n + kBlock - 1) / kBlock;
   const int sectors = layout_.sectors;
   const bool prune = pruning_ && profiles_usable();
   const bool weighted = metric == HammingMetric::weighted;
-  const int np = layout_.bits_per_sector();
-  std::vector<std::uint8_t> qp(static_cast<std::size_t>(np));
-  const int wps = layout_.words_per_sector(), iw = static_cast<int>(w);
-  std::vector<std::uint8_t> qwc2(2 * w), qbc2(16 * w);  // the query's word and byte popcounts, written twice
-  GarmentCode q2(2 * w);
-  std::vector<std::vector<Hit>> partial(static_cast<std::size_t>(blocks));
-  std::atomic<std::int64_t> exact{0}, shifts_done{0};
-  for (std::size_t q = 0; q < nq; ++q) {
-    const std::span<const std::uint64_t> query = queries.subspan(q * w, w);
-    std::copy(query.begin(), query.end(), q2.begin());
-    std::copy(query.begin(), query.end(), q2.begin() + static_cast<std::ptrdiff_t>(w));
-    if (prune) {
-      sector_count_profile(query.data(), layout_, qp.data());
-      word_popcounts(query.data(), iw, qwc2.data());
-      std::copy(qwc2.begin(), qwc2.begin() + iw, qwc2.begin() + iw);
-      byte_popcounts(query.data(), iw, qbc2.data());
-      std::copy(qbc2.begin(), qbc2.begin() + 8 * iw, qbc2.begin() + 8 * iw);
-    }
-    auto run_block = [&](std::int64_t b) {
-      TopK top(k);
-      std::int64_t computed = 0, shifts_computed = 0;
-      const std::int64_t first = b * block, end = std::min(n, (b + 1) * block);
-      if (!prune) {  // the plain full scan (the reference the pruned search must equal)
-        std::vector<int> d(static_cast<std::size_t>(sectors));
+  const std::size_t np = static_cast<std::size_t>(layout_.bits_per_sector());
+  const int wps = layout_.words_per_sector();
+  const std::size_t ncounts = static_cast<std::size_t>(sectors) * w;  // shifted group counts per query
+  Borrowed<QueryForms> forms;
+  std::atomic<std::int64_t> exact{0}, shifts_done{0}, ladders{0};
+
+  // Queries [q0, q0 + nc) against database block b: the block's profile bounds for kQueryBlock queries at a time
+  // (code-major), then each query's candidates.
+  auto run_block = [&](std::size_t q0, std::size_t nc, std::int64_t b) {
+    Borrowed<BlockScratch> scratch;
+    BlockScratch& sc = *scratch;
+    const std::int64_t first = b * kBlock, end = std::min(n, (b + 1) * kBlock);
+    const std::size_t len = static_cast<std::size_t>(end - first);
+    sc.d.resize(static_cast<std::size_t>(sectors));
+    sc.mixed.resize(static_cast<std::size_t>(sectors));
+    sc.groups.resize(static_cast<std::size_t>(wps));
+    sc.mixed_groups.resize(static_cast<std::size_t>(sectors * wps));
+    std::int64_t computed = 0, shifts_computed = 0, laddered = 0;
+    for (std::size_t qb = 0; qb < nc; qb += kQueryBlock) {
+      const std::size_t nb = std::min(kQueryBlock, nc - qb);
+      if (prune) {
+        sc.bounds.resize(kQueryBlock * len);
+        sc.tile.resize(kQueryBlock);
+        const std::uint8_t* qp = forms->profiles.data() + (qb)*np;
         for (std::int64_t i = first; i < end; ++i) {
-          const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
-          hamming_all_shifts(a, q2.data(), layout_, d.data());
-          const int s = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
-          float dist = static_cast<float>(d[static_cast<std::size_t>(s)]);
-          if (weighted) dist = weighted_hamming_at_shift(std::span(a, w), query, layout_, s, weights_);
-          if (dist <= top.worst()) top.push(Hit{dist, i, s});
-        }
-        computed = end - first;
-      } else {
-        // The exact distance of slot i, offered to the heap. Plain metric: through the per-shift count ladder
-        // (header) when it pays; weighted: the Φ-shift kernel (ŝ must be exact whatever the cutoff), and the
-        // weighted sum stops once it cannot reach the k-th best. (An early-abandoning Φ-shift scan was measured no
-        // faster on real codes and slower on far ones.)
-        std::vector<int> lbw(static_cast<std::size_t>(sectors)), d(static_cast<std::size_t>(sectors));
-        std::vector<float> bound(static_cast<std::size_t>(end - first));  // profile bounds, filled below
-        auto score = [&](std::int64_t i) {
-          const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
-          int best = std::numeric_limits<int>::max(), arg = -1;  // the code's minimum so far and its shift
-          auto all_shifts = [&] {
-            hamming_all_shifts(a, q2.data(), layout_, d.data());
-            arg = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
-            best = d[static_cast<std::size_t>(arg)];
-            shifts_computed += sectors;
-          };
-          // The largest plain distance that still admits the code into the heap (the heap changes only after
-          // scoring; plain distances are whole numbers, exact as floats); none while the heap is not full.
-          const float worst = top.worst();
-          const int lim = std::isfinite(worst) ? static_cast<int>(worst) - (i < top.worst_slot() ? 0 : 1)
-                                               : std::numeric_limits<int>::max();
-          if (weighted || lim == std::numeric_limits<int>::max() ||
-              bound[static_cast<std::size_t>(i - first)] < kProfileRatio * static_cast<float>(lim)) {
-            all_shifts();
+          const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * np;
+          const std::size_t c = static_cast<std::size_t>(i - first);
+          if (weighted) {
+            weighted_profile_lower_bounds(pa, qp, static_cast<int>(nb), quantised_min_weights_.data(),
+                                          static_cast<int>(np), sc.tile.data());
+            for (std::size_t j = 0; j < nb; ++j)
+              sc.bounds[j * len + c] = weight_bound_scale_ * static_cast<float>(sc.tile[j]) *
+                                       (1.0f - 1e-5f);  // margin for float rounding against the exact sum
           } else {
-            const std::uint8_t* ba = byte_counts_.data() + static_cast<std::size_t>(i) * w * 8;
-            count_bounds_all_shifts(word_counts_.data() + static_cast<std::size_t>(i) * w, qwc2.data(), iw, wps,
-                                    sectors, lbw.data());
-            const int s0 = static_cast<int>(std::min_element(lbw.begin(), lbw.end()) - lbw.begin());
-            const int lb0 = lbw[static_cast<std::size_t>(s0)];
-            if (lb0 > lim) return;  // no shift admits the code
-            const int bb0 = profile_lower_bound(ba, qbc2.data() + 8 * s0 * wps, 8 * iw);
-            if (bb0 < kLadderRatio * lim) {
-              // Bounds far below the cutoff (random-like codes): the ladder would reject few shifts and cost
-              // more than the Φ-shift kernel (measured 1.8× slower on random codes).
+            profile_lower_bounds(pa, qp, static_cast<int>(nb), static_cast<int>(np), sc.tile.data());
+            for (std::size_t j = 0; j < nb; ++j) sc.bounds[j * len + c] = static_cast<float>(sc.tile[j]);
+          }
+        }
+      }
+      for (std::size_t j = 0; j < nb; ++j) {
+        const std::size_t qi = qb + j;  // within the chunk
+        const std::uint64_t* query = queries.data() + (q0 + qi) * w;
+        const std::uint64_t* q2 = forms->doubled.data() + qi * 2 * w;
+        const std::uint8_t* qp = forms->profiles.data() + qi * np;
+        const std::uint8_t* qc = forms->counts.data() + qi * ncounts;
+        const float* bound = prune ? sc.bounds.data() + j * len : nullptr;
+        TopK top(sc.heap, k);
+        if (!prune) {  // the plain full scan (the reference the pruned search must equal)
+          for (std::int64_t i = first; i < end; ++i) {
+            const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
+            hamming_all_shifts(a, q2, layout_, sc.d.data());
+            const int s = static_cast<int>(std::min_element(sc.d.begin(), sc.d.end()) - sc.d.begin());
+            float dist = static_cast<float>(sc.d[static_cast<std::size_t>(s)]);
+            if (weighted) dist = weighted_hamming_at_shift(std::span(a, w), std::span(query, w), layout_, s, weights_);
+            if (dist <= top.worst()) top.push(Hit{dist, i, s});
+          }
+          computed += end - first;
+        } else {
+          // The exact distance of slot i, offered to the heap: ŝ and its plain distance through the shift ladder
+          // (mixed bounds of every shift, then single shifts in ascending bound order while a bound can still
+          // beat the code's minimum so far or, plain metric, the k-th best), or the Φ-shift kernel; weighted:
+          // then the weighted sum, stopped once it cannot reach the k-th best.
+          auto score = [&](std::int64_t i) {
+            const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
+            int best = std::numeric_limits<int>::max(), arg = -1;  // the code's minimum so far and its shift
+            auto all_shifts = [&] {
+              hamming_all_shifts(a, q2, layout_, sc.d.data());
+              arg = static_cast<int>(std::min_element(sc.d.begin(), sc.d.end()) - sc.d.begin());
+              best = sc.d[static_cast<std::size_t>(arg)];
+              shifts_computed += sectors;
+            };
+            // The largest plain distance that still admits the code into the heap (the heap changes only after
+            // scoring; plain distances are whole numbers, exact as floats).
+            const float worst = top.worst();
+            if (weighted || !std::isfinite(worst) ||
+                bound[static_cast<std::size_t>(i - first)] < kProfileRatio * worst) {
+              // Weighted: ŝ must be exact whatever the cutoff, and on real codes the ladder without a cutoff cost
+              // more than it saved (measured 43 vs 37 µs a query). Plain: no cutoff yet, or bounds far below it
+              // (random-like codes: the ladder would reject few shifts).
               all_shifts();
             } else {
-              // Shift s can still change the code's (minimum, smallest shift) only when its bound is below the
-              // minimum or equal to it at a smaller shift, and it must be ≤ lim. The smallest word bound first.
-              auto consider = [&](int s, int byte_bound) {
-                const int cap = std::min(lim, s < arg ? best : best - 1);
-                if (lbw[static_cast<std::size_t>(s)] > cap) return;
-                if (byte_bound < 0) byte_bound = profile_lower_bound(ba, qbc2.data() + 8 * s * wps, 8 * iw);
-                if (byte_bound > cap) return;
-                ++shifts_computed;
-                const int h = hamming_words(a, q2.data() + static_cast<std::ptrdiff_t>(s) * wps, iw);
-                if (h < best || (h == best && s < arg)) {
-                  best = h;
-                  arg = s;
-                }
-              };
-              consider(s0, bb0);
-              // The other shifts whose word bound can pass (≤ min(lim, best): a superset of those consider
-              // takes), gathered without a branch per shift.
-              const int cap = std::min(lim, best);
-              int* const passing = d.data();
-              int np = 0;
-              for (int s = 0; s < sectors; ++s) {
-                passing[np] = s;
-                np += (lbw[static_cast<std::size_t>(s)] <= cap) & (s != s0);
-              }
-              for (int j = 0; j < np; ++j) consider(passing[j], -1);
+              const int lim = static_cast<int>(worst) - (i < top.worst_slot() ? 0 : 1);
+              ++laddered;
+              group_profile_bounds(profiles_.data() + static_cast<std::size_t>(i) * np, qp, layout_, sc.groups.data());
+              mixed_count_bounds_all_shifts(group_counts_.data() + static_cast<std::size_t>(i) * w, sc.groups.data(),
+                                            qc, layout_, sc.mixed.data(), sc.mixed_groups.data());
+              best = bounded_min_shift_distance(a, q2, layout_, sc.mixed.data(), sc.mixed_groups.data(), lim,
+                                                kLadderSingles, &arg, &shifts_computed);
+              if (arg == -2) all_shifts();
               if (arg < 0) return;  // no shift admits the code
             }
+            ++computed;
+            const float dist = weighted
+                                   ? bounded_weighted_hamming_at_shift(a, query, layout_, arg, weights_.data(), worst)
+                                   : static_cast<float>(best);
+            if (dist <= worst) top.push(Hit{dist, i, arg});
+          };
+          // The k codes with the smallest bounds are scored first (a tight k-th best early), then every other
+          // code that can still enter, in slot order: a code whose bound exceeds the k-th best cannot enter the
+          // heap, and at equality only an earlier slot could. (Scoring the rest in ascending bound order was
+          // measured slower: on real shorts codes it scored 28 % of the codes instead of 21 %, and the sort cost
+          // more than it saved on garment-like and random databases.)
+          auto before = [&](std::int64_t x, std::int64_t y) {
+            const float bx = bound[static_cast<std::size_t>(x - first)];
+            const float by = bound[static_cast<std::size_t>(y - first)];
+            return bx < by || (bx == by && x < y);
+          };
+          sc.seeds.resize(len);
+          std::iota(sc.seeds.begin(), sc.seeds.end(), first);
+          const std::size_t nseed = std::min(kk, len);
+          std::partial_sort(sc.seeds.begin(), sc.seeds.begin() + static_cast<std::ptrdiff_t>(nseed), sc.seeds.end(),
+                            before);
+          sc.seeded.assign(len, 0);
+          for (std::size_t t = 0; t < nseed; ++t) {
+            score(sc.seeds[t]);
+            sc.seeded[static_cast<std::size_t>(sc.seeds[t] - first)] = 1;
           }
-          ++computed;
-          const float dist =
-              weighted ? bounded_weighted_hamming_at_shift(a, query.data(), layout_, arg, weights_.data(), worst)
-                       : static_cast<float>(best);
-          if (dist <= worst) top.push(Hit{dist, i, arg});
-        };
-        // Bounds of the whole block first; the k codes with the smallest bounds are scored first (a tight k-th best
-        // early), then every other code that can still enter, in slot order: a code whose bound exceeds the k-th
-        // best cannot enter the heap, and at equality only an earlier slot could. (Scoring the rest in ascending
-        // bound order was measured slower: on real shorts codes it scored 28 % of the codes instead of 21 %, and the
-        // sort cost more than it saved on garment-like and random databases.)
-        for (std::int64_t i = first; i < end; ++i) {
-          const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(np);
-          bound[static_cast<std::size_t>(i - first)] =
-              weighted ? weight_bound_scale_ *
-                             static_cast<float>(
-                                 weighted_profile_lower_bound(pa, qp.data(), quantised_min_weights_.data(), np)) *
-                             (1.0f - 1e-5f)  // margin for float rounding against the exact sum
-                       : static_cast<float>(profile_lower_bound(pa, qp.data(), np));
+          for (std::int64_t i = first; i < end; ++i) {
+            const std::size_t c = static_cast<std::size_t>(i - first);
+            const float lb = bound[c], worst = top.worst();
+            if (!sc.seeded[c] && !(lb > worst || (lb == worst && i > top.worst_slot()))) score(i);
+          }
         }
-        auto before = [&](std::int64_t x, std::int64_t y) {
-          const float bx = bound[static_cast<std::size_t>(x - first)];
-          const float by = bound[static_cast<std::size_t>(y - first)];
-          return bx < by || (bx == by && x < y);
-        };
-        auto cannot_enter = [&](std::int64_t i) {
-          const float lb = bound[static_cast<std::size_t>(i - first)], worst = top.worst();
-          return lb > worst || (lb == worst && i > top.worst_slot());
-        };
-        std::vector<std::int64_t> seeds(bound.size());
-        std::iota(seeds.begin(), seeds.end(), first);
-        const std::size_t nseed = std::min(kk, seeds.size());
-        std::partial_sort(seeds.begin(), seeds.begin() + static_cast<std::ptrdiff_t>(nseed), seeds.end(), before);
-        seeds.resize(nseed);
-        std::vector<char> seeded(bound.size(), 0);
-        for (const std::int64_t i : seeds) {
-          score(i);
-          seeded[static_cast<std::size_t>(i - first)] = 1;
-        }
-        for (std::int64_t i = first; i < end; ++i)
-          if (!seeded[static_cast<std::size_t>(i - first)] && !cannot_enter(i)) score(i);
+        const std::size_t o = (qi * static_cast<std::size_t>(blocks) + static_cast<std::size_t>(b)) * kk;
+        std::copy(sc.heap.begin(), sc.heap.end(), forms->hits.begin() + static_cast<std::ptrdiff_t>(o));
+        forms->found[qi * static_cast<std::size_t>(blocks) + static_cast<std::size_t>(b)] =
+            static_cast<int>(sc.heap.size());
       }
-      exact += computed;
-      shifts_done += prune ? shifts_computed : computed * sectors;
-      partial[static_cast<std::size_t>(b)] = std::move(top.hits());
-    };
+    }
+    exact += computed;
+    shifts_done += prune ? shifts_computed : computed * sectors;
+    ladders += laddered;
+  };
+
+  for (std::size_t q0 = 0; q0 < nq; q0 += kQueryChunk) {
+    const std::size_t nc = std::min(kQueryChunk, nq - q0);
+    forms->doubled.resize(nc * 2 * w);
+    forms->profiles.resize(nc * np);
+    forms->counts.resize(nc * ncounts);
+    forms->hits.resize(nc * static_cast<std::size_t>(blocks) * kk);
+    forms->found.assign(nc * static_cast<std::size_t>(blocks), 0);
+    for (std::size_t qi = 0; qi < nc; ++qi) {
+      const std::uint64_t* query = queries.data() + (q0 + qi) * w;
+      std::uint64_t* q2 = forms->doubled.data() + qi * 2 * w;
+      std::copy(query, query + w, q2);
+      std::copy(query, query + w, q2 + w);
+      if (prune) {
+        sector_count_profile(query, layout_, forms->profiles.data() + qi * np);
+        shifted_group_word_popcounts(query, layout_, forms->counts.data() + qi * ncounts);
+      }
+    }
     if (blocks == 1)
-      run_block(0);  // small databases: no task overhead
+      run_block(q0, nc, 0);  // small databases: no task overhead
     else
-      tbb::parallel_for(std::int64_t{0}, blocks, run_block);
-    std::vector<Hit> all;
-    for (auto& p : partial) all.insert(all.end(), p.begin(), p.end());
-    std::sort(all.begin(), all.end());
-    for (std::size_t j = 0; j < kk; ++j) {
-      const std::size_t o = q * kk + j;
-      if (j < all.size()) {
-        distances[o] = all[j].distance;
-        labels[o] = ids_[static_cast<std::size_t>(all[j].slot)];
-        if (!shifts.empty()) shifts[o] = all[j].shift;
-      } else {
-        distances[o] = std::numeric_limits<float>::infinity();
-        labels[o] = -1;
-        if (!shifts.empty()) shifts[o] = 0;
+      tbb::parallel_for(std::int64_t{0}, blocks, [&](std::int64_t b) { run_block(q0, nc, b); });
+    for (std::size_t qi = 0; qi < nc; ++qi) {
+      std::vector<Hit>& all = forms->merged;
+      all.clear();
+      for (std::int64_t b = 0; b < blocks; ++b) {
+        const std::size_t o = qi * static_cast<std::size_t>(blocks) + static_cast<std::size_t>(b);
+        const auto from = forms->hits.begin() + static_cast<std::ptrdiff_t>(o * kk);
+        all.insert(all.end(), from, from + forms->found[o]);
+      }
+      std::sort(all.begin(), all.end());
+      for (std::size_t j = 0; j < kk; ++j) {
+        const std::size_t o = (q0 + qi) * kk + j;
+        if (j < all.size()) {
+          distances[o] = all[j].distance;
+          labels[o] = ids_[static_cast<std::size_t>(all[j].slot)];
+          if (!shifts.empty()) shifts[o] = all[j].shift;
+        } else {
+          distances[o] = std::numeric_limits<float>::infinity();
+          labels[o] = -1;
+          if (!shifts.empty()) shifts[o] = 0;
+        }
       }
     }
   }
@@ -307,6 +369,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
     stats->scanned = static_cast<std::int64_t>(nq) * n;
     stats->exact = exact.load();
     stats->shifts = shifts_done.load();
+    stats->ladder = ladders.load();
   }
 }
 
@@ -314,8 +377,7 @@ void HammingIndex::reset() {
   codes_.clear();
   ids_.clear();
   profiles_.clear();
-  word_counts_.clear();
-  byte_counts_.clear();
+  group_counts_.clear();
 }
 
 void HammingIndex::save(const std::filesystem::path& path) const {

@@ -44,8 +44,9 @@ namespace mrf3d {
 // What one search did (for benchmarks).
 struct HammingSearchStats {
   std::int64_t scanned = 0;  // query × stored-code pairs considered
-  std::int64_t exact = 0;    // of which got an exact distance at one shift or more (the rest were pruned by a bound)
-  std::int64_t shifts = 0;   // single-shift exact distances computed (the full scan: scanned × Φ)
+  std::int64_t exact = 0;    // of which got their exact distance (the rest were pruned by a bound)
+  std::int64_t shifts = 0;   // single-shift distances started, also those abandoned part-way (full scan: scanned × Φ)
+  std::int64_t ladder = 0;   // pairs that went through the shift ladder (mixed bounds of every shift)
 };
 
 enum class HammingMetric {
@@ -105,8 +106,7 @@ class HammingIndex {
   std::vector<std::uint8_t> profiles_;               // ntotal × bits_per_sector sector counts (empty when Φ > 255)
   std::vector<std::uint8_t> quantised_min_weights_;  // per cell column: min weight over the sectors / scale, ≤ 127
   float weight_bound_scale_ = 0;                     // the weight of one quantisation step
-  std::vector<std::uint8_t> word_counts_;            // ntotal × words: popcount per word (per-shift bound)
-  std::vector<std::uint8_t> byte_counts_;            // ntotal × 8·words: popcount per byte (tighter per-shift bound)
+  std::vector<std::uint8_t> group_counts_;           // ntotal × words: group_word_popcounts (mixed bounds)
   bool pruning_ = true;                              // skip codes whose profile bound reaches the k-th best
 
   bool profiles_usable() const noexcept;    // Φ ≤ 255 (counts fit a byte)
