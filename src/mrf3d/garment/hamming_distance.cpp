@@ -445,32 +445,40 @@ __attribute__((target("avx2"))) void mixed_bounds_avx2(const std::uint8_t* ca, c
   }
 }
 
-// One code's profile against several queries' with 7-bit weights (weighted_profile_lower_bound): a's 256 entries in
-// eight registers, the weights reloaded from L1.
+// One code's profile against several queries' with 7-bit weights: four queries a pass, each entry block of a and of
+// the weights loaded once for the four (a's whole profile and the weights in registers would spill).
+__attribute__((target("avx2"))) inline __m256i weighted_term_avx2(__m256i a, __m256i b, __m256i w) {
+  const __m256i d = _mm256_sub_epi8(_mm256_max_epu8(a, b), _mm256_min_epu8(a, b));
+  return _mm256_madd_epi16(_mm256_maddubs_epi16(d, w), _mm256_set1_epi16(1));
+}
+
+__attribute__((target("avx2"))) inline int lane_sum32_avx2(__m256i acc) {
+  __m128i h = _mm_add_epi32(_mm256_castsi256_si128(acc), _mm256_extracti128_si256(acc, 1));
+  h = _mm_add_epi32(h, _mm_shuffle_epi32(h, 0x4E));
+  return _mm_cvtsi128_si32(_mm_add_epi32(h, _mm_shuffle_epi32(h, 0xB1)));
+}
+
 __attribute__((target("avx2"))) void many_weighted_profiles_avx2(const std::uint8_t* pa, const std::uint8_t* pq, int nq,
                                                                  const std::uint8_t* wq, int n, int* out) {
-  if (n != 256) {
-    for (int q = 0; q < nq; ++q) out[q] = weighted_profile_avx2(pa, pq + static_cast<std::ptrdiff_t>(q) * n, wq, n);
-    return;
-  }
-  __m256i a[8];
-  for (int j = 0; j < 8; ++j) a[j] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pa) + j);
-  const __m256i ones = _mm256_set1_epi16(1);
-  for (int q = 0; q < nq; ++q) {
-    const __m256i* b = reinterpret_cast<const __m256i*>(pq + static_cast<std::ptrdiff_t>(q) * 256);
-    __m256i acc = _mm256_setzero_si256();
-    for (int j = 0; j < 8; ++j) {
-      const __m256i bj = _mm256_loadu_si256(b + j);
-      const __m256i d = _mm256_sub_epi8(_mm256_max_epu8(a[j], bj), _mm256_min_epu8(a[j], bj));
-      const __m256i p16 = _mm256_maddubs_epi16(d, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(wq) + j));
-      acc = _mm256_add_epi32(acc, _mm256_madd_epi16(p16, ones));
+  int q = 0;
+  if (n == 256)
+    for (; q + 4 <= nq; q += 4) {
+      const __m256i* b0 = reinterpret_cast<const __m256i*>(pq + static_cast<std::ptrdiff_t>(q) * 256);
+      __m256i acc0 = _mm256_setzero_si256(), acc1 = acc0, acc2 = acc0, acc3 = acc0;
+      for (int j = 0; j < 8; ++j) {
+        const __m256i aj = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pa) + j);
+        const __m256i wj = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(wq) + j);
+        acc0 = _mm256_add_epi32(acc0, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + j), wj));
+        acc1 = _mm256_add_epi32(acc1, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + 8 + j), wj));
+        acc2 = _mm256_add_epi32(acc2, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + 16 + j), wj));
+        acc3 = _mm256_add_epi32(acc3, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + 24 + j), wj));
+      }
+      out[q] = lane_sum32_avx2(acc0);
+      out[q + 1] = lane_sum32_avx2(acc1);
+      out[q + 2] = lane_sum32_avx2(acc2);
+      out[q + 3] = lane_sum32_avx2(acc3);
     }
-    alignas(32) std::int32_t lanes[8];
-    _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), acc);
-    int sum = 0;
-    for (const std::int32_t v : lanes) sum += v;
-    out[q] = sum;
-  }
+  for (; q < nq; ++q) out[q] = weighted_profile_avx2(pa, pq + static_cast<std::ptrdiff_t>(q) * n, wq, n);
 }
 
 // One code's 256-entry profile in eight registers against every query's.
@@ -685,13 +693,18 @@ void group_word_popcounts(const std::uint64_t* code, const GarmentCodeLayout& la
 void shifted_group_word_popcounts(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out) {
   const int sectors = layout.sectors, wps = layout.words_per_sector(), words = layout.words();
   // Each group's counts twice in a row, then every shift a window of them (a copy, no modulo per byte).
-  std::vector<std::uint8_t> twice(2 * static_cast<std::size_t>(sectors));
+  std::vector<std::uint8_t> heap;  // only for Φ > 256 (indexes prune only with Φ ≤ 255)
+  std::array<std::uint8_t, 512> local;
+  std::uint8_t* twice = local.data();
+  if (sectors > 256) {
+    heap.resize(2 * static_cast<std::size_t>(sectors));
+    twice = heap.data();
+  }
   for (int g = 0; g < wps; ++g) {
     for (int sector = 0; sector < sectors; ++sector)
-      twice[static_cast<std::size_t>(sector)] = twice[static_cast<std::size_t>(sector + sectors)] =
-          static_cast<std::uint8_t>(std::popcount(code[sector * wps + g]));
+      twice[sector] = twice[sector + sectors] = static_cast<std::uint8_t>(std::popcount(code[sector * wps + g]));
     for (int s = 0; s < sectors; ++s)
-      std::copy_n(twice.begin() + s, sectors, out + static_cast<std::ptrdiff_t>(s) * words + g * sectors);
+      std::copy_n(twice + s, sectors, out + static_cast<std::ptrdiff_t>(s) * words + g * sectors);
   }
 }
 

@@ -335,7 +335,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
       std::copy(query, query + w, q2 + w);
       if (prune) {
         sector_count_profile(query, layout_, forms->profiles.data() + qi * np);
-        shifted_group_word_popcounts(query, layout_, forms->counts.data() + qi * ncounts);
+        if (!weighted) shifted_group_word_popcounts(query, layout_, forms->counts.data() + qi * ncounts);
       }
     }
     if (blocks == 1)

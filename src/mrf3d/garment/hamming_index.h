@@ -11,23 +11,26 @@
 // Pruning (exact, on by default): each stored code also keeps its shift-invariant sector-count profile (256 bytes
 // for 16×16×16 codes, sector_count_profile). The profile L1 distance bounds every shift's Hamming distance below
 // (weighted: with the smallest weight of each cell column), so a code whose bound already reaches the k-th best
-// distance found so far is skipped without the Φ-shift scan. Each block's bounds are computed first and its k
-// smallest-bound codes scored first, so the k-th best distance is tight early; every other code whose bound still
-// admits it is then scored in slot order. Plain metric, once the heap is full: a candidate goes through a per-shift
-// ladder — the bounds of every shift from per-word popcounts (word_popcounts, 64 bytes a shift), then for a shift
-// they admit the bound from per-byte popcounts (byte_popcounts), then that shift's exact distance (hamming_words);
-// the shift with the smallest word bound first, so the code's own minimum is tight early. A shift is skipped when a
-// bound exceeds the k-th best (the code could not enter) or the code's minimum so far (it cannot be ŝ; at equality
-// only a smaller shift can). When the profile bound, or the byte bound of that first shift, is below half the cutoff
-// (random-like codes), the ladder would reject little and the Φ-shift kernel is used instead. Weighted metric: ŝ must
-// be exact whatever the cutoff, so a candidate gets the Φ-shift kernel, and its weighted sum stops once it exceeds the
-// k-th best (bounded_weighted_hamming_at_shift). The results are those of the full scan (tested); only the work
-// changes, and how much depends on the data (near nothing on random codes, most of the database on garment codes).
-// Profiles and popcounts are derived: not stored in the file (about 1.6 × the codes' memory together). Evaluated on
-// real shorts codes and dropped: a pivot (triangle-inequality) bound — nearest-neighbour distances are ~450 bits
-// against a median of ~800 between codes, so |d(q,p) − d(p,x)| leaves 45 of the profile bound's 53 candidates even with
-// 32 pivots; and per-shift weighted count bounds (per-word / per-byte smallest weight), which pruned no code the
-// weighted profile bound kept.
+// distance found so far is skipped without the Φ-shift scan. Each block's bounds are computed first — code-major
+// for blocks of 8 queries, so that a batched search(n queries) loads each code's profile once per block — and its
+// k smallest-bound codes scored first, so the k-th best distance is tight early; every other code whose bound still
+// admits it is then scored in slot order. Plain metric, once the heap is full: a candidate gets the mixed bound of
+// every shift (mixed_count_bounds_all_shifts: per word group, the larger of its column-profile bound and its
+// per-sector word-popcount bound at that shift; one AVX2 pass), and the shifts whose bound admits it get their
+// exact distance word group by group, abandoned once the groups done plus the others' bounds pass min(k-th best,
+// the code's minimum so far) (bounded_min_shift_distance; at equality only a smaller shift can matter). When the
+// profile bound is below half the cutoff, or more than 6 shifts stay open after the first (random-like codes), the
+// Φ-shift kernel is used instead. Weighted metric: ŝ must be exact whatever the cutoff, so a candidate gets the
+// Φ-shift kernel (the ladder without a cutoff was measured slower on real codes), and its weighted sum stops once
+// it exceeds the k-th best (bounded_weighted_hamming_at_shift). The results are those of the full scan (tested);
+// only the work changes, and how much depends on the data (near nothing on random codes, most of the database on
+// garment codes). Profiles and group popcounts are derived: not stored in the file (about 0.6 × the codes' memory).
+// Evaluated on real shorts codes and dropped: a pivot (triangle-inequality) bound — nearest-neighbour distances
+// are ~450 bits against a median of ~800 between codes, so |d(q,p) − d(p,x)| leaves 45 of the profile bound's 53
+// candidates even with 32 pivots; per-shift weighted count bounds (per-word / per-byte smallest weight), which
+// pruned no code the weighted profile bound kept; shift-invariant mixed bounds from sorted per-sector counts (52
+// of 53 candidates left); the per-byte popcount bound of the earlier ladder (as costly per shift as the exact
+// count of a word group, which the mixed bounds make decisive).
 //
 // File format "mrf3d.hamming-index" version 1 (util/binary_file.h container, CRC-32): layout (3 × i32), ntotal
 // (u64), codes (u64 array), ids (i64 array), weights (f32 array, empty = none), metadata (string).
