@@ -247,6 +247,23 @@ void many_weighted_profiles_portable(const std::uint8_t* pa, const std::uint8_t*
                                      int n, int* out) {
   for (int q = 0; q < nq; ++q) out[q] = weighted_profile_portable(pa, pq + static_cast<std::ptrdiff_t>(q) * n, wq, n);
 }
+using GroupCountsKernel = void (*)(const std::uint64_t*, int, int, std::uint8_t*);
+
+void group_counts_portable(const std::uint64_t* code, int sectors, int wps, std::uint8_t* out) {
+  for (int sector = 0; sector < sectors; ++sector)
+    for (int g = 0; g < wps; ++g)
+      out[g * sectors + sector] = static_cast<std::uint8_t>(std::popcount(code[sector * wps + g]));
+}
+
+#if defined(__x86_64__)
+__attribute__((target("popcnt"))) void group_counts_popcnt(const std::uint64_t* code, int sectors, int wps,
+                                                           std::uint8_t* out) {
+  for (int sector = 0; sector < sectors; ++sector)
+    for (int g = 0; g < wps; ++g)
+      out[g * sectors + sector] = static_cast<std::uint8_t>(__builtin_popcountll(code[sector * wps + g]));
+}
+#endif
+
 using LadderKernel = int (*)(const std::uint64_t*, const std::uint64_t*, int, int, const int*, const int*, int, int,
                              int*, std::int64_t*);
 
@@ -314,7 +331,7 @@ __attribute__((always_inline)) inline int ladder_body(const std::uint64_t* a, co
       unsigned mask = 0;
       for (int s = 0; s < 16; ++s) mask |= static_cast<unsigned>(lb[s] <= cap) << s;
       mask &= ~(1u << s0);
-      if (std::popcount(mask) > max_singles) {  // the bounds reject too few shifts: the caller's Φ-shift kernel
+      if (__builtin_popcount(mask) > max_singles) {  // the bounds reject too few shifts: the caller's Φ-shift kernel
         *computed += started;
         *shift = -2;
         return 0;
@@ -601,6 +618,7 @@ struct Dispatch {
   ManyProfilesKernel many_profiles = many_profiles_portable;           // one profile against several
   ManyWeightedProfilesKernel many_weighted = many_weighted_profiles_portable;  // and weighted
   LadderKernel ladder = ladder_portable;                                       // bounded_min_shift_distance
+  GroupCountsKernel group_counts = group_counts_portable;                      // group_word_popcounts
   const char* name = "portable";                                               // the shift kernel's name
   Dispatch() {
 #if defined(__x86_64__)
@@ -627,6 +645,7 @@ struct Dispatch {
     }
     if (__builtin_cpu_supports("popcnt")) {
       ladder = ladder_popcnt;
+      group_counts = group_counts_popcnt;
       words = words_popcnt;
     }
     if (__builtin_cpu_supports("avx2")) {
@@ -684,15 +703,13 @@ int hamming_words(const std::uint64_t* a, const std::uint64_t* b, int words) { r
 int profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, int n) { return dispatch().profile(pa, pb, n); }
 
 void group_word_popcounts(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out) {
-  const int sectors = layout.sectors, wps = layout.words_per_sector();
-  for (int sector = 0; sector < sectors; ++sector)
-    for (int g = 0; g < wps; ++g)
-      out[g * sectors + sector] = static_cast<std::uint8_t>(std::popcount(code[sector * wps + g]));
+  dispatch().group_counts(code, layout.sectors, layout.words_per_sector(), out);
 }
 
 void shifted_group_word_popcounts(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out) {
   const int sectors = layout.sectors, wps = layout.words_per_sector(), words = layout.words();
-  // Each group's counts twice in a row, then every shift a window of them (a copy, no modulo per byte).
+  // Shift 0, then each group's counts twice in a row and every shift a window of them (a copy, no modulo).
+  group_word_popcounts(code, layout, out);
   std::vector<std::uint8_t> heap;  // only for Φ > 256 (indexes prune only with Φ ≤ 255)
   std::array<std::uint8_t, 512> local;
   std::uint8_t* twice = local.data();
@@ -700,10 +717,10 @@ void shifted_group_word_popcounts(const std::uint64_t* code, const GarmentCodeLa
     heap.resize(2 * static_cast<std::size_t>(sectors));
     twice = heap.data();
   }
-  for (int g = 0; g < wps; ++g) {
-    for (int sector = 0; sector < sectors; ++sector)
-      twice[sector] = twice[sector + sectors] = static_cast<std::uint8_t>(std::popcount(code[sector * wps + g]));
-    for (int s = 0; s < sectors; ++s)
+  for (int g = wps - 1; g >= 0; --g) {  // from the last group: shift 0 of group g is read before it is overwritten
+    std::copy_n(out + g * sectors, sectors, twice);
+    std::copy_n(out + g * sectors, sectors, twice + sectors);
+    for (int s = 1; s < sectors; ++s)
       std::copy_n(twice + s, sectors, out + static_cast<std::ptrdiff_t>(s) * words + g * sectors);
   }
 }
