@@ -22,15 +22,16 @@ namespace {
 // The plain search's Φ-shift kernel replaces the shift ladder when a code's profile bound is below this share of
 // the cutoff (random-like codes: the ladder would reject few shifts); measured, 5 000 random codes.
 constexpr float kProfileRatio = 0.5f;
-// A ladder that has computed this many single shifts finishes with the Φ-shift kernel (a code whose bounds reject
-// few shifts: random-like, or the weighted metric before a cutoff exists).
 // The ladder hands a code to the Φ-shift kernel when, after its first shift, more shifts than this still need an
-// exact distance (flat bounds: random-like codes, or far codes under the weighted metric, whose ŝ has no cutoff).
+// exact distance (flat bounds: random-like codes; measured 6 better than 3 or 16 on real shorts codes).
 constexpr int kLadderSingles = 6;
 // Queries whose profile bounds are computed together, code-major (each code's profile loaded once for all), and
 // queries whose derived forms are held at once.
 constexpr std::size_t kQueryBlock = 8;
 constexpr std::size_t kQueryChunk = 64;
+// …fewer when their per-block hits (queries × blocks × k) would pass this many bytes (large databases, large k):
+// the buffers are kept per thread.
+constexpr std::size_t kChunkHitBytes = std::size_t{4} << 20;
 constexpr std::int64_t kBlock = 2048;  // database codes per task
 
 struct Hit {
@@ -321,8 +322,10 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
     ladders += laddered;
   };
 
-  for (std::size_t q0 = 0; q0 < nq; q0 += kQueryChunk) {
-    const std::size_t nc = std::min(kQueryChunk, nq - q0);
+  const std::size_t chunk = std::clamp<std::size_t>(
+      kChunkHitBytes / (static_cast<std::size_t>(blocks) * kk * sizeof(Hit) + 1), 1, kQueryChunk);
+  for (std::size_t q0 = 0; q0 < nq; q0 += chunk) {
+    const std::size_t nc = std::min(chunk, nq - q0);
     forms->doubled.resize(nc * 2 * w);
     forms->profiles.resize(nc * np);
     forms->counts.resize(nc * ncounts);
