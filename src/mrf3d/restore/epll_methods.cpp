@@ -16,6 +16,11 @@ namespace {
 
 std::shared_ptr<const EpllComponentIndex> load_index(const EpllMethodContext& c) {
   const std::filesystem::path path = c.index_path.empty() ? default_epll_index_path(c.prior_path) : c.index_path;
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec))  // the usual first stumble: the repository ships the prior, not its index
+    throw InputError(path.string(), "",
+                     "no EPLL index here; train one for this prior with `mrf3d gmm index --prior " +
+                         c.prior_path.string() + " --images DIR` (data/priors/README.md) or give --index");
   return std::make_shared<const EpllComponentIndex>(EpllComponentIndex::load(path, *c.prior));
 }
 
