@@ -616,6 +616,12 @@ TEST_F(EpllIndexFixture, MethodTableLoadsTheIndexBesideThePrior) {
   const Eigen::MatrixXf noisy = with_noise(clean, sigma, 5);
   const EpllMethodContext context{.prior = prior_, .prior_path = prior_path};
   EXPECT_THROW(make_epll_denoiser("indexed", context), InputError);  // no index file yet
+  try {
+    make_epll_selector("indexed", context);
+    ADD_FAILURE() << "no index file: expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(e.problem().find("mrf3d gmm index"), std::string::npos) << e.what();  // says how to make one
+  }
   index_->save(default_epll_index_path(prior_path));
   // indexed-shortlist with m = 1 is the indexed method; with m = K it selects as exact EPLL does.
   {
