@@ -136,5 +136,85 @@ TEST(LearnHammingWeights, TowardsUniformKeepsUnitWeightsAtSmallC) {
   EXPECT_EQ(cv.cv_rank_weighted, *std::min_element(cv.cv_rank_per_c.begin(), cv.cv_rank_per_c.end()));
 }
 
+// Queries whose bottom half of layers mimics the next pose (a systematic, pose-confusing gap): the plain distance
+// prefers the wrong pose; with poses on a line (pose distance 1 cm per index step), the cross-validation over
+// tyings scored by the held-out queries' pose distance, and graded pairs, must pick a tying that can weight
+// layers, trust the top layers, and beat the plain distance on fresh queries it was not trained on.
+TEST(LearnHammingWeights, GeodesicCriterionChoosesTyingAndBeatsPlain) {
+  const GarmentCodeLayout l;
+  Rng rng(11);
+  std::bernoulli_distribution rare(0.02);
+  std::uniform_int_distribution<int> any_shift(0, l.sectors - 1);
+  const int poses = 30;
+  HammingIndex db(l);
+  std::vector<std::int64_t> db_labels;
+  const std::vector<GarmentCode> codes = random_pose_database(l, poses, rng, db, db_labels);
+  auto make_queries = [&](int count, int first, std::vector<std::uint64_t>& q, std::vector<std::int64_t>& labels,
+                          std::vector<float>& dist) {
+    for (int j = 0; j < count; ++j) {
+      const int p = (first + 7 * j) % (poses - 1);
+      GarmentCode c = codes[static_cast<std::size_t>(p)];
+      const GarmentCode& next = codes[static_cast<std::size_t>(p + 1)];
+      for (int s = 0; s < l.sectors; ++s)
+        for (int layer = 0; layer < l.layers; ++layer)
+          for (int ring = 0; ring < l.rings; ++ring) {
+            const std::uint64_t m = std::uint64_t{1} << l.bit(layer, ring);
+            std::uint64_t& w = c[l.word(layer, ring, s)];
+            if (layer >= 8)
+              w = (w & ~m) | (next[l.word(layer, ring, s)] & m);
+            else if (rare(rng))
+              w ^= m;
+          }
+      c = rotate_sectors(c, l, any_shift(rng));
+      q.insert(q.end(), c.begin(), c.end());
+      labels.push_back(p);
+      for (int e = 0; e < poses; ++e) dist.push_back(0.01f * static_cast<float>(std::abs(e - p)));
+    }
+  };
+  std::vector<std::uint64_t> queries, test_queries;
+  std::vector<std::int64_t> labels, test_labels;
+  std::vector<float> dist, test_dist;
+  make_queries(8, 0, queries, labels, dist);
+  make_queries(20, 3, test_queries, test_labels, test_dist);
+  LearnWeightsOptions o;
+  o.tying_grid = {WeightTying::ring, WeightTying::layer_ring, WeightTying::layer};
+  o.criterion = CvCriterion::geodesic;
+  o.relevant_radius = 0.005;
+  o.graded_margin = 0.015;
+  const LearnedWeights w = learn_hamming_weights(db, db_labels, queries, labels, o, dist);
+  ASSERT_EQ(w.cv_settings.size(), o.tying_grid.size() * o.c_grid.size());
+  EXPECT_GT(w.cv_error_plain, 0.005);  // the plain distance picks the next pose
+  EXPECT_LT(w.cv_error_weighted, w.cv_error_plain);
+  EXPECT_FALSE(w.kept_unit);
+  EXPECT_NE(w.tying, WeightTying::ring);  // rings cannot tell the layers apart
+  double top = 0, bottom = 0;
+  for (int s = 0; s < l.sectors; ++s)
+    for (int ring = 0; ring < l.rings; ++ring) {
+      for (int layer = 0; layer < 8; ++layer) top += w.weights[l.weight_index(layer, ring, s)];
+      for (int layer = 8; layer < 16; ++layer) bottom += w.weights[l.weight_index(layer, ring, s)];
+    }
+  EXPECT_GT(top, 1.5 * bottom) << "top " << top << " bottom " << bottom;
+  // Fresh queries: the weighted distance finds their pose more often than the plain one.
+  HammingIndex weighted = db;
+  weighted.set_weights(w.weights);
+  int plain_hits = 0, weighted_hits = 0;
+  for (std::size_t j = 0; j < test_labels.size(); ++j) {
+    const std::span<const std::uint64_t> q(test_queries.data() + j * static_cast<std::size_t>(l.words()),
+                                           static_cast<std::size_t>(l.words()));
+    float d = 0;
+    std::int64_t id = -1;
+    weighted.search(q, 1, std::span(&d, 1), std::span(&id, 1), HammingMetric::plain);
+    plain_hits += id == test_labels[j];
+    weighted.search(q, 1, std::span(&d, 1), std::span(&id, 1), HammingMetric::weighted);
+    weighted_hits += id == test_labels[j];
+  }
+  EXPECT_GT(weighted_hits, plain_hits + 5) << weighted_hits << " vs " << plain_hits;
+
+  // The geodesic criterion without pose distances is an error.
+  EXPECT_THROW(learn_hamming_weights(db, db_labels, queries, labels, o), Error);
+  EXPECT_EQ(parse_weight_tying(weight_tying_name(WeightTying::layer_ring)), WeightTying::layer_ring);
+  EXPECT_THROW(parse_weight_tying("sectors"), Error);
+}
+
 }  // namespace
 }  // namespace mrf3d

@@ -20,9 +20,10 @@ namespace {
 void quiet(const char*) {}
 
 // Bits of (R_s a ⊕ b) as a dense count vector of length dims: per bit (group empty), or summed per group of the
-// cell columns (group[layer·R + ring], the same for every sector).
+// cell columns (group[layer·R + ring], the same for every sector; group2 a second group the bit also counts in,
+// for layer_ring, or empty).
 void xor_features(const std::uint64_t* a, std::span<const std::uint64_t> b, const GarmentCodeLayout& l, int shift,
-                  const std::vector<int>& group, std::vector<float>& out) {
+                  const std::vector<int>& group, const std::vector<int>& group2, std::vector<float>& out) {
   const int words = l.words(), wps = l.words_per_sector(), off = shift * wps, per_sector = l.bits_per_sector();
   std::fill(out.begin(), out.end(), 0.0f);
   for (int w = 0; w < words; ++w) {
@@ -32,27 +33,39 @@ void xor_features(const std::uint64_t* a, std::span<const std::uint64_t> b, cons
       x &= x - 1;
       const int in_sector = (w % wps) * 64 + bit;  // layer·R + ring
       if (in_sector >= per_sector) continue;
-      out[group.empty() ? static_cast<std::size_t>(w) * 64 + bit
-                        : static_cast<std::size_t>(group[static_cast<std::size_t>(in_sector)])] += 1.0f;
+      if (group.empty()) {
+        out[static_cast<std::size_t>(w) * 64 + bit] += 1.0f;
+        continue;
+      }
+      out[static_cast<std::size_t>(group[static_cast<std::size_t>(in_sector)])] += 1.0f;
+      if (!group2.empty()) out[static_cast<std::size_t>(group2[static_cast<std::size_t>(in_sector)])] += 1.0f;
     }
   }
 }
 
-// The weight group of each cell column (layer·R + ring) for a tying; empty for one weight per bit.
-std::vector<int> weight_groups(const GarmentCodeLayout& l, WeightTying tying, std::size_t* dims) {
-  std::vector<int> g;
+// The weight group(s) of each cell column (layer·R + ring) for a tying; empty for one weight per bit.
+struct WeightGroups {
+  std::vector<int> group, group2;  // group2: layer_ring's ring part (N + ring), else empty
+  std::size_t dims = 0;            // unknowns of the SVM (before the towards-uniform feature)
+};
+
+WeightGroups weight_groups(const GarmentCodeLayout& l, WeightTying tying) {
+  WeightGroups g;
   if (tying == WeightTying::per_bit) {
-    *dims = static_cast<std::size_t>(l.words()) * 64;
+    g.dims = static_cast<std::size_t>(l.words()) * 64;
     return g;
   }
   for (int layer = 0; layer < l.layers; ++layer)
-    for (int ring = 0; ring < l.rings; ++ring)
-      g.push_back(tying == WeightTying::cell_column ? layer * l.rings + ring
-                  : tying == WeightTying::layer     ? layer
-                                                    : ring);
-  *dims = static_cast<std::size_t>(tying == WeightTying::cell_column ? l.layers * l.rings
-                                   : tying == WeightTying::layer     ? l.layers
-                                                                     : l.rings);
+    for (int ring = 0; ring < l.rings; ++ring) {
+      g.group.push_back(tying == WeightTying::cell_column ? layer * l.rings + ring
+                        : tying == WeightTying::ring      ? ring
+                                                          : layer);
+      if (tying == WeightTying::layer_ring) g.group2.push_back(l.layers + ring);
+    }
+  g.dims = static_cast<std::size_t>(tying == WeightTying::cell_column ? l.layers * l.rings
+                                    : tying == WeightTying::layer     ? l.layers
+                                    : tying == WeightTying::ring      ? l.rings
+                                                                      : l.layers + l.rings);
   return g;
 }
 
@@ -78,6 +91,7 @@ struct QueryFeatures {
   std::vector<float> features;        // n × dims
   std::vector<signed char> positive;  // n: 1 relevant (same pose / near), 0 a negative, −1 neither (ignored)
   std::vector<int> plain;             // n: plain distance at the best shift
+  std::vector<float> dist;            // n: pose distance of each entry (empty without pose_distances)
 };
 
 // s of the towards-uniform feature: its value is s·Σ_j d_j, so a uniform part α·1 of w needs only the feature
@@ -95,16 +109,23 @@ std::vector<double> train_weights(const std::vector<QueryFeatures>& qs, const st
     if (!use[j]) continue;
     const QueryFeatures& q = qs[j];
     const std::size_t n = q.positive.size();
-    std::vector<std::size_t> positives, negatives;
-    for (std::size_t i = 0; i < n; ++i)
-      if (q.positive[i] >= 0) (q.positive[i] ? positives : negatives).push_back(i);
-    if (o.max_negatives > 0 && negatives.size() > static_cast<std::size_t>(o.max_negatives)) {
-      std::stable_sort(negatives.begin(), negatives.end(),
-                       [&](std::size_t a, std::size_t b) { return q.plain[a] < q.plain[b]; });
-      negatives.resize(static_cast<std::size_t>(o.max_negatives));
+    const bool graded = o.graded_margin > 0 && !q.dist.empty();
+    std::vector<std::size_t> positives, all_negatives;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (graded ? q.dist[i] <= o.relevant_radius : q.positive[i] == 1) positives.push_back(i);
+      if (graded || q.positive[i] == 0) all_negatives.push_back(i);
     }
+    // The hardest negatives first (smallest plain distance), so that max_negatives keeps those.
+    std::stable_sort(all_negatives.begin(), all_negatives.end(),
+                     [&](std::size_t a, std::size_t b) { return q.plain[a] < q.plain[b]; });
     for (const std::size_t i : positives) {
       const float* fi = q.features.data() + i * dims;
+      std::vector<std::size_t> negatives;
+      for (const std::size_t k : all_negatives) {
+        if (graded && !(q.dist[k] >= q.dist[i] + o.graded_margin)) continue;
+        if (o.max_negatives > 0 && negatives.size() >= static_cast<std::size_t>(o.max_negatives)) break;
+        negatives.push_back(k);
+      }
       for (const std::size_t k : negatives) {
         const float* fk = q.features.data() + k * dims;
         std::vector<feature_node> pos, neg;
@@ -161,8 +182,13 @@ std::vector<double> train_weights(const std::vector<QueryFeatures>& qs, const st
   return wd;
 }
 
-// Rank (1 = first) of the best database code of the query's pose under weights wd.
-double pose_rank(const QueryFeatures& q, const std::vector<double>& wd, std::size_t dims) {
+// Rank (1 = first) of the best database code of the query's pose under weights wd, and the pose distance of the
+// nearest code (first in slot order on ties, as the index's search; 0 without pose distances).
+struct HeldOutScore {
+  double rank = 0, error = 0;
+};
+
+HeldOutScore held_out_score(const QueryFeatures& q, const std::vector<double>& wd, std::size_t dims) {
   const std::size_t n = q.positive.size();
   std::vector<double> d(n, 0.0);
   double best_positive = std::numeric_limits<double>::infinity();
@@ -175,7 +201,10 @@ double pose_rank(const QueryFeatures& q, const std::vector<double>& wd, std::siz
   }
   int rank = 1;
   for (std::size_t i = 0; i < n; ++i) rank += q.positive[i] == 0 && d[i] < best_positive;
-  return rank;
+  HeldOutScore score;
+  score.rank = rank;
+  if (!q.dist.empty()) score.error = q.dist[static_cast<std::size_t>(std::min_element(d.begin(), d.end()) - d.begin())];
+  return score;
 }
 
 }  // namespace
@@ -196,14 +225,13 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
   for (const double c : options.c_grid)
     if (!(c > 0)) throw Error("learn weights: every C of the grid must be positive");
 
-  std::size_t dims = 0;
-  const std::vector<int> group = weight_groups(l, options.tying, &dims);
-  const bool tie = options.tying != WeightTying::per_bit;
   if (!pose_distances.empty() && pose_distances.size() != query_labels.size() * n)
     throw Error("learn weights: pose_distances must hold queries × database = " +
                 std::to_string(query_labels.size() * n) + " values");
   if (!pose_distances.empty() && !(options.relevant_radius > 0))
     throw Error("learn weights: pose distances need a positive relevant_radius");
+  if (options.criterion == CvCriterion::geodesic && pose_distances.empty())
+    throw Error("learn weights: the geodesic cross-validation criterion needs pose distances");
   // A search index over the database with ids = slots, for the top-1 figures.
   HammingIndex slots(l);
   {
@@ -212,102 +240,176 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
     slots.add(database.codes(), ids);
   }
 
+  // Per query and database code: the best plain shift, its distance, and relevance (shared by every tying).
   const std::size_t nq = query_labels.size();
-  std::vector<QueryFeatures> qs(nq);
-  std::vector<float> f(dims);
+  std::vector<QueryFeatures> base(nq);
+  std::vector<std::vector<int>> best_shift(nq, std::vector<int>(n));
   std::vector<int> all_shifts(static_cast<std::size_t>(l.sectors));
+  // Negatives of the relevance sets (and of the ranks reported with graded pairs): beyond `far`.
+  const double far = options.negative_radius > 0 ? options.negative_radius
+                     : options.graded_margin > 0 ? options.relevant_radius + options.graded_margin
+                                                 : 2 * options.relevant_radius;
   for (std::size_t j = 0; j < nq; ++j) {
-    const std::span<const std::uint64_t> q = queries.subspan(j * w, w);
-    const GarmentCode q2 = double_code(q);
-    QueryFeatures& qf = qs[j];
-    qf.features.resize(n * dims);
+    const GarmentCode q2 = double_code(queries.subspan(j * w, w));
+    QueryFeatures& qf = base[j];
     qf.positive.resize(n);
     qf.plain.resize(n);
+    if (!pose_distances.empty())
+      qf.dist.assign(pose_distances.begin() + static_cast<std::ptrdiff_t>(j * n),
+                     pose_distances.begin() + static_cast<std::ptrdiff_t>((j + 1) * n));
     for (std::size_t i = 0; i < n; ++i) {
       hamming_all_shifts(database.codes().data() + i * w, q2.data(), l, all_shifts.data());
       const auto best = std::min_element(all_shifts.begin(), all_shifts.end());
       qf.plain[i] = *best;
+      best_shift[j][i] = static_cast<int>(best - all_shifts.begin());
       qf.positive[i] = database_labels[i] == query_labels[j];
-      if (!pose_distances.empty()) {  // relevance by distance: near = positive, far = negative, between = ignored
-        const float dist = pose_distances[j * n + i];
-        const double far = options.negative_radius > 0 ? options.negative_radius : 2 * options.relevant_radius;
+      if (!qf.dist.empty()) {  // relevance by distance: near = positive, far = negative, between = ignored
+        const float dist = qf.dist[i];
         qf.positive[i] = qf.positive[i] || dist <= options.relevant_radius ? 1 : dist > far ? 0 : -1;
       }
-      xor_features(database.codes().data() + i * w, q, l, static_cast<int>(best - all_shifts.begin()), group, f);
-      std::copy(f.begin(), f.end(), qf.features.begin() + static_cast<std::ptrdiff_t>(i * dims));
     }
     const auto positives = std::count(qf.positive.begin(), qf.positive.end(), 1);
     const auto negatives = std::count(qf.positive.begin(), qf.positive.end(), 0);
     if (positives == 0)
       throw Error("learn weights: calibration query " + std::to_string(j) + " has pose " +
                   std::to_string(query_labels[j]) + ", which no database code has");
-    if (negatives == 0)
+    if (negatives == 0 && !(options.graded_margin > 0 && !qf.dist.empty()))  // graded: pairs need no negative set
       throw Error("learn weights: every database code has the pose of calibration query " + std::to_string(j) +
                   "; nothing to rank against");
   }
+  // The XOR features of every database code at its best shift, for one tying.
+  auto features_for = [&](const WeightGroups& g) {
+    std::vector<QueryFeatures> qs = base;
+    std::vector<float> f(g.dims);
+    for (std::size_t j = 0; j < nq; ++j) {
+      const std::span<const std::uint64_t> q = queries.subspan(j * w, w);
+      qs[j].features.resize(n * g.dims);
+      for (std::size_t i = 0; i < n; ++i) {
+        xor_features(database.codes().data() + i * w, q, l, best_shift[j][i], g.group, g.group2, f);
+        std::copy(f.begin(), f.end(), qs[j].features.begin() + static_cast<std::ptrdiff_t>(i * g.dims));
+      }
+    }
+    return qs;
+  };
 
   LearnedWeights result;
   result.top1_plain = top1(slots, database_labels, queries, query_labels, HammingMetric::plain);
   result.C = options.C;
-  const std::vector<double> unit(dims, 1.0);
-  for (const QueryFeatures& q : qs) result.cv_rank_plain += pose_rank(q, unit, dims) / static_cast<double>(nq);
+  result.tying = options.tying;
+  const bool geodesic = options.criterion == CvCriterion::geodesic;
+  {  // Unit weights: every tying's features sum to (a multiple of) the plain distance, so one tying serves.
+    const WeightGroups g = weight_groups(l, WeightTying::layer);
+    const std::vector<QueryFeatures> qs = features_for(g);
+    const std::vector<double> unit(g.dims, 1.0);
+    for (const QueryFeatures& q : qs) {
+      const HeldOutScore sc = held_out_score(q, unit, g.dims);
+      result.cv_rank_plain += sc.rank / static_cast<double>(nq);
+      result.cv_error_plain += sc.error / static_cast<double>(nq);
+    }
+  }
+  std::vector<WeightTying> tyings = options.tying_grid;
+  if (tyings.empty()) tyings.push_back(options.tying);
   if (!options.c_grid.empty() && nq >= 2) {
     double best = std::numeric_limits<double>::infinity();
-    for (const double c : options.c_grid) {
-      // Query j is held out in fold j mod folds (leave-one-out up to kMaxFolds queries).
-      const std::size_t folds = std::min(nq, kMaxFolds);
-      double rank = 0;
-      for (std::size_t fold = 0; fold < folds; ++fold) {
-        std::vector<char> use(nq, 1);
-        for (std::size_t j = fold; j < nq; j += folds) use[j] = 0;
-        const std::vector<double> wf = train_weights(qs, use, dims, options, c, nullptr);
-        for (std::size_t j = fold; j < nq; j += folds) rank += pose_rank(qs[j], wf, dims) / static_cast<double>(nq);
+    for (const WeightTying tying : tyings) {
+      const WeightGroups g = weight_groups(l, tying);
+      const std::vector<QueryFeatures> qs = features_for(g);
+      std::vector<double> ranks;
+      for (const double c : options.c_grid) {
+        // Query j is held out in fold j mod folds (leave-one-out up to kMaxFolds queries).
+        const std::size_t folds = std::min(nq, kMaxFolds);
+        CvSetting st{tying, c, 0, 0};
+        for (std::size_t fold = 0; fold < folds; ++fold) {
+          std::vector<char> use(nq, 1);
+          for (std::size_t j = fold; j < nq; j += folds) use[j] = 0;
+          const std::vector<double> wf = train_weights(qs, use, g.dims, options, c, nullptr);
+          for (std::size_t j = fold; j < nq; j += folds) {
+            const HeldOutScore sc = held_out_score(qs[j], wf, g.dims);
+            st.rank += sc.rank / static_cast<double>(nq);
+            st.error += sc.error / static_cast<double>(nq);
+          }
+        }
+        result.cv_settings.push_back(st);
+        ranks.push_back(st.rank);
+        const double score = geodesic ? st.error : st.rank;
+        if (score < best) {  // strict: ties keep the earlier setting (the smaller C, the grid's first tying)
+          best = score;
+          result.C = c;
+          result.tying = tying;
+          result.cv_rank_weighted = st.rank;
+          result.cv_error_weighted = st.error;
+        }
       }
-      result.cv_rank_per_c.push_back(rank);
-      if (rank < best) {  // strict: ties keep the smaller C (the grid's order)
-        best = rank;
-        result.C = c;
-      }
+      if (result.tying == tying) result.cv_rank_per_c = ranks;
     }
-    result.cv_rank_weighted = best;
-    result.kept_unit = options.keep_unit_unless_better && !(best < result.cv_rank_plain);
+    const double plain = geodesic ? result.cv_error_plain : result.cv_rank_plain;
+    result.kept_unit = options.keep_unit_unless_better && !(best < plain);
   }
-  std::vector<double> wd = train_weights(qs, std::vector<char>(nq, 1), dims, options, result.C, &result.pairs);
-  if (result.kept_unit) std::fill(wd.begin(), wd.end(), 1.0);  // no C beat the plain distance on held-out queries
+  const WeightGroups g = weight_groups(l, result.tying);
+  const std::size_t dims = g.dims;
+  const bool tie = result.tying != WeightTying::per_bit;
+  std::vector<double> wd =
+      train_weights(features_for(g), std::vector<char>(nq, 1), dims, options, result.C, &result.pairs);
+  if (result.kept_unit) std::fill(wd.begin(), wd.end(), 1.0);  // no setting beat the plain distance held out
 
   for (double& v : wd)
     if (v < 0) {
       v = 0;
       ++result.clipped;
     }
-  double sum = std::accumulate(wd.begin(), wd.end(), 0.0);
-  if (!(sum > 0)) {
+  if (!(std::accumulate(wd.begin(), wd.end(), 0.0) > 0)) {
     std::fill(wd.begin(), wd.end(), 1.0);
     result.fallback = true;
-    sum = static_cast<double>(dims);
   }
-  // Expand to the per-bit layout and scale to mean 1 over the code's bits.
+  // Expand to the per-bit layout, then scale to mean 1 over the code's meaningful bits (padding bits stay 0).
   result.weights.assign(w * 64, 0.0f);
-  const double scale = static_cast<double>(dims) / sum;
   for (int s = 0; s < l.sectors; ++s)
     for (int layer = 0; layer < l.layers; ++layer)
       for (int ring = 0; ring < l.rings; ++ring) {
         const std::size_t idx = l.weight_index(layer, ring, s);
-        const std::size_t src =
-            tie ? static_cast<std::size_t>(group[static_cast<std::size_t>(layer * l.rings + ring)]) : idx;
-        result.weights[idx] = static_cast<float>(wd[src] * scale);
+        const std::size_t cell = static_cast<std::size_t>(layer * l.rings + ring);
+        double v = tie ? wd[static_cast<std::size_t>(g.group[cell])] : wd[idx];
+        if (!g.group2.empty()) v += wd[static_cast<std::size_t>(g.group2[cell])];
+        result.weights[idx] = static_cast<float>(v);
       }
-  if (!tie) {  // mean over meaningful bits (padding weights are 0 in wd's sum only if never set)
-    double s2 = 0;
+  double s2 = 0;
+  for (int s = 0; s < l.sectors; ++s)
+    for (int layer = 0; layer < l.layers; ++layer)
+      for (int ring = 0; ring < l.rings; ++ring) s2 += result.weights[l.weight_index(layer, ring, s)];
+  if (!(s2 > 0)) {  // per-bit weights whose positive part lies on padding bits only
     for (int s = 0; s < l.sectors; ++s)
       for (int layer = 0; layer < l.layers; ++layer)
-        for (int ring = 0; ring < l.rings; ++ring) s2 += result.weights[l.weight_index(layer, ring, s)];
-    if (s2 > 0)
-      for (float& v : result.weights) v = static_cast<float>(v * l.bits() / s2);
+        for (int ring = 0; ring < l.rings; ++ring) result.weights[l.weight_index(layer, ring, s)] = 1.0f;
+    result.fallback = true;
+    s2 = l.bits();
   }
+  for (float& v : result.weights) v = static_cast<float>(v * l.bits() / s2);
   slots.set_weights(result.weights);
   result.top1_weighted = top1(slots, database_labels, queries, query_labels, HammingMetric::weighted);
   return result;
+}
+
+const char* weight_tying_name(WeightTying tying) {
+  switch (tying) {
+    case WeightTying::per_bit:
+      return "per_bit";
+    case WeightTying::cell_column:
+      return "cell_column";
+    case WeightTying::layer:
+      return "layer";
+    case WeightTying::ring:
+      return "ring";
+    case WeightTying::layer_ring:
+      return "layer_ring";
+  }
+  return "?";
+}
+
+WeightTying parse_weight_tying(const std::string& name) {
+  for (const WeightTying t :
+       {WeightTying::per_bit, WeightTying::cell_column, WeightTying::layer, WeightTying::ring, WeightTying::layer_ring})
+    if (name == weight_tying_name(t)) return t;
+  throw Error("unknown weight tying '" + name + "' (per_bit, cell_column, layer, ring, layer_ring)");
 }
 
 }  // namespace mrf3d

@@ -20,12 +20,17 @@
 // if even that C ranks the held-out queries no better than unit weights, the unit weights are returned
 // (kept_unit): with 5 calibration poses a learned metric that does not generalise within them is not used.
 //
+// Choosing more than C: with tying_grid the cross-validation runs over every (tying, C) pair; with
+// CvCriterion::geodesic it scores a held-out query by the pose distance of its nearest entry (the evaluation's
+// geodesic error) instead of the rank of its exact pose, which counts a near miss as badly as a far one.
+//
 // Tied sectors (default): the azimuth origin of a capture is arbitrary (where the turntable started), so a weight
 // per absolute sector has no meaning; with WeightTying::cell_column the SVM learns one weight per (layer, ring),
 // shared by the Φ sectors (features summed over the sectors), N·R unknowns instead of N·R·Φ; per layer or per ring
 // fewer still (N or R).
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "mrf3d/garment/garment_code.h"
@@ -39,6 +44,13 @@ enum class WeightTying {
   cell_column,  // one per (layer, ring): N·R weights
   layer,        // one per layer: N weights
   ring,         // one per ring: R weights
+  layer_ring,   // one per layer plus one per ring, added: N + R weights (a bit's weight is a_layer + b_ring)
+};
+
+// What the cross-validation minimises over the held-out calibration queries.
+enum class CvCriterion {
+  rank,      // mean rank of the query's own pose (1 = first)
+  geodesic,  // mean pose distance (pose_distances, e.g. geodesic metres) of the query's nearest entry
 };
 
 struct LearnWeightsOptions {
@@ -50,7 +62,22 @@ struct LearnWeightsOptions {
   bool keep_unit_unless_better = true;  // with c_grid: unit weights unless some C ranks held-out queries better
   int max_negatives = 0;                // per query: keep only the hardest negatives under the plain distance (0 = all)
   double relevant_radius = 0;           // with pose_distances: entries this near the query's pose are positives too
-  double negative_radius = 0;  // with pose_distances: only entries farther are negatives (0 = 2·relevant_radius)
+  double negative_radius = 0;  // with pose_distances: only entries farther are negatives (0 = 2·relevant_radius,
+                               // or relevant_radius + graded_margin with graded pairs)
+  // With c_grid: the cross-validation also chooses the tying among these (empty: `tying` only).
+  std::vector<WeightTying> tying_grid;
+  CvCriterion criterion = CvCriterion::rank;  // geodesic needs pose_distances
+  // With pose_distances and > 0: graded pairs in place of the relevance sets — every entry i within
+  // relevant_radius against every entry k at least graded_margin farther from the query's pose than i.
+  double graded_margin = 0;
+};
+
+// One (tying, C) setting of the cross-validation and its held-out scores.
+struct CvSetting {
+  WeightTying tying;
+  double C;
+  double rank;   // mean rank of the held-out query's pose
+  double error;  // mean pose distance of its nearest entry (0 without pose_distances)
 };
 
 struct LearnedWeights {
@@ -64,8 +91,16 @@ struct LearnedWeights {
   double C = 0;                 // the penalty used for the returned weights
   double cv_rank_plain = 0;     // cross-validation: mean rank of the query's pose with unit weights (1 = first)
   double cv_rank_weighted = 0;  // the same with weights learned without that query, at the chosen C
-  std::vector<double> cv_rank_per_c;  // per c_grid entry (empty without the grid)
+  std::vector<double> cv_rank_per_c;             // per c_grid entry at the chosen tying (empty without the grid)
+  WeightTying tying = WeightTying::cell_column;  // the tying of the returned weights
+  double cv_error_plain = 0;           // cross-validation: mean pose distance of the nearest entry, unit weights
+  double cv_error_weighted = 0;        // the same at the chosen setting
+  std::vector<CvSetting> cv_settings;  // every (tying, C) tried, in the order tried
 };
+
+// The name of a tying as the CLI spells it (per_bit, cell_column, layer, ring, layer_ring), and back (Error).
+const char* weight_tying_name(WeightTying tying);
+WeightTying parse_weight_tying(const std::string& name);
 
 // Inputs: `database` (codes; its ids are ignored), `database_labels` (pose of each stored code, in insertion
 // order), `queries` (n × words() words of calibration captures), `query_labels` (their true poses), options.
