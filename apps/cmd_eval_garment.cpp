@@ -221,6 +221,88 @@ std::vector<GarmentCode> database_codes(const GarmentDatabase& db, const fs::pat
   return codes;
 }
 
+// A fingerprint of a database's content (every entry's grasp vertex, material and settled vertices), so that a
+// database regenerated at the same path does not hit a stale capture cache.
+std::string database_fingerprint(const GarmentDatabase& db) {
+  std::uint64_t h = 1469598103934665603ull;  // FNV-1a over the hashes of the parts
+  auto mix = [&h](std::uint64_t v) { h = (h ^ v) * 1099511628211ull; };
+  for (const GarmentDatabaseEntry& e : db.entries()) {
+    mix(static_cast<std::uint64_t>(e.grasp_vertex));
+    mix(std::hash<std::string>{}(e.material.name));
+    const Points3f& v = e.hanging_mesh.vertices();
+    mix(std::hash<std::string_view>{}(
+        std::string_view(reinterpret_cast<const char*>(v.data()), static_cast<std::size_t>(v.size()) * sizeof(float))));
+  }
+  return std::to_string(h);
+}
+
+// Bump when the simulation, capture, fusion or feature code changes what a capture's code is.
+constexpr int kCaptureCacheVersion = 1;
+
+// The capture cache (--code-cache): the calibration and test captures' codes, held vertices, times and baseline
+// votes in a JSON file named by the garment and a hash of everything that made them (`meta`); reused when the
+// file's metadata equals `meta` and its planned captures (pose, held vertex) equal `caps`'. Returns false on a miss.
+bool read_capture_cache(const nlohmann::json& j, const std::string& meta, std::vector<GapCapture>& caps, int words);
+
+bool load_capture_cache(const fs::path& file, const std::string& meta, std::vector<GapCapture>& caps, int words) {
+  if (!fs::exists(file)) return false;
+  try {
+    std::ifstream f(file);
+    const nlohmann::json j = nlohmann::json::parse(f);
+    return read_capture_cache(j, meta, caps, words);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(file.string(), "", std::string("not a capture cache: ") + e.what());
+  }
+}
+
+bool read_capture_cache(const nlohmann::json& j, const std::string& meta, std::vector<GapCapture>& caps, int words) {
+  if (j.value("metadata", std::string()) != meta || !j.contains("captures") || j["captures"].size() != caps.size())
+    return false;
+  std::vector<GapCapture> loaded = caps;
+  for (std::size_t i = 0; i < caps.size(); ++i) {
+    const nlohmann::json& c = j["captures"][i];
+    GapCapture& g = loaded[i];
+    if (c.at("grasp_index").get<int>() != g.grasp_index || c.at("held_rest_vertex").get<int>() != g.held_rest_vertex ||
+        c.at("code").size() != static_cast<std::size_t>(words))
+      return false;
+    g.code = c.at("code").get<std::vector<std::uint64_t>>();
+    g.reconstruct_s = c.at("reconstruct_s").get<double>();
+    g.feature_ms = c.at("feature_ms").get<double>();
+    g.li_vertex = c.at("li_vertex").get<int>();
+    g.li_s = c.at("li_s").get<double>();
+    g.li_vote_fraction = c.at("li_vote_fraction").get<double>();
+    g.li_category = c.at("li_category").get<std::string>();
+  }
+  caps = std::move(loaded);
+  return true;
+}
+
+void save_capture_cache(const fs::path& file, const std::string& meta, const std::vector<GapCapture>& caps) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const GapCapture& c : caps)
+    list.push_back({{"grasp_index", c.grasp_index},
+                    {"held_rest_vertex", c.held_rest_vertex},
+                    {"calibration", c.calibration},
+                    {"material", c.material.name},
+                    {"code", c.code},
+                    {"reconstruct_s", c.reconstruct_s},
+                    {"feature_ms", c.feature_ms},
+                    {"li_vertex", c.li_vertex},
+                    {"li_s", c.li_s},
+                    {"li_vote_fraction", c.li_vote_fraction},
+                    {"li_category", c.li_category}});
+  fs::create_directories(file.parent_path());
+  write_text(file, nlohmann::json{{"metadata", meta}, {"captures", list}}.dump() + "\n");
+}
+
+// Every (tying, C) the cross-validation tried and its held-out rank / geodesic error.
+nlohmann::json cv_settings_json(const LearnedWeights& w) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const CvSetting& c : w.cv_settings)
+    list.push_back({{"tying", weight_tying_name(c.tying)}, {"C", c.C}, {"rank", c.rank}, {"error_m", c.error}});
+  return list;
+}
+
 int run_eval(const Args& a, const CommonOptions& common) {
   // Inputs first: a bad mesh or option fails before anything is written.
   HangingCaptureOptions rig;
@@ -421,8 +503,38 @@ int run_eval(const Args& a, const CommonOptions& common) {
     caps.push_back(std::move(c));
   }
 
+  // --code-cache: the captures of an earlier run with the same settings (everything that shapes them is in the key).
+  fs::path capture_cache;
+  std::string capture_meta;
+  bool captures_cached = false;
+  if (!a.code_cache.empty()) {
+    nlohmann::json other = nlohmann::json::array();
+    for (const auto& [path, o] : other_dbs) other.push_back({fs::weakly_canonical(path).string(), o.size()});
+    const nlohmann::json key{{"version", kCaptureCacheVersion},
+                             {"database", fs::weakly_canonical(a.db.empty() ? out / "db" : fs::path(a.db)).string()},
+                             {"garment", db.garment()},
+                             {"entries", db.size()},
+                             {"fingerprint", database_fingerprint(db)},
+                             {"rig", hanging_capture_to_json(rig)},
+                             {"known_rotation", rig.known_rotation},
+                             {"settle_speed", a.settle_speed},
+                             {"max_steps", a.max_steps},
+                             {"offset_probability", a.offset_probability},
+                             {"calibration", n_cal},
+                             {"test", n_test},
+                             {"inside_rays", fo.inside_rays},
+                             {"layout", {fo.layout.layers, fo.layout.rings, fo.layout.sectors}},
+                             {"baseline", li ? a.views : 0},
+                             {"other_db", li ? other : nlohmann::json::array()},
+                             {"seed", common.seed}};
+    capture_meta = key.dump();
+    capture_cache = fs::path(a.code_cache) /
+                    (db.garment() + "-captures-" + std::to_string(std::hash<std::string>{}(capture_meta)) + ".json");
+    captures_cached = load_capture_cache(capture_cache, capture_meta, caps, fo.layout.words());
+  }
+
   // Simulate the gap captures' hanging states (parallel, one Bullet world each).
-  {
+  if (!captures_cached) {
     ProgressBar bar("simulate captures", caps.size());
     std::vector<std::string> failures(caps.size());
     tbb::parallel_for(std::size_t{0}, caps.size(), std::size_t{1}, [&](std::size_t i) {
@@ -448,7 +560,7 @@ int run_eval(const Args& a, const CommonOptions& common) {
   // The Li et al. 2014 baseline sees the same frames (test captures): one descriptor per frame as it is rendered,
   // then every frame's nearest rendered view and the majority vote over the frames' grasp points.
   const CameraBox box = plan_hanging_capture(rig).segmentation_box;
-  {
+  if (!captures_cached) {
     ProgressBar bar("reconstruct captures", caps.size());
     std::vector<float> frame_desc(static_cast<std::size_t>(rig.frames) * static_cast<std::size_t>(dv_dim));
     std::vector<std::int64_t> seen(static_cast<std::size_t>(rig.frames));
@@ -494,6 +606,8 @@ int run_eval(const Args& a, const CommonOptions& common) {
       bar.advance();
     }
   }
+
+  if (!capture_cache.empty() && !captures_cached) save_capture_cache(capture_cache, capture_meta, caps);
 
   // Domain adaptation from the calibration captures.
   std::vector<std::uint64_t> cal_codes;
@@ -545,6 +659,26 @@ int run_eval(const Args& a, const CommonOptions& common) {
     LearnWeightsOptions ungated = o;  // the default without the fallback to unit weights
     ungated.keep_unit_unless_better = false;
     variants.push_back({"cv-uniform-cell-near5cm-ungated", ungated, true});
+    // Cross-validation over the tying too, scored by the held-out queries' geodesic error.
+    const std::vector<WeightTying> tyings{WeightTying::layer, WeightTying::ring, WeightTying::layer_ring,
+                                          WeightTying::cell_column};
+    LearnWeightsOptions geo = o;
+    geo.tying_grid = tyings;
+    geo.criterion = CvCriterion::geodesic;
+    variants.push_back({"cv-geodesic-tyings-near5cm", geo, true});
+    LearnWeightsOptions geo_graded = geo;  // graded pairs: entries within 10 cm against those ≥ 5 cm farther
+    geo_graded.relevant_radius = 0.10;
+    geo_graded.graded_margin = 0.05;
+    variants.push_back({"cv-geodesic-tyings-graded", geo_graded, true});
+    LearnWeightsOptions rank_graded = geo_graded;
+    rank_graded.criterion = CvCriterion::rank;
+    variants.push_back({"cv-rank-tyings-graded", rank_graded, true});
+    for (const WeightTying t : tyings) {  // each tying alone, geodesic criterion, graded pairs
+      LearnWeightsOptions one = geo_graded;
+      one.tying_grid.clear();
+      one.tying = t;
+      variants.push_back({std::string("cv-geodesic-graded-") + weight_tying_name(t), one, true});
+    }
   }
   std::vector<LearnedWeights> learned;
   for (const Variant& v : variants)
@@ -641,7 +775,11 @@ int run_eval(const Args& a, const CommonOptions& common) {
                   {"calibration_top1_weighted", lw.top1_weighted},
                   {"clipped_weights", lw.clipped},
                   {"svm_pairs", lw.pairs},
-                  {"kept_unit_weights", lw.kept_unit}});
+                  {"kept_unit_weights", lw.kept_unit},
+                  {"tying", weight_tying_name(lw.tying)},
+                  {"cv_error_plain_m", lw.cv_error_plain},
+                  {"cv_error_weighted_m", lw.cv_error_weighted},
+                  {"cv_settings", cv_settings_json(lw)}});
   }
 
   std::vector<double> ep, ew, el, li_s, li_votes, rec_s, feat_ms, search_ms, search_plain_ms;
@@ -736,6 +874,7 @@ int run_eval(const Args& a, const CommonOptions& common) {
                      {"mean_reconstruction_s", mean_of(rec_s)},
                      {"total_seconds", seconds_since(t_total)},
                      {"seed", common.seed},
+                     {"captures_cached", captures_cached},
                      {"csv", (out / "captures.csv").string()},
                      {"cdf_plot", (out / "error_cdf.png").string()}};
   // The method table: one row per method (time per garment: recognition only, the reconstruction excluded).
@@ -766,6 +905,7 @@ int run_eval(const Args& a, const CommonOptions& common) {
   res["cv_rank_plain"] = w.cv_rank_plain;
   res["cv_rank_weighted"] = w.cv_rank_weighted;
   res["kept_unit_weights"] = w.kept_unit;
+  res["tying"] = weight_tying_name(w.tying);
   // Pruned search on the real test codes: the share of database entries that got the full Φ-shift distance.
   res["search_exact_fraction_plain"] =
       static_cast<double>(stats_plain.exact) / static_cast<double>(std::max<std::int64_t>(stats_plain.scanned, 1));

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "mrf3d/geometry/triangle_mesh.h"
 #include "mrf3d/io/write_triangle_mesh.h"
@@ -141,6 +142,40 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   EXPECT_FALSE(jp.contains("mean_error_li2014_m"));
   EXPECT_EQ(jp["methods"].size(), 2u);
   EXPECT_EQ(jp["mean_error_plain_m"], j["mean_error_plain_m"]);  // same seed, same database: same captures
+
+  // --code-cache: a second run reuses the first one's calibration and test captures and gives the same figures
+  // (errors of every domain-adaptation variant, each capture's prediction); another capture setting is a miss.
+  const auto cache = dir / "cache";
+  auto cached_run = [&](const std::string& name, const std::vector<std::string>& extra) {
+    std::vector<std::string> c_args = {
+        "eval",          "garment",      "--db",        (out / "db").string(), "--out", (dir / name).string(),
+        "--no-baseline", "--code-cache", cache.string()};
+    c_args.insert(c_args.end(), tiny.begin(), tiny.end());
+    c_args.insert(c_args.end(), extra.begin(), extra.end());
+    const auto rc = test::run_cli(c_args);
+    EXPECT_EQ(rc.exit_code, 0) << rc.err;
+    return nlohmann::json::parse(rc.out);
+  };
+  // The rows of captures.csv without the search times (the last two columns, measured anew).
+  auto csv_rows = [&](const std::string& name) {
+    std::ifstream f(dir / name / "captures.csv");
+    std::vector<std::string> rows;
+    for (std::string line; std::getline(f, line);) rows.push_back(line.substr(0, line.rfind(',', line.rfind(',') - 1)));
+    return rows;
+  };
+  const auto miss = cached_run("cache_miss", {});
+  const auto hit = cached_run("cache_hit", {});
+  EXPECT_FALSE(miss["captures_cached"].get<bool>());
+  EXPECT_TRUE(hit["captures_cached"].get<bool>());
+  EXPECT_EQ(miss["mean_error_plain_m"], jp["mean_error_plain_m"]);  // writing the cache changes nothing
+  for (const char* key : {"mean_error_plain_m", "mean_error_weighted_m", "median_error_weighted_m", "svm_c", "tying"})
+    EXPECT_EQ(hit[key], miss[key]) << key;
+  ASSERT_EQ(hit["domain_adaptation"].size(), miss["domain_adaptation"].size());
+  for (std::size_t v = 0; v < hit["domain_adaptation"].size(); ++v)
+    EXPECT_EQ(hit["domain_adaptation"][v]["mean_error_m"], miss["domain_adaptation"][v]["mean_error_m"]) << v;
+  EXPECT_EQ(csv_rows("cache_hit"), csv_rows("cache_miss"));
+  EXPECT_EQ(csv_rows("cache_miss").size(), 4u);  // header + 3 test captures
+  EXPECT_FALSE(cached_run("cache_other", {"--offset-probability", "0"})["captures_cached"].get<bool>());
 
   // Bad input: a mesh without faces exits 1 and writes nothing.
   const auto points = dir / "points.ply";
