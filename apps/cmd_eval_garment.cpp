@@ -49,6 +49,7 @@ using Clock = std::chrono::steady_clock;
 struct Args {
   std::string mesh, category, out, db, garment, materials = "default", volume_dims, other_db;
   std::string db_codes = "capture", code_cache;  // how database codes are made; where they are kept between runs
+  std::string svm_c_grid, da_variants;           // weight learning: C grid of every CV variant; variants to run
   int db_frames = 30;                            // frames of a database entry's virtual capture
   bool db_noise = false;                         // Kinect noise in the database's virtual captures too
   double scale = 1.0, spacing = 0.05, settle_speed = 0.01, voxels_per_metre = 384, offset_probability = 1.0;
@@ -295,6 +296,79 @@ void save_capture_cache(const fs::path& file, const std::string& meta, const std
   write_text(file, nlohmann::json{{"metadata", meta}, {"captures", list}}.dump() + "\n");
 }
 
+// A domain-adaptation variant of the table; the first is the one reported as "weighted".
+struct Variant {
+  std::string name;             // as printed
+  LearnWeightsOptions options;  // how the weights are learned
+  bool near_poses;              // pose distances given: positives by geodesic distance from the held point
+};
+
+std::vector<Variant> domain_adaptation_variants(const Args& a) {
+  std::vector<Variant> variants;
+  {
+    // Default: near poses (≤ 5 cm geodesic) are right answers, towards uniform; the tying (layer, ring, layer + ring,
+    // (layer, ring)) and C chosen together by cross-validation over the calibration captures, scored by the held-out
+    // capture's geodesic error; unit weights unless that error improves on theirs.
+    const std::vector<WeightTying> tyings{WeightTying::layer, WeightTying::ring, WeightTying::layer_ring,
+                                          WeightTying::cell_column};
+    LearnWeightsOptions geo;
+    geo.relevant_radius = 0.05;
+    geo.tying_grid = tyings;
+    geo.criterion = CvCriterion::geodesic;
+    variants.push_back({"cv-geodesic-tyings-near5cm", geo, true});
+    // The previous default: near poses (≤ 5 cm geodesic) are right answers, towards uniform, C by cross-validation,
+    // unit weights unless the cross-validation improves on them, one weight per (layer, ring).
+    LearnWeightsOptions o;
+    o.relevant_radius = 0.05;
+    variants.push_back({"cv-uniform-cell-near5cm", o, true});
+    LearnWeightsOptions exact = o;  // only the exact pose is a right answer
+    exact.relevant_radius = 0;
+    variants.push_back({"cv-uniform-cell", exact, false});
+    LearnWeightsOptions seed = exact;
+    seed.c_grid.clear();
+    seed.C = 10;
+    seed.toward_uniform = false;
+    variants.push_back({"seed-C10-cell", seed, false});
+    LearnWeightsOptions layer = exact;
+    layer.tying = WeightTying::layer;
+    variants.push_back({"cv-uniform-layer", layer, false});
+    LearnWeightsOptions ring = exact;
+    ring.tying = WeightTying::ring;
+    variants.push_back({"cv-uniform-ring", ring, false});
+    LearnWeightsOptions ungated = o;  // the previous default without the fallback to unit weights
+    ungated.keep_unit_unless_better = false;
+    variants.push_back({"cv-uniform-cell-near5cm-ungated", ungated, true});
+    LearnWeightsOptions geo_graded = geo;  // graded pairs: entries within 10 cm against those ≥ 5 cm farther
+    geo_graded.relevant_radius = 0.10;
+    geo_graded.graded_margin = 0.05;
+    variants.push_back({"cv-geodesic-tyings-graded", geo_graded, true});
+  }
+  if (!a.svm_c_grid.empty()) {
+    const std::vector<double> grid = parse_numbers(
+        a.svm_c_grid, static_cast<std::size_t>(std::count(a.svm_c_grid.begin(), a.svm_c_grid.end(), ',')) + 1,
+        "--svm-c-grid");
+    for (const double c : grid)
+      if (!(c > 0)) throw UsageError("--svm-c-grid: every C must be positive, got '" + a.svm_c_grid + "'");
+    for (Variant& v : variants)
+      if (!v.options.c_grid.empty()) v.options.c_grid = grid;
+  }
+  if (!a.da_variants.empty()) {  // keep the named variants in the given order (the first is reported as weighted)
+    std::vector<Variant> kept;
+    for (std::size_t at = 0; at <= a.da_variants.size();) {
+      const std::size_t comma = std::min(a.da_variants.find(',', at), a.da_variants.size());
+      const std::string name = a.da_variants.substr(at, comma - at);
+      at = comma + 1;
+      if (name.empty()) continue;
+      const auto it = std::find_if(variants.begin(), variants.end(), [&](const Variant& v) { return v.name == name; });
+      if (it == variants.end()) throw UsageError("--da-variants: unknown variant '" + name + "'");
+      kept.push_back(*it);
+    }
+    if (kept.empty()) throw UsageError("--da-variants: no variant given");
+    variants = std::move(kept);
+  }
+  return variants;
+}
+
 // Every (tying, C) the cross-validation tried and its held-out rank / geodesic error.
 nlohmann::json cv_settings_json(const LearnedWeights& w) {
   nlohmann::json list = nlohmann::json::array();
@@ -317,7 +391,8 @@ int run_eval(const Args& a, const CommonOptions& common) {
     const int x = std::max(8, static_cast<int>(std::lround(1.0 * a.voxels_per_metre)));
     rig.volume_dims = Eigen::Vector3i(x, 2 * x, 2 * x);
   }
-  plan_hanging_capture(rig);  // validates the rig
+  plan_hanging_capture(rig);                                            // validates the rig
+  const std::vector<Variant> variants = domain_adaptation_variants(a);  // validates --svm-c-grid, --da-variants
   const std::vector<GarmentMaterial> materials = parse_garment_materials(a.materials);
   const fs::path out(a.out);
   // --other-db is read now, so that a bad database fails before anything is simulated or written.
@@ -629,57 +704,6 @@ int run_eval(const Args& a, const CommonOptions& common) {
         cal_pose_distances.push_back(std::isfinite(d) ? static_cast<float>(d) : 1e3f);
       }
     }
-  // The domain-adaptation variants compared in the table; the first is the one reported as "weighted".
-  struct Variant {
-    std::string name;             // as printed
-    LearnWeightsOptions options;  // how the weights are learned
-    bool near_poses;              // positives: entries within 5 cm (geodesic) of the held point
-  };
-  std::vector<Variant> variants;
-  {
-    // Default: near poses (≤ 5 cm geodesic) are right answers, towards uniform, C by cross-validation, unit
-    // weights unless the cross-validation improves on them, one weight per (layer, ring).
-    LearnWeightsOptions o;
-    o.relevant_radius = 0.05;
-    variants.push_back({"cv-uniform-cell-near5cm", o, true});
-    LearnWeightsOptions exact = o;  // only the exact pose is a right answer
-    exact.relevant_radius = 0;
-    variants.push_back({"cv-uniform-cell", exact, false});
-    LearnWeightsOptions seed = exact;
-    seed.c_grid.clear();
-    seed.C = 10;
-    seed.toward_uniform = false;
-    variants.push_back({"seed-C10-cell", seed, false});
-    LearnWeightsOptions layer = exact;
-    layer.tying = WeightTying::layer;
-    variants.push_back({"cv-uniform-layer", layer, false});
-    LearnWeightsOptions ring = exact;
-    ring.tying = WeightTying::ring;
-    variants.push_back({"cv-uniform-ring", ring, false});
-    LearnWeightsOptions ungated = o;  // the default without the fallback to unit weights
-    ungated.keep_unit_unless_better = false;
-    variants.push_back({"cv-uniform-cell-near5cm-ungated", ungated, true});
-    // Cross-validation over the tying too, scored by the held-out queries' geodesic error.
-    const std::vector<WeightTying> tyings{WeightTying::layer, WeightTying::ring, WeightTying::layer_ring,
-                                          WeightTying::cell_column};
-    LearnWeightsOptions geo = o;
-    geo.tying_grid = tyings;
-    geo.criterion = CvCriterion::geodesic;
-    variants.push_back({"cv-geodesic-tyings-near5cm", geo, true});
-    LearnWeightsOptions geo_graded = geo;  // graded pairs: entries within 10 cm against those ≥ 5 cm farther
-    geo_graded.relevant_radius = 0.10;
-    geo_graded.graded_margin = 0.05;
-    variants.push_back({"cv-geodesic-tyings-graded", geo_graded, true});
-    LearnWeightsOptions rank_graded = geo_graded;
-    rank_graded.criterion = CvCriterion::rank;
-    variants.push_back({"cv-rank-tyings-graded", rank_graded, true});
-    for (const WeightTying t : tyings) {  // each tying alone, geodesic criterion, graded pairs
-      LearnWeightsOptions one = geo_graded;
-      one.tying_grid.clear();
-      one.tying = t;
-      variants.push_back({std::string("cv-geodesic-graded-") + weight_tying_name(t), one, true});
-    }
-  }
   std::vector<LearnedWeights> learned;
   for (const Variant& v : variants)
     learned.push_back(
@@ -974,6 +998,9 @@ void register_eval_garment(Registration r) {
       ->check(CLI::Range(1, 100000));
   sub->add_option("--code-cache", a->code_cache, "Keep database codes here and reuse them across runs");
   sub->add_flag("--db-noise", a->db_noise, "Kinect noise in the database's virtual captures (default: noise-free)");
+  sub->add_option("--svm-c-grid", a->svm_c_grid, "Domain adaptation: the C grid of every cross-validated variant");
+  sub->add_option("--da-variants", a->da_variants,
+                  "Domain adaptation: run only these variants (NAME,...; the first is reported as weighted)");
   sub->add_option("--views", a->views, "Li et al. 2014 baseline: rendered depth views per database entry")
       ->check(CLI::Range(1, 3600));
   sub->add_flag("--no-baseline", a->no_baseline, "Skip the Li et al. 2014 per-frame baseline");

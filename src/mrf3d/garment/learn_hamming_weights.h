@@ -54,8 +54,11 @@ enum class CvCriterion {
 };
 
 struct LearnWeightsOptions {
-  double C = 10;                                        // SVM penalty when c_grid is empty (seed §4.5.3: C = 10)
-  std::vector<double> c_grid{0.001, 0.01, 0.1, 1, 10};  // C chosen by cross-validation over the queries (needs ≥ 2)
+  double C = 10;  // SVM penalty when c_grid is empty (seed §4.5.3: C = 10)
+  // C chosen by cross-validation over the queries (needs ≥ 2). C weighs the sum over thousands of pairs, so the
+  // grid reaches far below 1: on real jeans captures (8 000 pairs) per-layer and per-ring weights gave the same
+  // held-out errors for every C from 1e-5 to 1 (saturated); only C ≤ 1e-6 differed.
+  std::vector<double> c_grid{1e-7, 1e-6, 1e-5, 1e-4, 0.001, 0.01, 0.1, 1, 10};
   double eps = 1e-4;  // liblinear stopping tolerance (0.01 stops far from the optimum at small C, measured)
   WeightTying tying = WeightTying::cell_column;  // bits sharing a weight
   bool toward_uniform = true;  // regularise w − α·1 instead of w (α free): small C keeps the plain distance
