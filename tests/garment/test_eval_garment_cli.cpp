@@ -176,6 +176,24 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   EXPECT_EQ(csv_rows("cache_hit"), csv_rows("cache_miss"));
   EXPECT_EQ(csv_rows("cache_miss").size(), 4u);  // header + 3 test captures
   EXPECT_FALSE(cached_run("cache_other", {"--offset-probability", "0"})["captures_cached"].get<bool>());
+  // --da-variants: only the named variant, reported as weighted.
+  const auto one = cached_run("cache_one", {"--da-variants", "cv-uniform-cell", "--svm-c-grid", "0.01,1"});
+  EXPECT_TRUE(one["captures_cached"].get<bool>());
+  ASSERT_EQ(one["domain_adaptation"].size(), 1u);
+  EXPECT_EQ(one["domain_adaptation"][0]["variant"], "cv-uniform-cell");
+  EXPECT_EQ(one["mean_error_weighted_m"], one["domain_adaptation"][0]["mean_error_m"]);
+  // An unknown variant or a non-positive C is a usage error before anything runs or is written.
+  for (const std::vector<std::string>& bad : {std::vector<std::string>{"--da-variants", "no-such-variant"},
+                                              std::vector<std::string>{"--svm-c-grid", "0,1"}}) {
+    std::vector<std::string> b_args = {
+        "eval", "garment", "--db", (out / "db").string(), "--out", (dir / "bad_da").string(), "--no-baseline"};
+    b_args.insert(b_args.end(), tiny.begin(), tiny.end());
+    b_args.insert(b_args.end(), bad.begin(), bad.end());
+    const auto rb = test::run_cli(b_args);
+    EXPECT_EQ(rb.exit_code, 2) << rb.err;
+    EXPECT_NE(rb.err.find(bad[0]), std::string::npos) << rb.err;
+    EXPECT_FALSE(std::filesystem::exists(dir / "bad_da"));
+  }
 
   // Bad input: a mesh without faces exits 1 and writes nothing.
   const auto points = dir / "points.ply";
