@@ -310,6 +310,9 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
   std::vector<WeightTying> tyings = options.tying_grid;
   if (tyings.empty()) tyings.push_back(options.tying);
   if (!options.c_grid.empty() && nq >= 2) {
+    // Strictly better beyond rounding: equal ranks summed in another order differ in the last bits (measured: a
+    // per-layer setting "beat" unit weights at 2.2 vs 2.2).
+    auto better = [](double a, double b) { return a < b - 1e-9 * std::max(1.0, std::abs(a)); };
     double best = std::numeric_limits<double>::infinity();
     for (const WeightTying tying : tyings) {
       const WeightGroups g = weight_groups(l, tying);
@@ -332,7 +335,7 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
         result.cv_settings.push_back(st);
         ranks.push_back(st.rank);
         const double score = geodesic ? st.error : st.rank;
-        if (score < best) {  // strict: ties keep the earlier setting (the smaller C, the grid's first tying)
+        if (better(score, best)) {  // ties keep the earlier setting (the smaller C, the grid's first tying)
           best = score;
           result.C = c;
           result.tying = tying;
@@ -343,7 +346,7 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
       if (result.tying == tying) result.cv_rank_per_c = ranks;
     }
     const double plain = geodesic ? result.cv_error_plain : result.cv_rank_plain;
-    result.kept_unit = options.keep_unit_unless_better && !(best < plain);
+    result.kept_unit = options.keep_unit_unless_better && !better(best, plain);
   }
   const WeightGroups g = weight_groups(l, result.tying);
   const std::size_t dims = g.dims;
