@@ -369,6 +369,18 @@ std::vector<Variant> domain_adaptation_variants(const Args& a) {
   return variants;
 }
 
+// The smallest and largest weight over the code's meaningful bits.
+std::pair<float, float> weight_range(const LearnedWeights& w, const GarmentCodeLayout& l) {
+  std::pair<float, float> r{std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()};
+  for (int s = 0; s < l.sectors; ++s)
+    for (int layer = 0; layer < l.layers; ++layer)
+      for (int ring = 0; ring < l.rings; ++ring) {
+        const float v = w.weights[l.weight_index(layer, ring, s)];
+        r = {std::min(r.first, v), std::max(r.second, v)};
+      }
+  return r;
+}
+
 // Every (tying, C) the cross-validation tried and its held-out rank / geodesic error.
 nlohmann::json cv_settings_json(const LearnedWeights& w) {
   nlohmann::json list = nlohmann::json::array();
@@ -801,6 +813,8 @@ int run_eval(const Args& a, const CommonOptions& common) {
                   {"svm_pairs", lw.pairs},
                   {"kept_unit_weights", lw.kept_unit},
                   {"tying", weight_tying_name(lw.tying)},
+                  {"weight_min", weight_range(lw, index.layout()).first},  // how far from unit weights
+                  {"weight_max", weight_range(lw, index.layout()).second},
                   {"cv_error_plain_m", lw.cv_error_plain},
                   {"cv_error_weighted_m", lw.cv_error_weighted},
                   {"cv_settings", cv_settings_json(lw)}});
