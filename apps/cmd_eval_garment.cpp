@@ -49,6 +49,7 @@ using Clock = std::chrono::steady_clock;
 struct Args {
   std::string mesh, category, out, db, garment, materials = "default", volume_dims, other_db;
   std::string db_codes = "capture", code_cache;  // how database codes are made; where they are kept between runs
+  std::string svm_c_grid, da_variants;           // weight learning: C grid of every CV variant; variants to run
   int db_frames = 30;                            // frames of a database entry's virtual capture
   bool db_noise = false;                         // Kinect noise in the database's virtual captures too
   double scale = 1.0, spacing = 0.05, settle_speed = 0.01, voxels_per_metre = 384, offset_probability = 1.0;
@@ -221,6 +222,173 @@ std::vector<GarmentCode> database_codes(const GarmentDatabase& db, const fs::pat
   return codes;
 }
 
+// A fingerprint of a database's content (every entry's grasp vertex, material and settled vertices), so that a
+// database regenerated at the same path does not hit a stale capture cache.
+std::string database_fingerprint(const GarmentDatabase& db) {
+  std::uint64_t h = 1469598103934665603ull;  // FNV-1a over the hashes of the parts
+  auto mix = [&h](std::uint64_t v) { h = (h ^ v) * 1099511628211ull; };
+  for (const GarmentDatabaseEntry& e : db.entries()) {
+    mix(static_cast<std::uint64_t>(e.grasp_vertex));
+    mix(std::hash<std::string>{}(e.material.name));
+    const Points3f& v = e.hanging_mesh.vertices();
+    mix(std::hash<std::string_view>{}(
+        std::string_view(reinterpret_cast<const char*>(v.data()), static_cast<std::size_t>(v.size()) * sizeof(float))));
+  }
+  return std::to_string(h);
+}
+
+// Bump when the simulation, capture, fusion or feature code changes what a capture's code is.
+constexpr int kCaptureCacheVersion = 1;
+
+// The capture cache (--code-cache): the calibration and test captures' codes, held vertices, times and baseline
+// votes in a JSON file named by the garment and a hash of everything that made them (`meta`); reused when the
+// file's metadata equals `meta` and its planned captures (pose, held vertex) equal `caps`'. Returns false on a miss.
+bool read_capture_cache(const nlohmann::json& j, const std::string& meta, std::vector<GapCapture>& caps, int words);
+
+bool load_capture_cache(const fs::path& file, const std::string& meta, std::vector<GapCapture>& caps, int words) {
+  if (!fs::exists(file)) return false;
+  try {
+    std::ifstream f(file);
+    const nlohmann::json j = nlohmann::json::parse(f);
+    return read_capture_cache(j, meta, caps, words);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(file.string(), "", std::string("not a capture cache: ") + e.what());
+  }
+}
+
+bool read_capture_cache(const nlohmann::json& j, const std::string& meta, std::vector<GapCapture>& caps, int words) {
+  if (j.value("metadata", std::string()) != meta || !j.contains("captures") || j["captures"].size() != caps.size())
+    return false;
+  std::vector<GapCapture> loaded = caps;
+  for (std::size_t i = 0; i < caps.size(); ++i) {
+    const nlohmann::json& c = j["captures"][i];
+    GapCapture& g = loaded[i];
+    if (c.at("grasp_index").get<int>() != g.grasp_index || c.at("held_rest_vertex").get<int>() != g.held_rest_vertex ||
+        c.at("code").size() != static_cast<std::size_t>(words))
+      return false;
+    g.code = c.at("code").get<std::vector<std::uint64_t>>();
+    g.reconstruct_s = c.at("reconstruct_s").get<double>();
+    g.feature_ms = c.at("feature_ms").get<double>();
+    g.li_vertex = c.at("li_vertex").get<int>();
+    g.li_s = c.at("li_s").get<double>();
+    g.li_vote_fraction = c.at("li_vote_fraction").get<double>();
+    g.li_category = c.at("li_category").get<std::string>();
+  }
+  caps = std::move(loaded);
+  return true;
+}
+
+void save_capture_cache(const fs::path& file, const std::string& meta, const std::vector<GapCapture>& caps) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const GapCapture& c : caps)
+    list.push_back({{"grasp_index", c.grasp_index},
+                    {"held_rest_vertex", c.held_rest_vertex},
+                    {"calibration", c.calibration},
+                    {"material", c.material.name},
+                    {"code", c.code},
+                    {"reconstruct_s", c.reconstruct_s},
+                    {"feature_ms", c.feature_ms},
+                    {"li_vertex", c.li_vertex},
+                    {"li_s", c.li_s},
+                    {"li_vote_fraction", c.li_vote_fraction},
+                    {"li_category", c.li_category}});
+  fs::create_directories(file.parent_path());
+  write_text(file, nlohmann::json{{"metadata", meta}, {"captures", list}}.dump() + "\n");
+}
+
+// A domain-adaptation variant of the table; the first is the one reported as "weighted".
+struct Variant {
+  std::string name;             // as printed
+  LearnWeightsOptions options;  // how the weights are learned
+  bool near_poses;              // pose distances given: positives by geodesic distance from the held point
+};
+
+std::vector<Variant> domain_adaptation_variants(const Args& a) {
+  std::vector<Variant> variants;
+  {
+    // Default: near poses (≤ 5 cm geodesic) are right answers, towards uniform; the tying (layer, ring, layer + ring,
+    // (layer, ring)) and C chosen together by cross-validation over the calibration captures, scored by the held-out
+    // capture's geodesic error; unit weights unless that error improves on theirs.
+    const std::vector<WeightTying> tyings{WeightTying::layer, WeightTying::ring, WeightTying::layer_ring,
+                                          WeightTying::cell_column};
+    LearnWeightsOptions geo;
+    geo.relevant_radius = 0.05;
+    geo.tying_grid = tyings;
+    geo.criterion = CvCriterion::geodesic;
+    variants.push_back({"cv-geodesic-tyings-near5cm", geo, true});
+    // The previous default: near poses (≤ 5 cm geodesic) are right answers, towards uniform, C by cross-validation,
+    // unit weights unless the cross-validation improves on them, one weight per (layer, ring).
+    LearnWeightsOptions o;
+    o.relevant_radius = 0.05;
+    variants.push_back({"cv-uniform-cell-near5cm", o, true});
+    LearnWeightsOptions exact = o;  // only the exact pose is a right answer
+    exact.relevant_radius = 0;
+    variants.push_back({"cv-uniform-cell", exact, false});
+    LearnWeightsOptions seed = exact;
+    seed.c_grid.clear();
+    seed.C = 10;
+    seed.toward_uniform = false;
+    variants.push_back({"seed-C10-cell", seed, false});
+    LearnWeightsOptions layer = exact;
+    layer.tying = WeightTying::layer;
+    variants.push_back({"cv-uniform-layer", layer, false});
+    LearnWeightsOptions ring = exact;
+    ring.tying = WeightTying::ring;
+    variants.push_back({"cv-uniform-ring", ring, false});
+    LearnWeightsOptions ungated = o;  // the previous default without the fallback to unit weights
+    ungated.keep_unit_unless_better = false;
+    variants.push_back({"cv-uniform-cell-near5cm-ungated", ungated, true});
+    LearnWeightsOptions geo_graded = geo;  // graded pairs: entries within 10 cm against those ≥ 5 cm farther
+    geo_graded.relevant_radius = 0.10;
+    geo_graded.graded_margin = 0.05;
+    variants.push_back({"cv-geodesic-tyings-graded", geo_graded, true});
+  }
+  if (!a.svm_c_grid.empty()) {
+    const std::vector<double> grid = parse_numbers(
+        a.svm_c_grid, static_cast<std::size_t>(std::count(a.svm_c_grid.begin(), a.svm_c_grid.end(), ',')) + 1,
+        "--svm-c-grid");
+    for (const double c : grid)
+      if (!(c > 0)) throw UsageError("--svm-c-grid: every C must be positive, got '" + a.svm_c_grid + "'");
+    for (Variant& v : variants)
+      if (!v.options.c_grid.empty()) v.options.c_grid = grid;
+  }
+  if (!a.da_variants.empty()) {  // keep the named variants in the given order (the first is reported as weighted)
+    std::vector<Variant> kept;
+    for (std::size_t at = 0; at <= a.da_variants.size();) {
+      const std::size_t comma = std::min(a.da_variants.find(',', at), a.da_variants.size());
+      const std::string name = a.da_variants.substr(at, comma - at);
+      at = comma + 1;
+      if (name.empty()) continue;
+      const auto it = std::find_if(variants.begin(), variants.end(), [&](const Variant& v) { return v.name == name; });
+      if (it == variants.end()) throw UsageError("--da-variants: unknown variant '" + name + "'");
+      kept.push_back(*it);
+    }
+    if (kept.empty()) throw UsageError("--da-variants: no variant given");
+    variants = std::move(kept);
+  }
+  return variants;
+}
+
+// The smallest and largest weight over the code's meaningful bits.
+std::pair<float, float> weight_range(const LearnedWeights& w, const GarmentCodeLayout& l) {
+  std::pair<float, float> r{std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()};
+  for (int s = 0; s < l.sectors; ++s)
+    for (int layer = 0; layer < l.layers; ++layer)
+      for (int ring = 0; ring < l.rings; ++ring) {
+        const float v = w.weights[l.weight_index(layer, ring, s)];
+        r = {std::min(r.first, v), std::max(r.second, v)};
+      }
+  return r;
+}
+
+// Every (tying, C) the cross-validation tried and its held-out rank / geodesic error.
+nlohmann::json cv_settings_json(const LearnedWeights& w) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const CvSetting& c : w.cv_settings)
+    list.push_back({{"tying", weight_tying_name(c.tying)}, {"C", c.C}, {"rank", c.rank}, {"error_m", c.error}});
+  return list;
+}
+
 int run_eval(const Args& a, const CommonOptions& common) {
   // Inputs first: a bad mesh or option fails before anything is written.
   HangingCaptureOptions rig;
@@ -235,7 +403,8 @@ int run_eval(const Args& a, const CommonOptions& common) {
     const int x = std::max(8, static_cast<int>(std::lround(1.0 * a.voxels_per_metre)));
     rig.volume_dims = Eigen::Vector3i(x, 2 * x, 2 * x);
   }
-  plan_hanging_capture(rig);  // validates the rig
+  plan_hanging_capture(rig);                                            // validates the rig
+  const std::vector<Variant> variants = domain_adaptation_variants(a);  // validates --svm-c-grid, --da-variants
   const std::vector<GarmentMaterial> materials = parse_garment_materials(a.materials);
   const fs::path out(a.out);
   // --other-db is read now, so that a bad database fails before anything is simulated or written.
@@ -421,8 +590,38 @@ int run_eval(const Args& a, const CommonOptions& common) {
     caps.push_back(std::move(c));
   }
 
+  // --code-cache: the captures of an earlier run with the same settings (everything that shapes them is in the key).
+  fs::path capture_cache;
+  std::string capture_meta;
+  bool captures_cached = false;
+  if (!a.code_cache.empty()) {
+    nlohmann::json other = nlohmann::json::array();
+    for (const auto& [path, o] : other_dbs) other.push_back({fs::weakly_canonical(path).string(), o.size()});
+    const nlohmann::json key{{"version", kCaptureCacheVersion},
+                             {"database", fs::weakly_canonical(a.db.empty() ? out / "db" : fs::path(a.db)).string()},
+                             {"garment", db.garment()},
+                             {"entries", db.size()},
+                             {"fingerprint", database_fingerprint(db)},
+                             {"rig", hanging_capture_to_json(rig)},
+                             {"known_rotation", rig.known_rotation},
+                             {"settle_speed", a.settle_speed},
+                             {"max_steps", a.max_steps},
+                             {"offset_probability", a.offset_probability},
+                             {"calibration", n_cal},
+                             {"test", n_test},
+                             {"inside_rays", fo.inside_rays},
+                             {"layout", {fo.layout.layers, fo.layout.rings, fo.layout.sectors}},
+                             {"baseline", li ? a.views : 0},
+                             {"other_db", li ? other : nlohmann::json::array()},
+                             {"seed", common.seed}};
+    capture_meta = key.dump();
+    capture_cache = fs::path(a.code_cache) /
+                    (db.garment() + "-captures-" + std::to_string(std::hash<std::string>{}(capture_meta)) + ".json");
+    captures_cached = load_capture_cache(capture_cache, capture_meta, caps, fo.layout.words());
+  }
+
   // Simulate the gap captures' hanging states (parallel, one Bullet world each).
-  {
+  if (!captures_cached) {
     ProgressBar bar("simulate captures", caps.size());
     std::vector<std::string> failures(caps.size());
     tbb::parallel_for(std::size_t{0}, caps.size(), std::size_t{1}, [&](std::size_t i) {
@@ -448,7 +647,7 @@ int run_eval(const Args& a, const CommonOptions& common) {
   // The Li et al. 2014 baseline sees the same frames (test captures): one descriptor per frame as it is rendered,
   // then every frame's nearest rendered view and the majority vote over the frames' grasp points.
   const CameraBox box = plan_hanging_capture(rig).segmentation_box;
-  {
+  if (!captures_cached) {
     ProgressBar bar("reconstruct captures", caps.size());
     std::vector<float> frame_desc(static_cast<std::size_t>(rig.frames) * static_cast<std::size_t>(dv_dim));
     std::vector<std::int64_t> seen(static_cast<std::size_t>(rig.frames));
@@ -495,6 +694,8 @@ int run_eval(const Args& a, const CommonOptions& common) {
     }
   }
 
+  if (!capture_cache.empty() && !captures_cached) save_capture_cache(capture_cache, capture_meta, caps);
+
   // Domain adaptation from the calibration captures.
   std::vector<std::uint64_t> cal_codes;
   std::vector<std::int64_t> cal_labels;
@@ -515,37 +716,6 @@ int run_eval(const Args& a, const CommonOptions& common) {
         cal_pose_distances.push_back(std::isfinite(d) ? static_cast<float>(d) : 1e3f);
       }
     }
-  // The domain-adaptation variants compared in the table; the first is the one reported as "weighted".
-  struct Variant {
-    std::string name;             // as printed
-    LearnWeightsOptions options;  // how the weights are learned
-    bool near_poses;              // positives: entries within 5 cm (geodesic) of the held point
-  };
-  std::vector<Variant> variants;
-  {
-    // Default: near poses (≤ 5 cm geodesic) are right answers, towards uniform, C by cross-validation, unit
-    // weights unless the cross-validation improves on them, one weight per (layer, ring).
-    LearnWeightsOptions o;
-    o.relevant_radius = 0.05;
-    variants.push_back({"cv-uniform-cell-near5cm", o, true});
-    LearnWeightsOptions exact = o;  // only the exact pose is a right answer
-    exact.relevant_radius = 0;
-    variants.push_back({"cv-uniform-cell", exact, false});
-    LearnWeightsOptions seed = exact;
-    seed.c_grid.clear();
-    seed.C = 10;
-    seed.toward_uniform = false;
-    variants.push_back({"seed-C10-cell", seed, false});
-    LearnWeightsOptions layer = exact;
-    layer.tying = WeightTying::layer;
-    variants.push_back({"cv-uniform-layer", layer, false});
-    LearnWeightsOptions ring = exact;
-    ring.tying = WeightTying::ring;
-    variants.push_back({"cv-uniform-ring", ring, false});
-    LearnWeightsOptions ungated = o;  // the default without the fallback to unit weights
-    ungated.keep_unit_unless_better = false;
-    variants.push_back({"cv-uniform-cell-near5cm-ungated", ungated, true});
-  }
   std::vector<LearnedWeights> learned;
   for (const Variant& v : variants)
     learned.push_back(
@@ -641,7 +811,13 @@ int run_eval(const Args& a, const CommonOptions& common) {
                   {"calibration_top1_weighted", lw.top1_weighted},
                   {"clipped_weights", lw.clipped},
                   {"svm_pairs", lw.pairs},
-                  {"kept_unit_weights", lw.kept_unit}});
+                  {"kept_unit_weights", lw.kept_unit},
+                  {"tying", weight_tying_name(lw.tying)},
+                  {"weight_min", weight_range(lw, index.layout()).first},  // how far from unit weights
+                  {"weight_max", weight_range(lw, index.layout()).second},
+                  {"cv_error_plain_m", lw.cv_error_plain},
+                  {"cv_error_weighted_m", lw.cv_error_weighted},
+                  {"cv_settings", cv_settings_json(lw)}});
   }
 
   std::vector<double> ep, ew, el, li_s, li_votes, rec_s, feat_ms, search_ms, search_plain_ms;
@@ -736,6 +912,7 @@ int run_eval(const Args& a, const CommonOptions& common) {
                      {"mean_reconstruction_s", mean_of(rec_s)},
                      {"total_seconds", seconds_since(t_total)},
                      {"seed", common.seed},
+                     {"captures_cached", captures_cached},
                      {"csv", (out / "captures.csv").string()},
                      {"cdf_plot", (out / "error_cdf.png").string()}};
   // The method table: one row per method (time per garment: recognition only, the reconstruction excluded).
@@ -766,6 +943,7 @@ int run_eval(const Args& a, const CommonOptions& common) {
   res["cv_rank_plain"] = w.cv_rank_plain;
   res["cv_rank_weighted"] = w.cv_rank_weighted;
   res["kept_unit_weights"] = w.kept_unit;
+  res["tying"] = weight_tying_name(w.tying);
   // Pruned search on the real test codes: the share of database entries that got the full Φ-shift distance.
   res["search_exact_fraction_plain"] =
       static_cast<double>(stats_plain.exact) / static_cast<double>(std::max<std::int64_t>(stats_plain.scanned, 1));
@@ -834,6 +1012,9 @@ void register_eval_garment(Registration r) {
       ->check(CLI::Range(1, 100000));
   sub->add_option("--code-cache", a->code_cache, "Keep database codes here and reuse them across runs");
   sub->add_flag("--db-noise", a->db_noise, "Kinect noise in the database's virtual captures (default: noise-free)");
+  sub->add_option("--svm-c-grid", a->svm_c_grid, "Domain adaptation: the C grid of every cross-validated variant");
+  sub->add_option("--da-variants", a->da_variants,
+                  "Domain adaptation: run only these variants (NAME,...; the first is reported as weighted)");
   sub->add_option("--views", a->views, "Li et al. 2014 baseline: rendered depth views per database entry")
       ->check(CLI::Range(1, 3600));
   sub->add_flag("--no-baseline", a->no_baseline, "Skip the Li et al. 2014 per-frame baseline");
