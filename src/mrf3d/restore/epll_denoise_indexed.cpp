@@ -73,17 +73,16 @@ Eigen::MatrixXf epll_denoise_indexed(const Eigen::MatrixXf& noisy, float sigma, 
     std::shared_ptr<const WienerBank> cached_bank;
     {
       const auto t0 = std::chrono::steady_clock::now();
+      const auto flat_tail_stage = [&](int rank) {
+        return indexed.cache ? indexed.cache->flat_tail_stage(beta, rank)
+                             : std::make_shared<const EpllFlatTailStage>(prepare_epll_flat_tail_stage(gmm, beta, rank));
+      };
       if (top > 1 && flat_tail)
-        tail_stage = indexed.cache ? indexed.cache->flat_tail_stage(beta, indexed.rescore_rank)
-                                   : std::make_shared<const EpllFlatTailStage>(
-                                         prepare_epll_flat_tail_stage(gmm, beta, indexed.rescore_rank));
+        tail_stage = flat_tail_stage(indexed.rescore_rank);
       else if (top > 1)
         scoring = indexed.cache ? indexed.cache->scoring_stage(beta)
                                 : std::make_shared<const EpllStage>(prepare_epll_stage(gmm, beta, false));
-      if (top > 1 && !flat_tail && indexed.full_scan_iterations > 0)
-        full_stage = indexed.cache
-                         ? indexed.cache->flat_tail_stage(beta, d)
-                         : std::make_shared<const EpllFlatTailStage>(prepare_epll_flat_tail_stage(gmm, beta, d));
+      if (top > 1 && !flat_tail && indexed.full_scan_iterations > 0) full_stage = flat_tail_stage(d);
       if (indexed.cache) cached_bank = indexed.cache->wiener_bank(beta, indexed.wiener_tolerance, zstep_rank);
       diag.precompute_seconds += seconds_since(t0);
     }

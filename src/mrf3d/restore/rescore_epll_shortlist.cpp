@@ -17,6 +17,24 @@ namespace mrf3d {
 namespace {
 constexpr std::int32_t kBlock = 256;   // (patch, candidate) pairs per matrix product
 constexpr Eigen::Index kChunk = 4096;  // patches whose pairs are sorted and scored together
+// Neighbouring patches scored together by the flat-tail kernel: each component's head is loaded once for the tile.
+constexpr Eigen::Index kFlatTailTile = 64;
+
+// d of a well-formed flat-tail stage with at least one component; throws mrf3d::Error naming `who` otherwise.
+int flat_tail_stage_dim(const EpllFlatTailStage& stage, const char* who) {
+  const int k_count = static_cast<int>(stage.head.size());
+  const int d = k_count > 0 ? static_cast<int>(stage.head[0].cols()) : 0;
+  if (k_count < 1 || stage.log_norm.size() != k_count || stage.tail_weight.size() != k_count ||
+      stage.heads_by_dim.size() != static_cast<std::size_t>(k_count) * d * stage.lanes)
+    throw Error(std::string(who) + ": the flat-tail stage has no components");
+  return d;
+}
+
+float squared_norm(const float* c, int d) {
+  float cc = 0;
+  for (int j = 0; j < d; ++j) cc += c[j] * c[j];
+  return cc;
+}
 
 // Sizes, candidate ranges (every pair in [−1, K)) and at least one candidate per patch (checked before any work,
 // so the error names the first such patch whatever the thread count).
@@ -115,17 +133,14 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
 
 void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::int32_t>& candidates, int top,
                             const EpllFlatTailStage& stage, std::vector<std::int32_t>& chosen, SimdKernel kernel) {
+  const int d = flat_tail_stage_dim(stage, "EPLL shortlist");
   const int k_count = static_cast<int>(stage.head.size());
-  const int d = k_count > 0 ? static_cast<int>(stage.head[0].cols()) : 0;
-  if (stage.log_norm.size() != k_count || stage.tail_weight.size() != k_count ||
-      stage.heads_by_dim.size() != static_cast<std::size_t>(k_count) * d * stage.lanes)
-    throw Error("EPLL shortlist: the flat-tail stage has no components");
   check_shortlist(patches, candidates, top, k_count, d);
   const Eigen::Index n = patches.rows();
   // Tiles of kTile neighbouring patches: their pairs are grouped by component (neighbours share most candidates)
   // and each component's head (≈ 2 KB at r = 8) is loaded once for all its patches of the tile, which are read in
   // place (no gather). Streaming a head per pair instead was bound by the L2 bandwidth.
-  constexpr Eigen::Index kTile = 64;
+  constexpr Eigen::Index kTile = kFlatTailTile;
   chosen.resize(static_cast<std::size_t>(n));
   const Eigen::Index tiles = (n + kTile - 1) / kTile;
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, tiles, 4), [&](const tbb::blocked_range<Eigen::Index>& r) {
@@ -140,9 +155,7 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
       std::fill(start.begin(), start.end(), 0);
       for (int il = 0; il < tile; ++il) {
         const float* c = patches.data() + (i0 + il) * d;
-        float cc = 0;
-        for (int j = 0; j < d; ++j) cc += c[j] * c[j];
-        sq[static_cast<std::size_t>(il)] = cc;
+        sq[static_cast<std::size_t>(il)] = squared_norm(c, d);
         const std::int32_t* cand = candidates.data() + static_cast<std::size_t>(i0 + il) * m;
         for (std::size_t j = 0; j < m; ++j)
           if (cand[j] >= 0) ++start[static_cast<std::size_t>(cand[j]) + 1];
@@ -183,16 +196,13 @@ void rescore_epll_shortlist(const RowMatrixXf& patches, const std::vector<std::i
 
 void select_epll_components_flat_tail(const RowMatrixXf& patches, const EpllFlatTailStage& stage,
                                       std::vector<std::int32_t>& chosen, SimdKernel kernel) {
+  const int d = flat_tail_stage_dim(stage, "EPLL flat-tail scan");
   const int k_count = static_cast<int>(stage.head.size());
-  const int d = k_count > 0 ? static_cast<int>(stage.head[0].cols()) : 0;
-  if (k_count < 1 || stage.log_norm.size() != k_count || stage.tail_weight.size() != k_count ||
-      stage.heads_by_dim.size() != static_cast<std::size_t>(k_count) * d * stage.lanes)
-    throw Error("EPLL flat-tail scan: the stage has no components");
   if (patches.cols() != d)
     throw Error("EPLL flat-tail scan: patches have " + std::to_string(patches.cols()) + " values, the prior " +
                 std::to_string(d));
   const Eigen::Index n = patches.rows();
-  constexpr Eigen::Index kTile = 64;  // as the shortlist's tiles: a head is loaded once for 64 patches
+  constexpr Eigen::Index kTile = kFlatTailTile;
   chosen.resize(static_cast<std::size_t>(n));
   const Eigen::Index tiles = (n + kTile - 1) / kTile;
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, tiles, 4), [&](const tbb::blocked_range<Eigen::Index>& r) {
@@ -203,10 +213,8 @@ void select_epll_components_flat_tail(const RowMatrixXf& patches, const EpllFlat
       const int tile = static_cast<int>(i1 - i0);
       for (int il = 0; il < tile; ++il) {
         const float* c = patches.data() + (i0 + il) * d;
-        float cc = 0;
-        for (int j = 0; j < d; ++j) cc += c[j] * c[j];
         ptr[static_cast<std::size_t>(il)] = c;
-        sq[static_cast<std::size_t>(il)] = cc;
+        sq[static_cast<std::size_t>(il)] = squared_norm(c, d);
       }
       std::int32_t* best_k = chosen.data() + i0;
       // Components in increasing order and a strict > : ties keep the lowest component id, as the exact scan.
