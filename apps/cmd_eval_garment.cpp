@@ -49,7 +49,8 @@ using Clock = std::chrono::steady_clock;
 struct Args {
   std::string mesh, category, out, db, garment, materials = "default", volume_dims, other_db;
   std::string db_codes = "capture", code_cache;  // how database codes are made; where they are kept between runs
-  std::string svm_c_grid, da_variants;           // weight learning: C grid of every CV variant; variants to run
+  std::vector<double> svm_c_grid;                // weight learning: C grid of every cross-validated variant
+  std::vector<std::string> da_variants;          // weight learning: the variants to run (first = reported)
   int db_frames = 30;                            // frames of a database entry's virtual capture
   bool db_noise = false;                         // Kinect noise in the database's virtual captures too
   double scale = 1.0, spacing = 0.05, settle_speed = 0.01, voxels_per_metre = 384, offset_probability = 1.0;
@@ -243,19 +244,6 @@ constexpr int kCaptureCacheVersion = 1;
 // The capture cache (--code-cache): the calibration and test captures' codes, held vertices, times and baseline
 // votes in a JSON file named by the garment and a hash of everything that made them (`meta`); reused when the
 // file's metadata equals `meta` and its planned captures (pose, held vertex) equal `caps`'. Returns false on a miss.
-bool read_capture_cache(const nlohmann::json& j, const std::string& meta, std::vector<GapCapture>& caps, int words);
-
-bool load_capture_cache(const fs::path& file, const std::string& meta, std::vector<GapCapture>& caps, int words) {
-  if (!fs::exists(file)) return false;
-  try {
-    std::ifstream f(file);
-    const nlohmann::json j = nlohmann::json::parse(f);
-    return read_capture_cache(j, meta, caps, words);
-  } catch (const nlohmann::json::exception& e) {
-    throw InputError(file.string(), "", std::string("not a capture cache: ") + e.what());
-  }
-}
-
 bool read_capture_cache(const nlohmann::json& j, const std::string& meta, std::vector<GapCapture>& caps, int words) {
   if (j.value("metadata", std::string()) != meta || !j.contains("captures") || j["captures"].size() != caps.size())
     return false;
@@ -276,6 +264,17 @@ bool read_capture_cache(const nlohmann::json& j, const std::string& meta, std::v
   }
   caps = std::move(loaded);
   return true;
+}
+
+bool load_capture_cache(const fs::path& file, const std::string& meta, std::vector<GapCapture>& caps, int words) {
+  if (!fs::exists(file)) return false;
+  try {
+    std::ifstream f(file);
+    const nlohmann::json j = nlohmann::json::parse(f);
+    return read_capture_cache(j, meta, caps, words);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(file.string(), "", std::string("not a capture cache: ") + e.what());
+  }
 }
 
 void save_capture_cache(const fs::path& file, const std::string& meta, const std::vector<GapCapture>& caps) {
@@ -344,20 +343,14 @@ std::vector<Variant> domain_adaptation_variants(const Args& a) {
     variants.push_back({"cv-geodesic-tyings-graded", geo_graded, true});
   }
   if (!a.svm_c_grid.empty()) {
-    const std::vector<double> grid = parse_numbers(
-        a.svm_c_grid, static_cast<std::size_t>(std::count(a.svm_c_grid.begin(), a.svm_c_grid.end(), ',')) + 1,
-        "--svm-c-grid");
-    for (const double c : grid)
-      if (!(c > 0)) throw UsageError("--svm-c-grid: every C must be positive, got '" + a.svm_c_grid + "'");
+    for (const double c : a.svm_c_grid)
+      if (!(c > 0)) throw UsageError("--svm-c-grid: every C must be positive, got " + std::to_string(c));
     for (Variant& v : variants)
-      if (!v.options.c_grid.empty()) v.options.c_grid = grid;
+      if (!v.options.c_grid.empty()) v.options.c_grid = a.svm_c_grid;
   }
   if (!a.da_variants.empty()) {  // keep the named variants in the given order (the first is reported as weighted)
     std::vector<Variant> kept;
-    for (std::size_t at = 0; at <= a.da_variants.size();) {
-      const std::size_t comma = std::min(a.da_variants.find(',', at), a.da_variants.size());
-      const std::string name = a.da_variants.substr(at, comma - at);
-      at = comma + 1;
+    for (const std::string& name : a.da_variants) {
       if (name.empty()) continue;
       const auto it = std::find_if(variants.begin(), variants.end(), [&](const Variant& v) { return v.name == name; });
       if (it == variants.end()) throw UsageError("--da-variants: unknown variant '" + name + "'");
@@ -1012,9 +1005,12 @@ void register_eval_garment(Registration r) {
       ->check(CLI::Range(1, 100000));
   sub->add_option("--code-cache", a->code_cache, "Keep database codes here and reuse them across runs");
   sub->add_flag("--db-noise", a->db_noise, "Kinect noise in the database's virtual captures (default: noise-free)");
-  sub->add_option("--svm-c-grid", a->svm_c_grid, "Domain adaptation: the C grid of every cross-validated variant");
+  sub->add_option("--svm-c-grid", a->svm_c_grid,
+                  "Domain adaptation: the C grid of every cross-validated variant (C,...)")
+      ->delimiter(',');
   sub->add_option("--da-variants", a->da_variants,
-                  "Domain adaptation: run only these variants (NAME,...; the first is reported as weighted)");
+                  "Domain adaptation: run only these variants (NAME,...; the first is reported as weighted)")
+      ->delimiter(',');
   sub->add_option("--views", a->views, "Li et al. 2014 baseline: rendered depth views per database entry")
       ->check(CLI::Range(1, 3600));
   sub->add_flag("--no-baseline", a->no_baseline, "Skip the Li et al. 2014 per-frame baseline");
