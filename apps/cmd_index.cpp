@@ -1,10 +1,16 @@
 // mrf3d index build: the RTF retrieval index (seed ch. 2) of a database folder, one folder per category of meshes.
+#include <spdlog/spdlog.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <chrono>
+#include <cstdint>
+#include <cstdio>
 #include <exception>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string_view>
 
 #include "cli_common.h"
 #include "mrf3d/io/read_triangle_mesh.h"
@@ -12,12 +18,42 @@
 #include "mrf3d/retrieval/multiview_depth_index.h"
 #include "mrf3d/retrieval/rtf_index.h"
 #include "mrf3d/retrieval/shape_google_index.h"
+#include "mrf3d/retrieval/sisi_feature_file.h"
 #include "mrf3d/sensor/scan_mesh.h"
 #include "mrf3d/util/progress_bar.h"
 #include "mrf3d/util/seconds_since.h"
 #include "retrieval_common.h"
 
 namespace mrf3d::cli {
+namespace {
+// 64-bit FNV-1a, continued from `h`: the --feature-cache key (stable across runs and hosts, unlike std::hash).
+std::uint64_t fnv1a64(std::string_view bytes, std::uint64_t h = 14695981039346656037ull) {
+  for (const unsigned char c : bytes) h = (h ^ c) * 1099511628211ull;
+  return h;
+}
+
+// --feature-cache: one shape's features, computed once. The file name hashes everything that shapes them — the
+// mesh file's bytes, the SISI settings, the seed stream (seed, model index, scan index) and the scan views — so
+// another database order, setting or seed misses instead of reading stale features. An unreadable entry is
+// recomputed and replaced (with a warning); a cache folder is only ever read by mrf3d index build.
+SisiFeatures cached_sisi_features(const std::filesystem::path& dir, std::uint64_t key,
+                                  const std::function<SisiFeatures()>& compute) {
+  if (dir.empty()) return compute();
+  char name[32];
+  std::snprintf(name, sizeof name, "%016llx.sisi", static_cast<unsigned long long>(key));
+  const std::filesystem::path path = dir / name;
+  if (std::filesystem::exists(path)) {
+    try {
+      return read_sisi_features(path);
+    } catch (const Error& e) {
+      spdlog::warn("index build: feature cache entry unreadable, recomputing it: {}", e.what());
+    }
+  }
+  SisiFeatures f = compute();
+  write_sisi_features(path, f);
+  return f;
+}
+}  // namespace
 
 void register_index(Registration r) {
   struct Args {
@@ -25,6 +61,7 @@ void register_index(Registration r) {
     RtfIndexOptions options;
     SisiOptions sisi;
     bool baselines = false;
+    std::string feature_cache;          // --feature-cache folder (empty: none)
     int train_scans = 2;                // virtual scans per model added to its training features (0 = none)
     std::vector<int> scan_views{2, 4};  // their view counts: uniform in [min, max]
   };
@@ -92,6 +129,10 @@ void register_index(Registration r) {
       ->delimiter(',')
       ->expected(1, 2)
       ->check(CLI::Range(1, 1000));
+  sub->add_option("--feature-cache", args->feature_cache,
+                  "Keep every mesh's and training scan's SISI features in this folder and reuse them: a rebuild "
+                  "with other forest settings or more --train-scans describes only what is new (the key hashes "
+                  "the mesh file, the feature and scan settings and the seed; clear it after upgrading mrf3d)");
   sub->add_flag("--baselines", args->baselines,
                 "Also build the baselines over the same models: OUT.shape-google (on the same SISI features) and "
                 "OUT.multiview-depth, for `mrf3d eval retrieval --methods`");
@@ -102,8 +143,19 @@ void register_index(Registration r) {
       if (views_hi < views_lo) throw UsageError("index build: --scan-views MIN,MAX with MIN > MAX");
       const auto t0 = std::chrono::steady_clock::now();
       const auto files = list_category_folders(args->db, kMeshExtensions, 2);
+      const std::filesystem::path cache_dir = args->feature_cache;
+      if (!cache_dir.empty()) {
+        std::error_code ec;
+        std::filesystem::create_directories(cache_dir, ec);
+        if (ec || !std::filesystem::is_directory(cache_dir))
+          throw InputError(args->feature_cache, "", "cannot create the feature cache folder");
+      }
       RtfIndex index;
       const SisiOptions& sisi = args->sisi;
+      // Training scans give keypoints only: their dense descriptors were computed and dropped (dense points come
+      // from the samples without a random draw, so the keypoints are the same either way).
+      SisiOptions scan_sisi = sisi;
+      scan_sisi.dense_points = 0;
       {  // The feature settings (queries need them) and the training scans (provenance).
         nlohmann::json meta = nlohmann::json::parse(sisi_metadata(sisi));
         meta["train_scans"] = {{"per_model", args->train_scans}, {"views", {views_lo, views_hi}}};
@@ -139,8 +191,21 @@ void register_index(Registration r) {
                 try {
                   const std::string source = files[i].path.string();
                   const TriangleMesh mesh = read_triangle_mesh(files[i].path);
+                  // Cache keys (--feature-cache): the mesh's bytes, the settings and the seed stream.
+                  std::uint64_t key = 0;
+                  if (!cache_dir.empty()) {
+                    std::ifstream in(files[i].path, std::ios::binary);
+                    const std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+                    key = fnv1a64(
+                        sisi_metadata(sisi) + "|seed " + std::to_string(common.seed) + "|model " + std::to_string(i),
+                        fnv1a64(bytes));
+                  }
                   Rng rng = derive_rng(common.seed, i);
-                  m.mesh = naming_input(source, [&] { return compute_sisi_features(mesh, sisi, rng, source); });
+                  const std::string mesh_key =
+                      "mesh dense " + std::to_string(sisi.dense_points) + "," + std::to_string(sisi.dense_scales);
+                  m.mesh = cached_sisi_features(cache_dir, fnv1a64(mesh_key, key), [&] {
+                    return naming_input(source, [&] { return compute_sisi_features(mesh, sisi, rng, source); });
+                  });
                   // Keypoints of the model's own virtual scans, in its frame: same voxel labels, scan-domain
                   // descriptors.
                   m.descriptors = m.mesh.descriptors;
@@ -154,8 +219,12 @@ void register_index(Registration r) {
                     so.seed = srng();
                     SisiFeatures sf;
                     try {
-                      const ScanResult scan = scan_mesh(mesh, so);
-                      sf = compute_sisi_features(scan.mesh, sisi, srng, source + " (training scan)");
+                      const std::string scan_key = "scan " + std::to_string(s) + " views " + std::to_string(views_lo) +
+                                                   "," + std::to_string(views_hi);
+                      sf = cached_sisi_features(cache_dir, fnv1a64(scan_key, key), [&] {
+                        const ScanResult scan = scan_mesh(mesh, so);
+                        return compute_sisi_features(scan.mesh, scan_sisi, srng, source + " (training scan)");
+                      });
                     } catch (const Error&) {
                       ++m.scans_skipped;  // a scan that sees too little of the model: the model keeps its other
                                           // features

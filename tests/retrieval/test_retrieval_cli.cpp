@@ -141,6 +141,60 @@ TEST(RetrievalCli, IndexBuildIsIdenticalForOneAndTwoThreads) {
   fs::remove_all(dir);
 }
 
+// --feature-cache: a second build reads every mesh's and scan's features back and writes the same index file; one
+// more training scan reuses the first scan's entry (only the new scan is described); a corrupted entry is
+// recomputed, and the index is still the same.
+TEST(RetrievalCli, FeatureCacheGivesTheSameIndex) {
+  if (!have_data()) GTEST_SKIP() << "shapedb_infomr not found";
+  const fs::path dir = mrf3d::test::fresh_temp_dir("retrieval_cli_cache");
+  const fs::path src = mrf3d::test::shared_data() / "meshes/shapedb_infomr";
+  for (const char* c : {"Mug", "Fish"}) {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(src / c)) files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    fs::create_directories(dir / "db" / c);
+    for (std::size_t i = 0; i < 2 && i < files.size(); ++i)
+      fs::create_symlink(files[i], dir / "db" / c / files[i].filename());
+  }
+  const fs::path cache = dir / "cache";
+  auto build = [&](const std::string& name, int scans, bool use_cache) {
+    const fs::path idx = dir / name;
+    std::vector<std::string> args{
+        "index",   "build", "--db",          (dir / "db").string(), "--out",          idx.string(), "--trees", "4",
+        "--depth", "6",     "--train-scans", std::to_string(scans), "--dense-points", "100",        "--seed",  "7"};
+    if (use_cache) args.insert(args.end(), {"--feature-cache", cache.string()});
+    const auto r = run_cli(args);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return mrf3d::test::slurp(idx);
+  };
+  auto entries = [&] {
+    std::vector<fs::path> v;
+    for (const auto& e : fs::directory_iterator(cache)) v.push_back(e.path());
+    std::sort(v.begin(), v.end());
+    return v;
+  };
+  const std::string plain = build("plain.idx", 1, false);
+  const std::string first = build("first.idx", 1, true);
+  ASSERT_FALSE(plain.empty());
+  EXPECT_TRUE(first == plain) << "a cold cache changed the index";
+  const auto after_first = entries();
+  EXPECT_EQ(after_first.size(), 8u);  // 4 meshes + 4 scans (none of these scans fails)
+  EXPECT_TRUE(build("second.idx", 1, true) == plain) << "cached features changed the index";
+  EXPECT_EQ(entries(), after_first);
+  // Two scans per model: the first scans come from the cache, only the second ones are new.
+  const std::string two_plain = build("two_plain.idx", 2, false);
+  EXPECT_TRUE(build("two.idx", 2, true) == two_plain);
+  EXPECT_EQ(entries().size(), 12u);
+  // A corrupted entry is recomputed (and rewritten), not read as garbage.
+  {
+    std::fstream f(after_first.front(), std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(40);
+    f.put('\x5a');
+  }
+  EXPECT_TRUE(build("repaired.idx", 1, true) == plain);
+  fs::remove_all(dir);
+}
+
 TEST(RetrievalCli, BadDatabaseAndIndexFiles) {
   const fs::path dir = mrf3d::test::fresh_temp_dir("retrieval_cli_bad");
   // A database folder with no models.
