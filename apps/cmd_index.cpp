@@ -62,7 +62,7 @@ void register_index(Registration r) {
     SisiOptions sisi;
     bool baselines = false;
     std::string feature_cache;          // --feature-cache folder (empty: none)
-    int train_scans = 2;                // virtual scans per model added to its training features (0 = none)
+    int train_scans = 8;                // virtual scans per model added to its training features (0 = none)
     std::vector<int> scan_views{2, 4};  // their view counts: uniform in [min, max]
   };
   auto args = std::make_shared<Args>();
@@ -122,8 +122,8 @@ void register_index(Registration r) {
          "--train-scans", args->train_scans,
          "Also train the RTF forests on the SISI features of this many seeded virtual scans of every "
          "model (Kinect noise, partial views, as `mrf3d scan`): closes the mesh-vs-scan gap of the "
-         "descriptors (round 1: quick benchmark MeanAP 0.130 → 0.291); the baselines are not changed; 0 = mesh "
-         "features only")
+         "descriptors (benchmark rtf-unary MeanAP: 0 scans 0.136, 2 scans 0.300, 8 scans 0.358 at depth 12); the "
+         "baselines are not changed; 0 = mesh features only")
       ->check(CLI::Range(0, 64));
   sub->add_option("--scan-views", args->scan_views, "View counts of the training scans: MIN,MAX (uniform)")
       ->delimiter(',')

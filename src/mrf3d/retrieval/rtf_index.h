@@ -3,7 +3,7 @@
 // style: add (database models' local features) → build (train the forests) → search (a query's features → ranked
 // models with scores), reset, save / load.
 //
-//  * Unary (§2.4): one Forest of oblique-split trees (core/forest.h; default 128 trees, depth 12) trained by
+//  * Unary (§2.4): one Forest of oblique-split trees (core/forest.h; default 128 trees, depth 14) trained by
 //    information gain on every database feature labelled by its model id; a leaf holds the sparse normalised
 //    histogram over the N models (eq. 2.6); μ_i = mean over the trees of the leaves x_i reaches.
 //  * Pairwise (§2.5): per model, its bounding box split into d³ voxels (d = 4) and a small Forest (4 trees,
@@ -35,7 +35,7 @@ namespace mrf3d {
 
 struct RtfIndexOptions {
   int unary_trees = 128;  // trees of the unary forest
-  int unary_depth = 12;   // their depth
+  int unary_depth = 14;   // their depth (12 in the seed; 14 measured better with 8 training scans per model)
   int voxel_grid = 4;     // d: voxels per side of a model's bounding box (d³ voxels)
   int voxel_trees = 4;    // trees of each model's voxel forest
   int voxel_depth = 6;    // their depth
@@ -45,20 +45,21 @@ struct RtfIndexOptions {
                                   .mean_difference_directions = 0};  // split candidates of every tree
   bool optimize_threshold = true;  // exact best threshold per direction (sort + sweep)
   int max_eval_samples = 2048;     // node samples scoring the candidates (0 = all)
-  float sample_fraction = 0.5f;    // rows per unary tree, a subsample without replacement
+  float sample_fraction = 1.0f;    // rows per unary tree, a subsample without replacement (1 = all: measured
+                                   // better than 0.5 with 8 training scans; the trees then differ by their splits)
   int max_features_per_model = 0;  // keep at most this many features per model, seeded subsample (0 = all)
   int unary_dense_per_model = 0;   // dense features (add_model's extra set) per model added to the unary's data
   bool voxel_dense = true;         // the voxel forests also learn from the dense features (seed §2.5.2: all of
                                    // the model's patches), not only from its keypoints
   // Query-time defaults (search() may override λ):
-  double lambda = 0.9;         // λ of H = λI + (1 − λ)V
-  int neighbours = 8;          // k of the query's k-nearest-keypoint graph
-  int rerank_candidates = 32;  // models re-ranked by the pairwise term (0 = all)
+  double lambda = 0.9;           // λ of H = λI + (1 − λ)V
+  int neighbours = 8;            // k of the query's k-nearest-keypoint graph
+  int rerank_candidates = 32;    // models re-ranked by the pairwise term (0 = all)
   bool chance_normalize = true;  // divide model n's edge weights by the mean distance of two random matches in it
                                  // (its voxel histogram; times the database mean, so the scale stays), so models
                                  // whose patches fill few voxels are not favoured by chance
-  bool balance_models = true;  // weight model n's unary column by F̄ / F_n (F_n: its training features), so models
-                               // with many keypoints do not collect probability mass from every query (hubs)
+  bool balance_models = true;    // weight model n's unary column by F̄ / F_n (F_n: its training features), so models
+                                 // with many keypoints do not collect probability mass from every query (hubs)
 };
 
 // One ranked database model.
@@ -139,8 +140,8 @@ class RtfIndex {
   std::vector<float> edge_scales_;                   // per model: factor turning matched-point distances into wⁿ_ij
   std::string metadata_;                             // application text
   // Added features, dropped by build():
-  std::vector<RowMatrixXf> pending_descriptors_;  // per model
-  std::vector<Points3f> pending_positions_;       // per model
+  std::vector<RowMatrixXf> pending_descriptors_;        // per model
+  std::vector<Points3f> pending_positions_;             // per model
   std::vector<RowMatrixXf> pending_dense_descriptors_;  // per model: the extra (dense) features
   std::vector<Points3f> pending_dense_positions_;       // per model: their positions
 };
