@@ -303,8 +303,9 @@ TEST(LinearSplitTree, SparseRoutingEqualsDenseProjection) {
   auto dense_leaf = [](const LinearSplitTree& t, const float* x) {
     std::int32_t code = t.root();
     const int d = t.dim();
+    const RowMatrixXf weights = t.split_weights();  // a copy: hold it while pointing into it
     while (code >= 0) {
-      const float* w = t.split_weights().row(code).data();
+      const float* w = weights.row(code).data();
       float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
       int j = 0;
       for (; j + 8 <= d; j += 8)

@@ -417,35 +417,31 @@ void LinearSplitTree::train_unchecked(const Eigen::Ref<const RowMatrixXf>& X, st
     return id;
   };
   root_ = flatten(flatten, *root, 0);
-  weights_ = Eigen::Map<const RowMatrixXf>(weights.data(), static_cast<Eigen::Index>(biases_.size()), d);
   dim_ = d;
   num_classes_ = num_classes;
-  prepare_routing();
+  route_.clear();
+  route_entries_.clear();
+  dense_weights_.clear();
+  std::vector<RouteEntry> scratch;
+  for (std::size_t c = 0; c < biases_.size(); ++c)
+    add_route_node(c, weights.data() + c * static_cast<std::size_t>(d), scratch);
+  link_route_nodes();
 }
 
-void LinearSplitTree::prepare_routing() {
-  const std::size_t ns = biases_.size(), d = static_cast<std::size_t>(dim_);
+void LinearSplitTree::add_route_node(std::size_t c, const float* w, std::vector<RouteEntry>& nz) {
+  const std::size_t d = static_cast<std::size_t>(dim_);
   const std::size_t d8 = d / 8 * 8;
-  route_.resize(ns);
-  route_entries_.clear();
   const auto lane = [d8](std::size_t j) { return j < d8 ? j % 8 : 8; };  // dot_fixed's accumulator of coordinate j
-  std::vector<RouteEntry> nz;
-  for (std::size_t c = 0; c < ns; ++c) {
-    const float* w = weights_.data() + c * d;
-    nz.clear();
-    for (std::size_t j = 0; j < d; ++j)
-      if (w[j] != 0.0f) nz.push_back({static_cast<std::uint32_t>(j), static_cast<std::uint32_t>(lane(j)), w[j]});
-    RouteNode& node = route_[c];
-    node.bias = biases_[c];
-    node.left = left_[c];
-    node.right = right_[c];
-    // Sparse only where it pays (and stays in int32 offsets); dense directions keep the plain dot product.
-    if (nz.size() * 4 > d ||
-        route_entries_.size() + nz.size() > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
-      node.begin = 0;
-      node.count = -1;
-      continue;
-    }
+  nz.clear();
+  for (std::size_t j = 0; j < d; ++j)
+    if (w[j] != 0.0f) nz.push_back({static_cast<std::uint32_t>(j), static_cast<std::uint32_t>(lane(j)), w[j]});
+  RouteNode node{0.0f, 0, 0, 0, -1};  // bias and children: link_route_nodes()
+  // Sparse only where it pays (and stays in int32 offsets); dense directions keep the plain dot product.
+  if (nz.size() * 4 > d ||
+      route_entries_.size() + nz.size() > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
+    node.begin = static_cast<std::int32_t>(dense_weights_.size() / d);
+    dense_weights_.insert(dense_weights_.end(), w, w + d);
+  } else {
     // Lane by lane, each in increasing coordinate order: dot_fixed's summation order with the zero products left
     // out (adding ±0 to an accumulator that starts at +0 changes no bit).
     std::stable_sort(nz.begin(), nz.end(), [](const RouteEntry& a, const RouteEntry& b) { return a.lane < b.lane; });
@@ -453,6 +449,34 @@ void LinearSplitTree::prepare_routing() {
     node.count = static_cast<std::int32_t>(nz.size());
     route_entries_.insert(route_entries_.end(), nz.begin(), nz.end());
   }
+  if (route_.size() != c) throw Error("LinearSplitTree: split nodes out of order");  // internal invariant
+  route_.push_back(node);
+}
+
+void LinearSplitTree::link_route_nodes() {
+  for (std::size_t c = 0; c < route_.size(); ++c) {
+    route_[c].bias = biases_[c];
+    route_[c].left = left_[c];
+    route_[c].right = right_[c];
+  }
+}
+
+RowMatrixXf LinearSplitTree::split_weights() const {
+  const std::size_t d = static_cast<std::size_t>(dim_);
+  RowMatrixXf w = RowMatrixXf::Zero(static_cast<Eigen::Index>(route_.size()), static_cast<Eigen::Index>(d));
+  for (std::size_t c = 0; c < route_.size(); ++c) {
+    const RouteNode& node = route_[c];
+    float* row = w.data() + c * d;
+    if (node.count < 0) {
+      std::copy_n(dense_weights_.data() + static_cast<std::size_t>(node.begin) * d, d, row);
+    } else {
+      for (std::int32_t k = 0; k < node.count; ++k) {
+        const RouteEntry& e = route_entries_[static_cast<std::size_t>(node.begin + k)];
+        row[e.index] = e.weight;
+      }
+    }
+  }
+  return w;
 }
 
 inline std::int32_t LinearSplitTree::route_step(std::int32_t code, const float* x) const noexcept {
@@ -464,7 +488,8 @@ inline std::int32_t LinearSplitTree::route_step(std::int32_t code, const float* 
       acc[e->lane] += e->weight * x[e->index];
     s = ((((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))) + acc[8]) + node.bias;
   } else {
-    s = dot_fixed(weights_.data() + static_cast<std::size_t>(code) * static_cast<std::size_t>(dim_), x, dim_) +
+    s = dot_fixed(dense_weights_.data() + static_cast<std::size_t>(node.begin) * static_cast<std::size_t>(dim_), x,
+                  dim_) +
         node.bias;
   }
   return pick_child(s >= 0.0f, node.left, node.right);  // branch-free: the side is a coin flip
@@ -550,7 +575,23 @@ void LinearSplitTree::write(BinaryWriter& out) const {
   out.write_pod<std::uint32_t>(static_cast<std::uint32_t>(num_classes_));
   out.write_pod<std::int32_t>(root_);
   out.write_vector<float>(biases_);
-  out.write_vector<float>(std::span<const float>(weights_.data(), static_cast<std::size_t>(weights_.size())));
+  {  // The dense normals, as write_vector lays them out (u64 count, then the rows), one row at a time.
+    const std::size_t d = static_cast<std::size_t>(dim_);
+    out.write_pod<std::uint64_t>(route_.size() * d);
+    std::vector<float> row(d);
+    for (const RouteNode& node : route_) {
+      if (node.count < 0) {
+        out.write_bytes(dense_weights_.data() + static_cast<std::size_t>(node.begin) * d, d * sizeof(float));
+        continue;
+      }
+      std::fill(row.begin(), row.end(), 0.0f);
+      for (std::int32_t k = 0; k < node.count; ++k) {
+        const RouteEntry& e = route_entries_[static_cast<std::size_t>(node.begin + k)];
+        row[e.index] = e.weight;
+      }
+      out.write_bytes(row.data(), d * sizeof(float));
+    }
+  }
   out.write_vector<std::int32_t>(left_);
   out.write_vector<std::int32_t>(right_);
   out.write_vector<std::int32_t>(leaf_sizes_);
@@ -571,9 +612,22 @@ LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where
   t.biases_ = in.read_vector<float>(-1, at_position(where, "biases"));
   const std::size_t ns = t.biases_.size();
   if (ns >= static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) fail("header", "too many split nodes");
-  t.weights_.resize(static_cast<Eigen::Index>(ns), static_cast<Eigen::Index>(dim));
-  in.read_array<float>(t.weights_.data(), ns * dim, at_position(where, "weights"));
-  const float* weights = t.weights_.data();
+  t.dim_ = static_cast<int>(dim);
+  {  // The dense normals (write_vector layout), one row at a time into the compact routing copy.
+    const std::uint64_t count = in.read_pod<std::uint64_t>();
+    if (count != static_cast<std::uint64_t>(ns) * dim)
+      fail("weights",
+           std::to_string(count) + " values for " + std::to_string(ns) + " splits of dimension " + std::to_string(dim));
+    if (count > in.remaining() / sizeof(float)) fail("weights", "truncated");
+    std::vector<float> row(dim);
+    std::vector<RouteEntry> scratch;
+    for (std::size_t i = 0; i < ns; ++i) {
+      in.read_bytes(row.data(), dim * sizeof(float));
+      for (std::size_t j = 0; j < dim; ++j)
+        if (!std::isfinite(row[j])) fail("split " + std::to_string(i), "non-finite weight");
+      t.add_route_node(i, row.data(), scratch);
+    }
+  }
   t.left_ = in.read_vector<std::int32_t>(static_cast<std::int64_t>(ns), at_position(where, "left children"));
   t.right_ = in.read_vector<std::int32_t>(static_cast<std::int64_t>(ns), at_position(where, "right children"));
   t.leaf_sizes_ = in.read_vector<std::int32_t>(static_cast<std::int64_t>(ns + 1), at_position(where, "leaf sizes"));
@@ -606,8 +660,6 @@ LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where
       }
     }
     if (!std::isfinite(t.biases_[i])) fail("split " + std::to_string(i), "non-finite bias");
-    for (std::size_t j = 0; j < dim; ++j)
-      if (!std::isfinite(weights[i * dim + j])) fail("split " + std::to_string(i), "non-finite weight");
   }
   for (std::size_t i = 1; i < ns; ++i)
     if (!split_refs[i]) fail("split " + std::to_string(i), "unreachable");
@@ -634,7 +686,7 @@ LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where
   t.num_classes_ = static_cast<int>(num_classes);
   t.root_ = root;
   t.depth_ = depth;
-  t.prepare_routing();
+  t.link_route_nodes();
   return t;
 }
 

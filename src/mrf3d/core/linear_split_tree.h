@@ -115,7 +115,8 @@ class LinearSplitTree {
   int num_leaves() const noexcept { return static_cast<int>(leaf_sizes_.size()); }
   int depth() const noexcept { return depth_; }         // longest root-to-leaf path in splits (0 for a single leaf)
   std::int32_t root() const noexcept { return root_; }  // child code of the root (0, or −1 for a single leaf)
-  const RowMatrixXf& split_weights() const noexcept { return weights_; }  // num_splits × dim, unit rows
+  // num_splits × dim split normals (unit rows), rebuilt from the compact routing copy: a copy, not a view.
+  RowMatrixXf split_weights() const;
   std::span<const float> split_biases() const noexcept { return biases_; }
   std::span<const std::int32_t> left_children() const noexcept { return left_; }     // child codes (wᵀx + b < 0)
   std::span<const std::int32_t> right_children() const noexcept { return right_; }   // child codes (wᵀx + b ≥ 0)
@@ -132,7 +133,6 @@ class LinearSplitTree {
   int num_classes_ = 0;                     // number of classes
   int depth_ = 0;                           // longest root-to-leaf path
   std::int32_t root_ = -1;                  // child code of the root
-  RowMatrixXf weights_;                     // split normals, one unit row per split node
   std::vector<float> biases_;               // split offsets b
   std::vector<std::int32_t> left_;          // child code taken when wᵀx + b < 0
   std::vector<std::int32_t> right_;         // child code taken when wᵀx + b ≥ 0
@@ -141,9 +141,11 @@ class LinearSplitTree {
   std::vector<float> leaf_probs_;           // CSR probabilities
   std::vector<std::int32_t> leaf_sizes_;    // training samples that reached each leaf
 
-  // Routing copy of the splits, derived from the above after train() and read(): a split whose direction has few
-  // non-zeros (the retrieval forests' 8 of 128) keeps only those, ordered by dot_fixed's lane, so routing adds the
-  // same products in the same order — bit-identical projections — while touching 1/8 of the memory.
+  // The split normals, compactly (built by train() and read(), which never hold all dense rows at once): a split
+  // whose direction has few non-zeros (the retrieval forests' 8 of 128) keeps only those, ordered by dot_fixed's
+  // lane, so routing adds the same products in the same order — bit-identical projections — while touching 1/8 of
+  // the memory; a dense direction keeps its row in dense_weights_. (A depth-14 retrieval forest held 1 GB of
+  // mostly-zero dense rows before.)
   struct RouteEntry {
     std::uint32_t index : 28;  // coordinate (dim() < 2^24)
     std::uint32_t lane : 4;    // dot_fixed's accumulator of it: index mod 8, or 8 in the tail
@@ -152,12 +154,16 @@ class LinearSplitTree {
   struct RouteNode {
     float bias;                // b
     std::int32_t left, right;  // child codes
-    std::int32_t begin;        // first entry in route_entries_
-    std::int32_t count;        // entries, or −1: dense (the weights_ row)
+    std::int32_t begin;        // first entry in route_entries_, or (count −1) its row of dense_weights_
+    std::int32_t count;        // entries, or −1: dense
   };
-  std::vector<RouteNode> route_;
-  std::vector<RouteEntry> route_entries_;
-  void prepare_routing();
+  std::vector<RouteNode> route_;           // one per split node
+  std::vector<RouteEntry> route_entries_;  // the sparse splits' non-zeros
+  std::vector<float> dense_weights_;       // the dense splits' rows, dim() floats each
+  // Appends split `c`'s routing node from its dense normal w (dim() floats); biases_, left_, right_ hold c already.
+  void add_route_node(std::size_t c, const float* w, std::vector<RouteEntry>& scratch);
+  // Copies biases_, left_ and right_ into the routing nodes (read() knows the children only after the normals).
+  void link_route_nodes();
   std::int32_t route_step(std::int32_t code, const float* x) const noexcept;  // child code after split `code`
 };
 
