@@ -2,8 +2,11 @@
 // category first; bad input → message, exit 1, nothing written.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
+#include <initializer_list>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "test_data.h"
 
@@ -14,18 +17,24 @@ namespace {
 
 const char* const kCategories[] = {"Mug", "Sword", "Bed", "Fish"};
 
-// A small database from the shared SHREC-style meshes: 3 models of each of 4 categories (symbolic links).
-fs::path small_database(const fs::path& dir) {
+// dir/db: the first `per_category` models (by name) of each of `categories` of the shared SHREC-style meshes,
+// as symbolic links.
+fs::path linked_database(const fs::path& dir, std::initializer_list<const char*> categories, std::size_t per_category) {
   const fs::path src = mrf3d::test::shared_data() / "meshes/shapedb_infomr";
-  for (const char* c : kCategories) {
+  for (const char* c : categories) {
     std::vector<fs::path> files;
     for (const auto& e : fs::directory_iterator(src / c)) files.push_back(e.path());
     std::sort(files.begin(), files.end());
     fs::create_directories(dir / "db" / c);
-    for (std::size_t i = 0; i < 3 && i < files.size(); ++i)
+    for (std::size_t i = 0; i < per_category && i < files.size(); ++i)
       fs::create_symlink(files[i], dir / "db" / c / files[i].filename());
   }
   return dir / "db";
+}
+
+// A small database: 3 models of each of 4 categories.
+fs::path small_database(const fs::path& dir) {
+  return linked_database(dir, {kCategories[0], kCategories[1], kCategories[2], kCategories[3]}, 3);
 }
 
 bool have_data() { return fs::exists(mrf3d::test::shared_data() / "meshes/shapedb_infomr/Mug"); }
@@ -118,15 +127,7 @@ TEST(RetrievalCli, NoiseFreeScanRanksItsCategoryFirst) {
 TEST(RetrievalCli, IndexBuildIsIdenticalForOneAndTwoThreads) {
   if (!have_data()) GTEST_SKIP() << "shapedb_infomr not found";
   const fs::path dir = mrf3d::test::fresh_temp_dir("retrieval_cli_threads");
-  const fs::path src = mrf3d::test::shared_data() / "meshes/shapedb_infomr";
-  for (const char* c : {"Mug", "Fish"}) {
-    std::vector<fs::path> files;
-    for (const auto& e : fs::directory_iterator(src / c)) files.push_back(e.path());
-    std::sort(files.begin(), files.end());
-    fs::create_directories(dir / "db" / c);
-    for (std::size_t i = 0; i < 2 && i < files.size(); ++i)
-      fs::create_symlink(files[i], dir / "db" / c / files[i].filename());
-  }
+  linked_database(dir, {"Mug", "Fish"}, 2);
   std::string bytes[2];
   for (const int threads : {1, 2}) {
     const fs::path idx = dir / ("t" + std::to_string(threads) + ".idx");
@@ -147,15 +148,7 @@ TEST(RetrievalCli, IndexBuildIsIdenticalForOneAndTwoThreads) {
 TEST(RetrievalCli, FeatureCacheGivesTheSameIndex) {
   if (!have_data()) GTEST_SKIP() << "shapedb_infomr not found";
   const fs::path dir = mrf3d::test::fresh_temp_dir("retrieval_cli_cache");
-  const fs::path src = mrf3d::test::shared_data() / "meshes/shapedb_infomr";
-  for (const char* c : {"Mug", "Fish"}) {
-    std::vector<fs::path> files;
-    for (const auto& e : fs::directory_iterator(src / c)) files.push_back(e.path());
-    std::sort(files.begin(), files.end());
-    fs::create_directories(dir / "db" / c);
-    for (std::size_t i = 0; i < 2 && i < files.size(); ++i)
-      fs::create_symlink(files[i], dir / "db" / c / files[i].filename());
-  }
+  linked_database(dir, {"Mug", "Fish"}, 2);
   const fs::path cache = dir / "cache";
   auto build = [&](const std::string& name, int scans, bool use_cache) {
     const fs::path idx = dir / name;
