@@ -10,7 +10,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
-#include <string_view>
 
 #include "cli_common.h"
 #include "mrf3d/io/read_triangle_mesh.h"
@@ -20,18 +19,13 @@
 #include "mrf3d/retrieval/shape_google_index.h"
 #include "mrf3d/retrieval/sisi_feature_file.h"
 #include "mrf3d/sensor/scan_mesh.h"
+#include "mrf3d/util/fnv1a_hash.h"
 #include "mrf3d/util/progress_bar.h"
 #include "mrf3d/util/seconds_since.h"
 #include "retrieval_common.h"
 
 namespace mrf3d::cli {
 namespace {
-// 64-bit FNV-1a, continued from `h`: the --feature-cache key (stable across runs and hosts, unlike std::hash).
-std::uint64_t fnv1a64(std::string_view bytes, std::uint64_t h = 14695981039346656037ull) {
-  for (const unsigned char c : bytes) h = (h ^ c) * 1099511628211ull;
-  return h;
-}
-
 // --feature-cache: one shape's features, computed once. The file name hashes everything that shapes them — the
 // mesh file's bytes, the SISI settings, the seed stream (seed, model index, scan index) and the scan views — so
 // another database order, setting or seed misses instead of reading stale features. An unreadable entry is

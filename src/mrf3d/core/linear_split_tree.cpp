@@ -461,21 +461,23 @@ void LinearSplitTree::link_route_nodes() {
   }
 }
 
-RowMatrixXf LinearSplitTree::split_weights() const {
+void LinearSplitTree::dense_split_row(const RouteNode& node, float* row) const {
   const std::size_t d = static_cast<std::size_t>(dim_);
-  RowMatrixXf w = RowMatrixXf::Zero(static_cast<Eigen::Index>(route_.size()), static_cast<Eigen::Index>(d));
-  for (std::size_t c = 0; c < route_.size(); ++c) {
-    const RouteNode& node = route_[c];
-    float* row = w.data() + c * d;
-    if (node.count < 0) {
-      std::copy_n(dense_weights_.data() + static_cast<std::size_t>(node.begin) * d, d, row);
-    } else {
-      for (std::int32_t k = 0; k < node.count; ++k) {
-        const RouteEntry& e = route_entries_[static_cast<std::size_t>(node.begin + k)];
-        row[e.index] = e.weight;
-      }
-    }
+  if (node.count < 0) {
+    std::copy_n(dense_weights_.data() + static_cast<std::size_t>(node.begin) * d, d, row);
+    return;
   }
+  std::fill_n(row, d, 0.0f);
+  for (std::int32_t k = 0; k < node.count; ++k) {
+    const RouteEntry& e = route_entries_[static_cast<std::size_t>(node.begin + k)];
+    row[e.index] = e.weight;
+  }
+}
+
+RowMatrixXf LinearSplitTree::split_weights() const {
+  RowMatrixXf w(static_cast<Eigen::Index>(route_.size()), static_cast<Eigen::Index>(dim_));
+  for (std::size_t c = 0; c < route_.size(); ++c)
+    dense_split_row(route_[c], w.data() + c * static_cast<std::size_t>(dim_));
   return w;
 }
 
@@ -580,15 +582,7 @@ void LinearSplitTree::write(BinaryWriter& out) const {
     out.write_pod<std::uint64_t>(route_.size() * d);
     std::vector<float> row(d);
     for (const RouteNode& node : route_) {
-      if (node.count < 0) {
-        out.write_bytes(dense_weights_.data() + static_cast<std::size_t>(node.begin) * d, d * sizeof(float));
-        continue;
-      }
-      std::fill(row.begin(), row.end(), 0.0f);
-      for (std::int32_t k = 0; k < node.count; ++k) {
-        const RouteEntry& e = route_entries_[static_cast<std::size_t>(node.begin + k)];
-        row[e.index] = e.weight;
-      }
+      dense_split_row(node, row.data());
       out.write_bytes(row.data(), d * sizeof(float));
     }
   }

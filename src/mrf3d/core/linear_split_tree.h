@@ -162,6 +162,8 @@ class LinearSplitTree {
   std::vector<float> dense_weights_;       // the dense splits' rows, dim() floats each
   // Appends split `c`'s routing node from its dense normal w (dim() floats); biases_, left_, right_ hold c already.
   void add_route_node(std::size_t c, const float* w, std::vector<RouteEntry>& scratch);
+  // Writes a split's dense normal (dim() floats) into row.
+  void dense_split_row(const RouteNode& node, float* row) const;
   // Copies biases_, left_ and right_ into the routing nodes (read() knows the children only after the normals).
   void link_route_nodes();
   std::int32_t route_step(std::int32_t code, const float* x) const noexcept;  // child code after split `code`

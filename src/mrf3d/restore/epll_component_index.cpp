@@ -14,6 +14,7 @@
 #include "mrf3d/restore/filter_sparse_cost_volume.h"
 #include "mrf3d/util/binary_file.h"
 #include "mrf3d/util/error.h"
+#include "mrf3d/util/fnv1a_hash.h"
 
 namespace mrf3d {
 
@@ -27,14 +28,9 @@ bool same_beta(double a, double b) { return std::fabs(a - b) <= 1e-6 * std::max(
 }  // namespace
 
 std::uint64_t fingerprint_gaussian_mixture(const GaussianMixture& gmm) {
+  // This basis (one digit short of FNV's) is what every index file's stored fingerprint was made with: kept.
   std::uint64_t h = 1469598103934665603ull;
-  auto mix = [&](const void* data, std::size_t size) {
-    const auto* b = static_cast<const unsigned char*>(data);
-    for (std::size_t i = 0; i < size; ++i) {
-      h ^= b[i];
-      h *= 1099511628211ull;
-    }
-  };
+  auto mix = [&](const void* data, std::size_t size) { h = fnv1a64(data, size, h); };
   const std::uint32_t d = static_cast<std::uint32_t>(gmm.dim()), k = static_cast<std::uint32_t>(gmm.size());
   mix(&d, sizeof d);
   mix(&k, sizeof k);
