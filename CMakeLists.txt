@@ -42,10 +42,11 @@ find_path(NANOFLANN_INCLUDE_DIR nanoflann.hpp REQUIRED)
 find_path(FFTW3_INCLUDE_DIR fftw3.h REQUIRED)
 find_library(FFTW3F_LIBRARY fftw3f REQUIRED)
 # Plots (PNG and SVG) with cairo; Bullet soft bodies (garment simulation); CGAL (surface parameterisation,
-# geodesics); liblinear (ranking SVM). Libraries as full paths so the exported static target links anywhere.
+# geodesics); liblinear (ranking SVM); zstd (the RTF index's trees). Libraries as full paths so the exported static target links anywhere.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED cairo)
 pkg_check_modules(BULLET REQUIRED bullet)
+pkg_check_modules(ZSTD REQUIRED libzstd)
 find_package(CGAL REQUIRED)
 find_path(LIBLINEAR_INCLUDE_DIR linear.h PATH_SUFFIXES liblinear REQUIRED)
 find_library(LIBLINEAR_LIBRARY linear REQUIRED)
@@ -76,13 +77,14 @@ set_target_properties(mrf3d PROPERTIES POSITION_INDEPENDENT_CODE ON OUTPUT_NAME 
 target_include_directories(mrf3d
   PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${LZF_INCLUDE_DIR} ${NANOFLANN_INCLUDE_DIR} ${FFTW3_INCLUDE_DIR} ${CAIRO_INCLUDE_DIRS} ${BULLET_INCLUDE_DIRS}
+          ${ZSTD_INCLUDE_DIRS}
           ${LIBLINEAR_INCLUDE_DIR})
 target_compile_options(mrf3d PRIVATE ${MRF3D_WARNINGS})
 target_compile_definitions(mrf3d PUBLIC MRF3D_VERSION="${PROJECT_VERSION}")
 target_link_libraries(mrf3d
   PUBLIC Eigen3::Eigen TBB::tbb
   PRIVATE embree nlohmann_json::nlohmann_json spdlog::spdlog PNG::PNG JPEG::JPEG ZLIB::ZLIB ${LZF_LIBRARY} ${FFTW3F_LIBRARY}
-          ${CAIRO_LINK_LIBRARIES} ${BULLET_LINK_LIBRARIES} CGAL::CGAL ${LIBLINEAR_LIBRARY})
+          ${CAIRO_LINK_LIBRARIES} ${BULLET_LINK_LIBRARIES} ${ZSTD_LINK_LIBRARIES} CGAL::CGAL ${LIBLINEAR_LIBRARY})
 
 if(MRF3D_SANITIZE)
   # CGAL 5.5's Heat_method_3 swaps its uninitialised member m_source_change_flag during construction (a library

@@ -4,7 +4,7 @@
 set -euo pipefail
 packages=(build-essential cmake ninja-build pkg-config
   libeigen3-dev libtbb-dev libembree-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
-  libpng-dev libjpeg-dev zlib1g-dev liblzf-dev libnanoflann-dev libfftw3-dev libgtest-dev
+  libpng-dev libjpeg-dev zlib1g-dev libzstd-dev liblzf-dev libnanoflann-dev libfftw3-dev libgtest-dev
   libcairo2-dev libbullet-dev libcgal-dev liblinear-dev python3)
 for arg in "$@"; do
   case "$arg" in

@@ -175,10 +175,10 @@ TEST(Forest, RejectsMalformedFilesAndQueries) {
   expect_error(b, "version 7");
   expect_error(encode_binary_container("mrf3d.linear_split_tree", 1, {}), "format");
   // A checksummed payload claiming one more tree than it holds.
-  BinaryReader r = read_binary_file(good, "mrf3d.forest", 1);
+  BinaryReader r = read_binary_file(good, "mrf3d.forest", 2);
   std::vector<std::uint8_t> payload(r.remaining());
   r.read_bytes(payload.data(), payload.size());
   payload[8] = 4;  // num_trees 3 → 4
-  expect_error(encode_binary_container("mrf3d.forest", 1, payload), "truncated");
+  expect_error(encode_binary_container("mrf3d.forest", 2, payload), "truncated");
   fs::remove_all(dir);
 }

@@ -29,6 +29,33 @@ std::vector<std::uint8_t> tree_bytes(const LinearSplitTree& t) {
   return w.bytes();
 }
 
+// The version-1 payload (kDenseSplitRows: every split normal as dim() floats), written here from the public
+// accessors as the earlier write() laid it out, so that old files are known to stay readable.
+std::vector<std::uint8_t> dense_layout_bytes(const LinearSplitTree& t) {
+  BinaryWriter w;
+  w.write_pod<std::uint32_t>(static_cast<std::uint32_t>(t.dim()));
+  w.write_pod<std::uint32_t>(static_cast<std::uint32_t>(t.num_classes()));
+  w.write_pod<std::int32_t>(t.root());
+  w.write_vector<float>(t.split_biases());
+  const RowMatrixXf weights = t.split_weights();
+  w.write_vector<float>(std::span<const float>(weights.data(), static_cast<std::size_t>(weights.size())));
+  w.write_vector<std::int32_t>(t.left_children());
+  w.write_vector<std::int32_t>(t.right_children());
+  w.write_vector<std::int32_t>(t.leaf_sizes());
+  std::vector<std::int32_t> offsets{0}, classes;
+  std::vector<float> probabilities;
+  for (int l = 0; l < t.num_leaves(); ++l) {
+    const LeafDistribution d = t.leaf_distribution(l);
+    classes.insert(classes.end(), d.classes.begin(), d.classes.end());
+    probabilities.insert(probabilities.end(), d.probabilities.begin(), d.probabilities.end());
+    offsets.push_back(static_cast<std::int32_t>(classes.size()));
+  }
+  w.write_vector<std::int32_t>(offsets);
+  w.write_vector<std::int32_t>(classes);
+  w.write_vector<float>(probabilities);
+  return w.bytes();
+}
+
 // Toy version of the seed's Algorithm 4 proposer: pick two components by weight, one eigenvector of each by
 // eigenvalue, w = ±λ1 e1 ∓ λ2 e2 (eq. 5.23), b ~ N(0, σ_b²) (the seed uses σ_b = 1 for its patch scale).
 class ToyGmmProposer final : public SplitProposer {
@@ -352,6 +379,56 @@ TEST(LinearSplitTree, SparseRoutingEqualsDenseProjection) {
   }
 }
 
+// A tree file in the current layout (compact split rows) and in version 1's (dense rows) load to the same tree —
+// same normals, biases, leaves and routing — for sparse directions (8 of 128, as retrieval's) and dense ones; the
+// compact file of the sparse tree is several times smaller.
+TEST(LinearSplitTree, BothSplitRowLayoutsLoadTheSameTree) {
+  for (const int nonzeros : {8, 0}) {
+    Rng rng(70 + static_cast<std::uint64_t>(nonzeros));
+    RowMatrixXf means = RowMatrixXf::NullaryExpr(5, 128, [&] { return gaussian_vector(1, rng)[0]; });
+    const Dataset data = gaussian_classes(means, 100, rng);
+    RandomObliqueSplitOptions so;
+    so.nonzeros = nonzeros;
+    const RandomObliqueSplitProposer proposer(so);
+    LinearSplitTree tree;
+    tree.train(data.x, data.labels, 5, proposer, {}, rng);
+    ASSERT_GT(tree.num_splits(), 3);
+    const fs::path dir = fresh_temp_dir("tree_layouts");
+    tree.save(dir / "compact.bin");
+    write_bytes(dir / "dense.bin", encode_binary_container("mrf3d.linear_split_tree", 1, dense_layout_bytes(tree)));
+    const LinearSplitTree compact = LinearSplitTree::load(dir / "compact.bin");
+    const LinearSplitTree dense = LinearSplitTree::load(dir / "dense.bin");
+    for (const LinearSplitTree* back : {&compact, &dense}) {
+      EXPECT_EQ(tree_bytes(*back), tree_bytes(tree)) << "nonzeros " << nonzeros;
+      EXPECT_EQ(back->split_weights(), tree.split_weights());
+      std::vector<std::int32_t> want(static_cast<std::size_t>(data.x.rows())), got(want.size());
+      tree.leaf_indices(data.x, want);
+      back->leaf_indices(data.x, got);
+      EXPECT_EQ(got, want);
+    }
+    if (nonzeros > 0) {
+      EXPECT_LT(4 * fs::file_size(dir / "compact.bin"), fs::file_size(dir / "dense.bin"));
+      // A sparse row's coordinate past the dimension is an error naming the split.
+      std::vector<std::uint8_t> payload = tree_bytes(tree);
+      BinaryReader r(payload, "payload");
+      for (int k = 0; k < 3; ++k) r.read_pod<std::uint32_t>();
+      r.read_vector<float>();
+      r.read_vector<std::uint32_t>();
+      const std::uint32_t outside = 128;
+      std::memcpy(payload.data() + r.position() + 8, &outside, 4);
+      write_bytes(dir / "bad.bin", encode_binary_container("mrf3d.linear_split_tree", 2, payload));
+      try {
+        LinearSplitTree::load(dir / "bad.bin");
+        ADD_FAILURE() << "no error for a coordinate out of range";
+      } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("split 0"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("out of range"), std::string::npos) << e.what();
+      }
+    }
+    fs::remove_all(dir);
+  }
+}
+
 TEST(LinearSplitTree, RejectsMalformedFiles) {
   Rng rng(6);
   RowMatrixXf means = RowMatrixXf::NullaryExpr(3, 4, [&] { return gaussian_vector(1, rng)[0]; });
@@ -381,18 +458,28 @@ TEST(LinearSplitTree, RejectsMalformedFiles) {
   expect_error("checksum");
   b = bytes;
   const std::size_t version_at = 8 + 4 + std::strlen("mrf3d.linear_split_tree");
-  b[version_at] = 2;
+  b[version_at] = 9;
   write_bytes(bad, b);
-  expect_error("version 2");
-  // A valid container with a broken structure: split 0's left child pointing at itself.
-  BinaryWriter w;
-  tree.write(w);
-  std::vector<std::uint8_t> payload = w.bytes();
-  const std::size_t ns = static_cast<std::size_t>(tree.num_splits());
-  const std::size_t left_at = 12 + (8 + 4 * ns) + (8 + 4 * ns * 4) + 8;
+  expect_error("version 9");
+  // A valid container with a broken structure: split 0's left child pointing at itself. The offset of the left
+  // children is found by reading the compact layout's arrays in front of them.
+  std::vector<std::uint8_t> payload = tree_bytes(tree);
+  BinaryReader r(payload, "payload");
+  for (int k = 0; k < 3; ++k) r.read_pod<std::uint32_t>();  // dim, classes, root
+  r.read_vector<float>();                                   // biases
+  r.read_vector<std::uint32_t>();                           // split counts
+  r.read_vector<std::uint32_t>();                           // split coordinates
+  r.read_vector<float>();                                   // split values
+  const std::size_t left_at = r.position() + 8;
   const std::int32_t self = 0;
   std::memcpy(payload.data() + left_at, &self, 4);
-  write_bytes(bad, encode_binary_container("mrf3d.linear_split_tree", 1, payload));
+  write_bytes(bad, encode_binary_container("mrf3d.linear_split_tree", 2, payload));
+  expect_error("split 0");
+  // The same break in a version-1 (dense rows) file is caught too.
+  std::vector<std::uint8_t> dense = dense_layout_bytes(tree);
+  const std::size_t ns = static_cast<std::size_t>(tree.num_splits());
+  std::memcpy(dense.data() + 12 + (8 + 4 * ns) + (8 + 4 * ns * 4) + 8, &self, 4);
+  write_bytes(bad, encode_binary_container("mrf3d.linear_split_tree", 1, dense));
   expect_error("split 0");
   fs::remove_all(dir);
 }

@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include "mrf3d/retrieval/rtf_index.h"
+#include "mrf3d/util/binary_file.h"
 #include "mrf3d/util/error.h"
 #include "synthetic_models.h"
 #include "test_data.h"
@@ -128,6 +129,48 @@ TEST(RtfIndex, SaveLoadRoundTripAndBadFiles) {
     }
   }
   EXPECT_THROW((void)RtfIndex::load(dir / "missing"), InputError);
+}
+
+// An index written by the stop-13 binary (version 2: dense split rows, one zlib stream; tests/retrieval/data/
+// README.md says how it was made) still loads, and saved again (version 3: compact rows, a zstd frame per tree) it
+// ranks every query the same, with the same scores. A damaged frame inside a valid container names its tree.
+TEST(RtfIndex, ReadsVersion2FilesAndRewritesThemAsVersion3) {
+  const auto old_file = test::repo_root() / "tests/retrieval/data/rtf_index_v2.idx";
+  const RtfIndex v2 = RtfIndex::load(old_file);
+  ASSERT_EQ(v2.num_models(), 8);
+  EXPECT_EQ(v2.model_category(0), "box");
+  const auto dir = test::fresh_temp_dir("rtf_index_v2");
+  v2.save(dir / "v3.idx");
+  const RtfIndex v3 = RtfIndex::load(dir / "v3.idx");
+  Rng rng(5);
+  for (int q = 0; q < 6; ++q) {
+    const Eigen::Index n = 20 + 15 * q;
+    RowMatrixXf d = (RowMatrixXf::Random(n, v2.dim()).array() + 1.0f) * 0.5f;
+    const Points3f p = Points3f::Random(n, 3);
+    for (const double lambda : {1.0, 0.9}) {
+      const auto a = v2.search(d, p, 8, lambda), b = v3.search(d, p, 8, lambda);
+      ASSERT_EQ(a.size(), b.size());
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        EXPECT_EQ(a[i].model, b[i].model) << "query " << q << " rank " << i;
+        EXPECT_EQ(a[i].score, b[i].score) << "query " << q << " rank " << i;
+      }
+    }
+  }
+  // One byte of the last tree's frame changed, the container's checksum made right again.
+  BinaryReader r = read_binary_file(dir / "v3.idx", "mrf3d.rtf_index", 3);
+  std::vector<std::uint8_t> payload(r.remaining());
+  r.read_bytes(payload.data(), payload.size());
+  payload[payload.size() - 20] ^= 0x5a;
+  const auto bytes = encode_binary_container("mrf3d.rtf_index", 3, payload);
+  std::ofstream(dir / "frame.idx", std::ios::binary)
+      .write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  try {
+    (void)RtfIndex::load(dir / "frame.idx");
+    ADD_FAILURE() << "a damaged tree frame loaded";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("voxel forest 7 tree"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
 }
 
 TEST(RtfIndex, RejectsBadInput) {

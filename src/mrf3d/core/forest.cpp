@@ -15,8 +15,8 @@ namespace mrf3d {
 
 namespace {
 constexpr char kForestFormat[] = "mrf3d.forest";
-constexpr std::uint32_t kForestVersion = 1;
-constexpr Eigen::Index kQueryBlock = 512;  // queries routed together through one tree (keeps its weights cached)
+constexpr std::uint32_t kForestVersion = 2;  // 2: trees with compact split rows (1 still read)
+constexpr Eigen::Index kQueryBlock = 512;    // queries routed together through one tree (keeps its weights cached)
 
 // Routes a block of queries through every tree; leaves is (queries × trees), row-major.
 void route_block(const std::vector<LinearSplitTree>& trees, const Eigen::Ref<const RowMatrixXf>& X, Eigen::Index q0,
@@ -178,7 +178,10 @@ void Forest::save(const std::filesystem::path& path) const {
 }
 
 Forest Forest::load(const std::filesystem::path& path) {
-  BinaryReader in = read_binary_file(path, kForestFormat, kForestVersion);
+  std::uint32_t version = 0;
+  BinaryReader in = read_binary_file(path, kForestFormat, 1, kForestVersion, version);
+  const auto layout = version >= 2 ? LinearSplitTree::SplitRowLayout::kCompactSplitRows
+                                   : LinearSplitTree::SplitRowLayout::kDenseSplitRows;
   const auto dim = in.read_pod<std::uint32_t>();
   const auto num_classes = in.read_pod<std::uint32_t>();
   const auto num_trees = in.read_pod<std::uint32_t>();
@@ -186,7 +189,7 @@ Forest Forest::load(const std::filesystem::path& path) {
   Forest f;
   for (std::uint32_t t = 0; t < num_trees; ++t) {
     const std::string where = "tree " + std::to_string(t);
-    LinearSplitTree tree = LinearSplitTree::read(in, where);
+    LinearSplitTree tree = LinearSplitTree::read(in, where, layout);
     if (static_cast<std::uint32_t>(tree.dim()) != dim || static_cast<std::uint32_t>(tree.num_classes()) != num_classes)
       in.fail(where, "dimension / class count differ from the forest's (" + std::to_string(dim) + ", " +
                          std::to_string(num_classes) + ")");

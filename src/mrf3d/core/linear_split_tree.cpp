@@ -17,7 +17,7 @@ namespace mrf3d {
 
 namespace {
 constexpr char kTreeFormat[] = "mrf3d.linear_split_tree";
-constexpr std::uint32_t kTreeVersion = 1;
+constexpr std::uint32_t kTreeVersion = 2;  // 2: compact split rows (1 still read)
 constexpr int kMaxDepth = 64;
 constexpr int kColumnBlock = 16;                       // directions projected per GEMM block
 constexpr double kParallelEvalWork = double(1 << 22);  // m·d·directions above which a node evaluates in parallel
@@ -577,14 +577,30 @@ void LinearSplitTree::write(BinaryWriter& out) const {
   out.write_pod<std::uint32_t>(static_cast<std::uint32_t>(num_classes_));
   out.write_pod<std::int32_t>(root_);
   out.write_vector<float>(biases_);
-  {  // The dense normals, as write_vector lays them out (u64 count, then the rows), one row at a time.
+  {  // Compact split rows: a count per split (dim() = a full row), the sparse rows' coordinates, every row's values.
     const std::size_t d = static_cast<std::size_t>(dim_);
-    out.write_pod<std::uint64_t>(route_.size() * d);
-    std::vector<float> row(d);
+    std::vector<std::uint32_t> counts, coordinates;
+    std::vector<float> values, row(d);
+    counts.reserve(route_.size());
     for (const RouteNode& node : route_) {
       dense_split_row(node, row.data());
-      out.write_bytes(row.data(), d * sizeof(float));
+      const auto nonzeros =
+          static_cast<std::size_t>(std::count_if(row.begin(), row.end(), [](float w) { return w != 0.0f; }));
+      if (2 * nonzeros < d) {  // sparse: 8 bytes per non-zero beat 4 per coordinate
+        counts.push_back(static_cast<std::uint32_t>(nonzeros));
+        for (std::size_t j = 0; j < d; ++j)
+          if (row[j] != 0.0f) {
+            coordinates.push_back(static_cast<std::uint32_t>(j));
+            values.push_back(row[j]);
+          }
+      } else {
+        counts.push_back(static_cast<std::uint32_t>(d));
+        values.insert(values.end(), row.begin(), row.end());
+      }
     }
+    out.write_vector<std::uint32_t>(counts);
+    out.write_vector<std::uint32_t>(coordinates);
+    out.write_vector<float>(values);
   }
   out.write_vector<std::int32_t>(left_);
   out.write_vector<std::int32_t>(right_);
@@ -594,7 +610,7 @@ void LinearSplitTree::write(BinaryWriter& out) const {
   out.write_vector<float>(leaf_probs_);
 }
 
-LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where) {
+LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where, SplitRowLayout layout) {
   auto fail = [&](const std::string& what, const std::string& problem) { in.fail(at_position(where, what), problem); };
   LinearSplitTree t;
   const auto dim = in.read_pod<std::uint32_t>();
@@ -607,7 +623,41 @@ LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where
   const std::size_t ns = t.biases_.size();
   if (ns >= static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) fail("header", "too many split nodes");
   t.dim_ = static_cast<int>(dim);
-  {  // The dense normals (write_vector layout), one row at a time into the compact routing copy.
+  if (layout == SplitRowLayout::kCompactSplitRows) {  // row by row into the compact routing copy
+    const auto counts =
+        in.read_vector<std::uint32_t>(static_cast<std::int64_t>(ns), at_position(where, "split counts"));
+    const auto coordinates = in.read_vector<std::uint32_t>(-1, at_position(where, "split coordinates"));
+    const auto values = in.read_vector<float>(-1, at_position(where, "split values"));
+    std::size_t next_coordinate = 0, next_value = 0;
+    std::vector<float> row(dim, 0.0f);
+    std::vector<RouteEntry> scratch;
+    for (std::size_t i = 0; i < ns; ++i) {
+      const std::string split = "split " + std::to_string(i);
+      const std::size_t count = counts[i];
+      if (count > dim) fail(split, std::to_string(count) + " weights for dimension " + std::to_string(dim));
+      if (count > values.size() - next_value) fail(split, "split values run out");
+      const float* v = values.data() + next_value;
+      next_value += count;
+      for (std::size_t k = 0; k < count; ++k)
+        if (!std::isfinite(v[k])) fail(split, "non-finite weight");
+      if (count == dim) {
+        t.add_route_node(i, v, scratch);
+        continue;
+      }
+      if (count > coordinates.size() - next_coordinate) fail(split, "split coordinates run out");
+      const std::uint32_t* c = coordinates.data() + next_coordinate;
+      next_coordinate += count;
+      for (std::size_t k = 0; k < count; ++k) {
+        if (c[k] >= dim || (k > 0 && c[k] <= c[k - 1]))
+          fail(split, "coordinate " + std::to_string(c[k]) + " is out of range or out of order");
+        row[c[k]] = v[k];
+      }
+      t.add_route_node(i, row.data(), scratch);
+      for (std::size_t k = 0; k < count; ++k) row[c[k]] = 0.0f;
+    }
+    if (next_coordinate != coordinates.size() || next_value != values.size())
+      fail("split values", "more coordinates or values than the splits use");
+  } else {  // The dense normals (write_vector layout), one row at a time into the compact routing copy.
     const std::uint64_t count = in.read_pod<std::uint64_t>();
     if (count != static_cast<std::uint64_t>(ns) * dim)
       fail("weights",
@@ -692,8 +742,9 @@ void LinearSplitTree::save(const std::filesystem::path& path) const {
 }
 
 LinearSplitTree LinearSplitTree::load(const std::filesystem::path& path) {
-  BinaryReader in = read_binary_file(path, kTreeFormat, kTreeVersion);
-  LinearSplitTree t = read(in);
+  std::uint32_t version = 0;
+  BinaryReader in = read_binary_file(path, kTreeFormat, 1, kTreeVersion, version);
+  LinearSplitTree t = read(in, "", version >= 2 ? SplitRowLayout::kCompactSplitRows : SplitRowLayout::kDenseSplitRows);
   in.expect_end();
   return t;
 }

@@ -103,10 +103,18 @@ class LinearSplitTree {
   void save(const std::filesystem::path& path) const;
   static LinearSplitTree load(const std::filesystem::path& path);
 
-  // The payload alone, for containers holding several trees (Forest). read() validates the whole structure;
-  // where prefixes error positions (e.g. "tree 3").
+  // How a payload lays out the split normals: kDenseSplitRows (tree files v1, forest v1, RTF index v2, EPLL
+  // component index v1) writes every normal as dim() floats; kCompactSplitRows (the current files) writes a
+  // count per split, then the coordinates and values of the sparse ones and the full rows of the dense ones —
+  // a depth-14 retrieval forest's 8-of-128 rows take 1/7 of the space.
+  enum class SplitRowLayout { kDenseSplitRows, kCompactSplitRows };
+
+  // The payload alone, for containers holding several trees (Forest). write() uses kCompactSplitRows; read()
+  // takes the layout the container's version implies and validates the whole structure; where prefixes error
+  // positions (e.g. "tree 3").
   void write(BinaryWriter& out) const;
-  static LinearSplitTree read(BinaryReader& in, const std::string& where = "");
+  static LinearSplitTree read(BinaryReader& in, const std::string& where = "",
+                              SplitRowLayout layout = SplitRowLayout::kCompactSplitRows);
 
   bool empty() const noexcept { return dim_ == 0; }
   int dim() const noexcept { return dim_; }

@@ -21,7 +21,7 @@ namespace mrf3d {
 namespace {
 
 constexpr char kFormat[] = "mrf3d-epll-index";
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;  // 2: trees with compact split rows (1 still read)
 
 bool same_beta(double a, double b) { return std::fabs(a - b) <= 1e-6 * std::max(std::fabs(a), std::fabs(b)); }
 
@@ -248,7 +248,10 @@ void EpllComponentIndex::save(const std::filesystem::path& path) const {
 }
 
 EpllComponentIndex EpllComponentIndex::load(const std::filesystem::path& path, const GaussianMixture& prior) {
-  BinaryReader in = read_binary_file(path, kFormat, kVersion);
+  std::uint32_t version = 0;
+  BinaryReader in = read_binary_file(path, kFormat, 1, kVersion, version);
+  const auto layout = version >= 2 ? LinearSplitTree::SplitRowLayout::kCompactSplitRows
+                                   : LinearSplitTree::SplitRowLayout::kDenseSplitRows;
   EpllComponentIndex index;
   const auto k = in.read_pod<std::uint32_t>();
   const auto d = in.read_pod<std::uint32_t>();
@@ -266,7 +269,7 @@ EpllComponentIndex EpllComponentIndex::load(const std::filesystem::path& path, c
     const auto beta = in.read_pod<double>();
     if (!(beta > 0) || !std::isfinite(beta)) in.fail(where, "beta is not positive");
     if (i > 0 && !(beta > index.betas_.back())) in.fail(where, "betas are not ascending");
-    LinearSplitTree t = LinearSplitTree::read(in, where);
+    LinearSplitTree t = LinearSplitTree::read(in, where, layout);
     if (t.dim() != static_cast<int>(d) || t.num_classes() != static_cast<int>(k))
       in.fail(where, "tree dimension or class count differs from the header");
     index.betas_.push_back(beta);

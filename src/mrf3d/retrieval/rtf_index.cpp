@@ -3,6 +3,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <zlib.h>
+#include <zstd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -19,7 +20,8 @@ namespace mrf3d {
 
 namespace {
 constexpr char kIndexFormat[] = "mrf3d.rtf_index";
-constexpr std::uint32_t kIndexVersion = 2;
+constexpr std::uint32_t kIndexVersion = 3;  // 3: compact split rows, zstd (2: dense rows, zlib; still read)
+constexpr int kZstdLevel = 3;               // zstd's default: 440 MB of depth-14 trees pack in ~1 s
 
 // Voxel of a point in a d³ grid over [lo, lo + size] (clamped), as x + d (y + d z).
 int voxel_of(const Eigen::Vector3f& p, const Eigen::Vector3f& lo, const Eigen::Vector3f& size, int d) {
@@ -409,19 +411,25 @@ void RtfIndex::reset() { *this = RtfIndex(); }
 
 void RtfIndex::save(const std::filesystem::path& path) const {
   if (!built()) throw Error("RtfIndex: cannot save an empty index");
-  BinaryWriter trees;
-  trees.write_pod<std::uint32_t>(static_cast<std::uint32_t>(unary_.size()));
-  for (const auto& t : unary_) t.write(trees);
-  for (const auto& forest : voxel_) {
-    trees.write_pod<std::uint32_t>(static_cast<std::uint32_t>(forest.size()));
-    for (const auto& t : forest) t.write(trees);
-  }
-  const auto& raw = trees.bytes();
-  uLongf packed_size = compressBound(static_cast<uLong>(raw.size()));
-  std::vector<std::uint8_t> packed(packed_size);
-  if (compress2(packed.data(), &packed_size, raw.data(), static_cast<uLong>(raw.size()), Z_BEST_SPEED) != Z_OK)
-    throw Error("RtfIndex: compression failed writing " + path.string());
-  packed.resize(packed_size);
+  // Every tree is its own zstd frame, so load() decompresses and validates trees in parallel, each through a
+  // buffer that stays in cache, instead of one 440 MB inflate followed by a serial parse.
+  std::vector<const LinearSplitTree*> all;
+  for (const auto& t : unary_) all.push_back(&t);
+  for (const auto& forest : voxel_)
+    for (const auto& t : forest) all.push_back(&t);
+  std::vector<std::vector<std::uint8_t>> frames(all.size());
+  std::vector<std::uint64_t> raw_sizes(all.size());
+  tbb::parallel_for(std::size_t{0}, all.size(), [&](std::size_t i) {
+    BinaryWriter tree;
+    all[i]->write(tree);
+    const auto& raw = tree.bytes();
+    frames[i].resize(ZSTD_compressBound(raw.size()));
+    const std::size_t size = ZSTD_compress(frames[i].data(), frames[i].size(), raw.data(), raw.size(), kZstdLevel);
+    if (ZSTD_isError(size))
+      throw Error("RtfIndex: compression failed writing " + path.string() + ": " + ZSTD_getErrorName(size));
+    frames[i].resize(size);
+    raw_sizes[i] = raw.size();
+  });
 
   BinaryWriter out;
   write_options(out, options_);
@@ -437,13 +445,70 @@ void RtfIndex::save(const std::filesystem::path& path) const {
   out.write_vector<float>(model_weights_);
   out.write_vector<float>(edge_scales_);
   out.write_string(metadata_);
-  out.write_pod<std::uint64_t>(raw.size());
-  out.write_vector<std::uint8_t>(packed);
+  // The unary forest, then each model's voxel forest: a tree count, then per tree its raw size and zstd frame.
+  std::size_t next = 0;
+  auto write_forest = [&](std::size_t count) {
+    out.write_pod<std::uint32_t>(static_cast<std::uint32_t>(count));
+    for (std::size_t t = 0; t < count; ++t, ++next) {
+      out.write_pod<std::uint64_t>(raw_sizes[next]);
+      out.write_vector<std::uint8_t>(frames[next]);
+    }
+  };
+  write_forest(unary_.size());
+  for (const auto& forest : voxel_) write_forest(forest.size());
   write_binary_file(path, kIndexFormat, kIndexVersion, out);
 }
 
+void RtfIndex::read_tree_frames(BinaryReader& in, RtfIndex& idx, int voxels) {
+  // The frames' views first (a serial walk over the payload), then every tree decompressed and validated in
+  // parallel; a failure names the tree (TBB passes the first exception on).
+  struct Frame {
+    std::span<const std::uint8_t> bytes;  // the zstd frame, inside `in`
+    std::uint64_t raw_size;               // the tree payload's size
+    std::string where;                    // "unary tree 3", "voxel forest 7 tree 1"
+    int classes;                          // the class count the tree must have
+  };
+  std::vector<Frame> frames;
+  std::vector<std::size_t> forest_sizes;
+  const auto N = static_cast<std::uint32_t>(idx.names_.size());
+  for (std::uint32_t f = 0; f <= N; ++f) {
+    const std::string forest = f == 0 ? "unary" : "voxel forest " + std::to_string(f - 1);
+    const auto count = in.read_pod<std::uint32_t>();
+    if (count < 1 || count > 100000) in.fail(forest, "bad tree count");
+    forest_sizes.push_back(count);
+    for (std::uint32_t t = 0; t < count; ++t) {
+      const std::string where = forest + " tree " + std::to_string(t);
+      const auto raw_size = in.read_pod<std::uint64_t>();
+      if (raw_size > (std::uint64_t{1} << 34)) in.fail(where, "implausible size");
+      frames.push_back(
+          {in.view_byte_vector("compressed tree"), raw_size, where, f == 0 ? static_cast<int>(N) : voxels});
+    }
+  }
+  in.expect_end();
+  std::vector<LinearSplitTree> trees(frames.size());
+  tbb::parallel_for(std::size_t{0}, frames.size(), [&](std::size_t i) {
+    const Frame& frame = frames[i];
+    BinaryReader tree(static_cast<std::size_t>(frame.raw_size), in.source(), [&](std::span<std::uint8_t> raw) {
+      const std::size_t got = ZSTD_decompress(raw.data(), raw.size(), frame.bytes.data(), frame.bytes.size());
+      if (ZSTD_isError(got) || got != frame.raw_size) in.fail(frame.where, "the compressed tree does not decompress");
+    });
+    trees[i] = LinearSplitTree::read(tree, frame.where, LinearSplitTree::SplitRowLayout::kCompactSplitRows);
+    tree.expect_end();
+    if (trees[i].dim() != idx.dim_ || trees[i].num_classes() != frame.classes)
+      in.fail(frame.where, "dimension or class count disagrees with the index");
+  });
+  auto next = std::make_move_iterator(trees.begin());
+  idx.unary_.assign(next, next + static_cast<std::ptrdiff_t>(forest_sizes[0]));
+  next += static_cast<std::ptrdiff_t>(forest_sizes[0]);
+  for (std::uint32_t n = 0; n < N; ++n) {
+    idx.voxel_.emplace_back(next, next + static_cast<std::ptrdiff_t>(forest_sizes[n + 1]));
+    next += static_cast<std::ptrdiff_t>(forest_sizes[n + 1]);
+  }
+}
+
 RtfIndex RtfIndex::load(const std::filesystem::path& path) {
-  BinaryReader in = read_binary_file(path, kIndexFormat, kIndexVersion);
+  std::uint32_t version = 0;
+  BinaryReader in = read_binary_file(path, kIndexFormat, 2, kIndexVersion, version);
   RtfIndex idx;
   idx.options_ = read_options(in);
   idx.dim_ = in.read_pod<std::int32_t>();
@@ -470,22 +535,28 @@ RtfIndex RtfIndex::load(const std::filesystem::path& path) {
   for (float w : idx.edge_scales_)
     if (!(w >= 0.0f) || !std::isfinite(w)) in.fail("edge scales", "not non-negative and finite");
   idx.metadata_ = in.read_string();
+  const int voxels = idx.options_.voxel_grid * idx.options_.voxel_grid * idx.options_.voxel_grid;
+  if (version >= 3) {
+    read_tree_frames(in, idx, voxels);
+    return idx;
+  }
+  // Version 2: one zlib stream of every tree in dense-row layout.
   const auto raw_size = in.read_pod<std::uint64_t>();
-  const std::vector<std::uint8_t> packed = in.read_vector<std::uint8_t>();
+  const std::span<const std::uint8_t> packed = in.view_byte_vector("compressed trees");
   in.expect_end();
   if (raw_size > (std::uint64_t{1} << 34)) in.fail("trees", "implausible size");
-  std::vector<std::uint8_t> raw(static_cast<std::size_t>(raw_size));
-  uLongf got = static_cast<uLongf>(raw_size);
-  if (uncompress(raw.data(), &got, packed.data(), static_cast<uLong>(packed.size())) != Z_OK || got != raw_size)
-    in.fail("trees", "the compressed trees do not decompress");
-  BinaryReader trees(std::move(raw), path.string());
-  const int voxels = idx.options_.voxel_grid * idx.options_.voxel_grid * idx.options_.voxel_grid;
+  BinaryReader trees(static_cast<std::size_t>(raw_size), path.string(), [&](std::span<std::uint8_t> raw) {
+    uLongf got = static_cast<uLongf>(raw_size);
+    if (uncompress(raw.data(), &got, packed.data(), static_cast<uLong>(packed.size())) != Z_OK || got != raw_size)
+      in.fail("trees", "the compressed trees do not decompress");
+  });
   auto read_forest = [&](const std::string& where, int dim, int classes) {
     const auto count = trees.read_pod<std::uint32_t>();
     if (count < 1 || count > 100000) trees.fail(where, "bad tree count");
     std::vector<LinearSplitTree> forest;
     for (std::uint32_t t = 0; t < count; ++t) {
-      forest.push_back(LinearSplitTree::read(trees, where + " tree " + std::to_string(t)));
+      forest.push_back(LinearSplitTree::read(trees, where + " tree " + std::to_string(t),
+                                             LinearSplitTree::SplitRowLayout::kDenseSplitRows));
       if (forest.back().dim() != dim || forest.back().num_classes() != classes)
         trees.fail(where + " tree " + std::to_string(t), "dimension or class count disagrees with the index");
     }

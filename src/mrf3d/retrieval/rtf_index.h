@@ -106,8 +106,10 @@ class RtfIndex {
   // Drops everything (back to empty).
   void reset();
 
-  // save: throws mrf3d::Error when not built or on a failed write (atomic). load: InputError naming the file on a
-  // truncated, corrupted, other-format or other-version file.
+  // Files "mrf3d.rtf_index" version 3: the header, then every tree as its own zstd frame (compact split rows),
+  // decompressed and validated in parallel on load; version 2 (dense rows, one zlib stream) is still read.
+  // save: throws mrf3d::Error when not built or on a failed write (atomic). load: InputError naming the file (and
+  // the tree) on a truncated, corrupted, other-format or other-version file.
   void save(const std::filesystem::path& path) const;
   static RtfIndex load(const std::filesystem::path& path);
 
@@ -126,6 +128,8 @@ class RtfIndex {
   void unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, RowMatrixXf& mu) const;
   // Matched points vᵢⁿ of every query feature in model n (voxel centres, model frame).
   void match_points(int n, const Eigen::Ref<const RowMatrixXf>& descriptors, Points3f& matched) const;
+  // load()'s version-3 trees: per tree a raw size and a zstd frame, decompressed and read in parallel.
+  static void read_tree_frames(BinaryReader& in, RtfIndex& idx, int voxels);
 
  private:
   RtfIndexOptions options_;                          // as built

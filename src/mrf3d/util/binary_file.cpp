@@ -57,8 +57,19 @@ void BinaryWriter::write_string(std::string_view s) {
   write_bytes(s.data(), s.size());
 }
 
-BinaryReader::BinaryReader(std::vector<std::uint8_t> payload, std::string source)
-    : payload_(std::move(payload)), source_(std::move(source)) {}
+BinaryReader::BinaryReader(std::span<const std::uint8_t> payload, std::string source)
+    : BinaryReader(payload.size(), std::move(source), [&](std::span<std::uint8_t> out) {
+        if (!payload.empty()) std::memcpy(out.data(), payload.data(), payload.size());
+      }) {}
+
+BinaryReader::BinaryReader(std::size_t size, std::string source,
+                           const std::function<void(std::span<std::uint8_t>)>& fill)
+    : storage_(std::make_unique_for_overwrite<std::uint8_t[]>(size)),
+      payload_(storage_.get()),
+      size_(size),
+      source_(std::move(source)) {
+  fill(std::span<std::uint8_t>(storage_.get(), size));
+}
 
 void BinaryReader::fail(const std::string& position, const std::string& problem) const {
   throw InputError(source_, position, problem);
@@ -68,7 +79,7 @@ void BinaryReader::read_bytes(void* out, std::size_t size) {
   if (size > remaining())
     fail("payload byte " + std::to_string(position_),
          "truncated: needs " + std::to_string(size) + " more bytes, " + std::to_string(remaining()) + " left");
-  if (size > 0) std::memcpy(out, payload_.data() + position_, size);
+  if (size > 0) std::memcpy(out, payload_ + position_, size);
   position_ += size;
 }
 
@@ -81,6 +92,15 @@ void BinaryReader::check_count(std::size_t at, std::uint64_t count, std::size_t 
   if (count > remaining() / element_size)
     fail(where, std::string(what) + " of " + std::to_string(count) + " elements runs past the end of the payload (" +
                     std::to_string(remaining()) + " bytes left)");
+}
+
+std::span<const std::uint8_t> BinaryReader::view_byte_vector(std::string_view what) {
+  const std::size_t at = position_;
+  const std::uint64_t count = read_pod<std::uint64_t>();
+  check_count(at, count, 1, -1, what);
+  const std::span<const std::uint8_t> view(payload_ + position_, static_cast<std::size_t>(count));
+  position_ += view.size();
+  return view;
 }
 
 std::string BinaryReader::read_string() {
@@ -115,9 +135,10 @@ std::vector<std::uint8_t> encode_binary_container(std::string_view format, std::
 }
 
 namespace {
-// Checks a container; returns the payload's offset.
+// Checks a container holding a version in [min_version, max_version]; returns the payload's offset and sets
+// found_version.
 std::size_t check_container(std::span<const std::uint8_t> bytes, const std::string& source, std::string_view format,
-                            std::uint32_t version) {
+                            std::uint32_t min_version, std::uint32_t max_version, std::uint32_t& found_version) {
   auto fail = [&](const std::string& problem) { throw InputError(source, "", problem); };
   const std::size_t n = bytes.size();
   if (n < sizeof(kMagic) + 4)
@@ -133,11 +154,15 @@ std::size_t check_container(std::span<const std::uint8_t> bytes, const std::stri
   const std::string_view found(reinterpret_cast<const char*>(bytes.data() + at), name_length);
   at += name_length;
   if (found != format) fail("file holds format '" + std::string(found) + "', expected '" + std::string(format) + "'");
-  const auto found_version = load_pod<std::uint32_t>(bytes.data() + at);
+  const auto version = load_pod<std::uint32_t>(bytes.data() + at);
   at += 4;
-  if (found_version != version)
-    fail("format '" + std::string(format) + "' version " + std::to_string(found_version) + " is not supported (this " +
-         "build reads version " + std::to_string(version) + ")");
+  if (version < min_version || version > max_version)
+    fail("format '" + std::string(format) + "' version " + std::to_string(version) + " is not supported (this " +
+         "build reads version " +
+         (min_version == max_version ? std::to_string(max_version)
+                                     : std::to_string(min_version) + " to " + std::to_string(max_version)) +
+         ")");
+  found_version = version;
   const auto length = load_pod<std::uint64_t>(bytes.data() + at);
   at += 8;
   const auto stored_crc = load_pod<std::uint32_t>(bytes.data() + at);
@@ -157,9 +182,9 @@ std::size_t check_container(std::span<const std::uint8_t> bytes, const std::stri
 
 BinaryReader decode_binary_container(std::span<const std::uint8_t> bytes, std::string source, std::string_view format,
                                      std::uint32_t version) {
-  const std::size_t at = check_container(bytes, source, format, version);
-  return BinaryReader(std::vector<std::uint8_t>(bytes.begin() + static_cast<std::ptrdiff_t>(at), bytes.end()),
-                      std::move(source));
+  std::uint32_t found_version = 0;
+  const std::size_t at = check_container(bytes, source, format, version, version, found_version);
+  return BinaryReader(bytes.subspan(at), std::move(source));
 }
 
 void write_binary_file(const std::filesystem::path& path, std::string_view format, std::uint32_t version,
@@ -175,18 +200,27 @@ void write_binary_file(const std::filesystem::path& path, std::string_view forma
 }
 
 BinaryReader read_binary_file(const std::filesystem::path& path, std::string_view format, std::uint32_t version) {
+  std::uint32_t found_version = 0;
+  return read_binary_file(path, format, version, version, found_version);
+}
+
+BinaryReader read_binary_file(const std::filesystem::path& path, std::string_view format, std::uint32_t min_version,
+                              std::uint32_t max_version, std::uint32_t& found_version) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path.string(), "", "cannot open file");
   in.seekg(0, std::ios::end);
   const std::streamoff size = in.tellg();
   if (size < 0) throw InputError(path.string(), "", "cannot determine the file size");
   in.seekg(0, std::ios::beg);
-  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
-  in.read(reinterpret_cast<char*>(bytes.data()), size);
-  if (!in) throw InputError(path.string(), "", "read failed");
-  const std::size_t at = check_container(bytes, path.string(), format, version);
-  bytes.erase(bytes.begin(), bytes.begin() + static_cast<std::ptrdiff_t>(at));  // the payload, without a copy
-  return BinaryReader(std::move(bytes), path.string());
+  BinaryReader reader(static_cast<std::size_t>(size), path.string(), [&](std::span<std::uint8_t> bytes) {
+    in.read(reinterpret_cast<char*>(bytes.data()), size);
+    if (!in) throw InputError(path.string(), "", "read failed");
+  });
+  const std::span<const std::uint8_t> bytes(reader.payload_, reader.size_);
+  const std::size_t at = check_container(bytes, path.string(), format, min_version, max_version, found_version);
+  reader.payload_ += at;  // the payload is the bytes after the header, in place
+  reader.size_ -= at;
+  return reader;
 }
 
 }  // namespace mrf3d

@@ -16,6 +16,8 @@
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
+#include <functional>
+#include <memory>
 #include <span>
 #include <string>
 #include <string_view>
@@ -59,8 +61,11 @@ class BinaryWriter {
 // Reads a payload back with bounds checks. Every failure is an InputError(source, "payload byte N", problem).
 class BinaryReader {
  public:
-  // payload: the bytes to read; source: the file name (or other origin) used in error messages.
-  BinaryReader(std::vector<std::uint8_t> payload, std::string source);
+  // payload: the bytes to read (copied); source: the file name (or other origin) used in error messages.
+  BinaryReader(std::span<const std::uint8_t> payload, std::string source);
+  // A payload of `size` bytes that `fill` writes in place (e.g. a decompressor), never zero-filled first: a
+  // retrieval index's 440 MB of trees cost a second pass over memory otherwise. fill may throw.
+  BinaryReader(std::size_t size, std::string source, const std::function<void(std::span<std::uint8_t>)>& fill);
 
   // Copies the next `size` bytes into out; throws if fewer remain.
   void read_bytes(void* out, std::size_t size);
@@ -97,6 +102,10 @@ class BinaryReader {
     read_bytes(out, count * sizeof(T));
   }
 
+  // A view of the next flat byte array (BinaryWriter::write_vector<std::uint8_t>), without a copy; it stays valid
+  // while the reader lives. Throws if the stored count runs past the payload's end.
+  std::span<const std::uint8_t> view_byte_vector(std::string_view what = "array");
+
   // Reads a string written by BinaryWriter::write_string.
   std::string read_string();
 
@@ -106,16 +115,20 @@ class BinaryReader {
   // Throws InputError(source, position, problem); for the callers' own semantic checks.
   [[noreturn]] void fail(const std::string& position, const std::string& problem) const;
 
-  std::size_t position() const noexcept { return position_; }                     // next byte to read
-  std::size_t remaining() const noexcept { return payload_.size() - position_; }  // bytes left
+  std::size_t position() const noexcept { return position_; }           // next byte to read
+  std::size_t remaining() const noexcept { return size_ - position_; }  // bytes left
   const std::string& source() const noexcept { return source_; }
 
  private:
   void check_count(std::size_t at, std::uint64_t count, std::size_t element_size, std::int64_t expected_count,
                    std::string_view what) const;
-  std::vector<std::uint8_t> payload_;  // the whole payload
-  std::string source_;                 // file name for error messages
-  std::size_t position_ = 0;           // read cursor
+  friend BinaryReader read_binary_file(const std::filesystem::path&, std::string_view, std::uint32_t, std::uint32_t,
+                                       std::uint32_t&);
+  std::unique_ptr<std::uint8_t[]> storage_;  // the bytes held (a file's also hold its container header)
+  const std::uint8_t* payload_ = nullptr;    // the payload's first byte, inside storage_
+  std::size_t size_ = 0;                     // payload bytes
+  std::string source_;                       // file name for error messages
+  std::size_t position_ = 0;                 // read cursor
 };
 
 // Wraps a payload in the container header (magic, format name, version, length, CRC-32).
@@ -136,5 +149,10 @@ void write_binary_file(const std::filesystem::path& path, std::string_view forma
 // Reads and checks a container file (see decode_binary_container); errors name the file.
 // Throws InputError if the file cannot be opened.
 BinaryReader read_binary_file(const std::filesystem::path& path, std::string_view format, std::uint32_t version);
+
+// The same for a format read in several versions: accepts min_version..max_version and sets found_version to the
+// file's, so the caller can read an older payload layout.
+BinaryReader read_binary_file(const std::filesystem::path& path, std::string_view format, std::uint32_t min_version,
+                              std::uint32_t max_version, std::uint32_t& found_version);
 
 }  // namespace mrf3d
