@@ -126,6 +126,7 @@ void register_eval_retrieval(Registration r) {
   struct Args {
     std::string index, queries, out, methods = "rtf,rtf-unary";
     double lambda = -1;
+    double unary_floor = -1;
   };
   auto args = std::make_shared<Args>();
   CLI::App& group = command_group(r.root, "eval", "Benchmarks with the project's metrics");
@@ -138,12 +139,16 @@ void register_eval_retrieval(Registration r) {
                   "build --baselines`)");
   sub->add_option("--lambda", args->lambda, "λ of the rtf method (default: the index's)")
       ->check(CLI::Range(0.001, 1.0));
+  sub->add_option("--unary-floor", args->unary_floor,
+                  "ε of the rtf methods' log(1 + μ/ε) unary (default: the index's; 0 = plain μ)")
+      ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--out", args->out, "Output folder: results.json, per_query.csv, pr_curves.csv, pr_curves.png")
       ->required();
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {
     run = [args, &common] {
-      const RtfIndex index = RtfIndex::load(args->index);
+      RtfIndex index = RtfIndex::load(args->index);
+      if (args->unary_floor >= 0) index.set_unary_floor(args->unary_floor);
       const int N = index.num_models();
       const SisiOptions sisi = sisi_options_from_metadata(index.metadata(), args->index);
       std::vector<EvalMethod> methods;
@@ -219,6 +224,7 @@ void register_eval_retrieval(Registration r) {
       nlohmann::json result{{"index", args->index},
                             {"queries", Q},
                             {"database_models", N},
+                            {"unary_floor", index.options().unary_floor},
                             {"mean_feature_seconds", mean_feature},
                             {"mean_feature_cpu_seconds", mean_feature_cpu},
                             {"methods", table},

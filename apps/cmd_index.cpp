@@ -80,6 +80,9 @@ void register_index(Registration r) {
       ->check(CLI::Range(0.001, 1.0));
   sub->add_option("--lambda", o.lambda, "Default λ of H = λI + (1-λ)V stored in the index")
       ->check(CLI::Range(0.001, 1.0));
+  sub->add_option("--unary-floor", o.unary_floor,
+                  "ε of the unary's log(1 + μ/ε) patch pooling stored in the index (0 = the seed's plain sum)")
+      ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--neighbours", o.neighbours, "k of the query's nearest-keypoint graph")->check(CLI::Range(1, 256));
   sub->add_option("--rerank", o.rerank_candidates, "Models re-ranked by the pairwise term (0 = all)")
       ->check(CLI::NonNegativeNumber);

@@ -14,6 +14,7 @@ void register_retrieve(Registration r) {
     std::string index, query;
     int top = 10;
     double lambda = -1;
+    double unary_floor = -1;
   };
   auto args = std::make_shared<Args>();
   CLI::App* sub = r.root.add_subcommand("retrieve", "Retrieve the database models most similar to a query shape");
@@ -21,10 +22,14 @@ void register_retrieve(Registration r) {
   sub->add_option("query", args->query, "Query: mesh (.ply .obj .off .stl) or point cloud (.pcd, .ply)")->required();
   sub->add_option("--top", args->top, "Results to list")->check(CLI::Range(1, 1000000));
   sub->add_option("--lambda", args->lambda, "λ (default: the index's; 1 = unary only)")->check(CLI::Range(0.001, 1.0));
+  sub->add_option("--unary-floor", args->unary_floor,
+                  "ε of the unary's log(1 + μ/ε) (default: the index's; 0 = plain μ)")
+      ->check(CLI::Range(0.0, 1.0));
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {
     run = [args, &common] {
-      const RtfIndex index = RtfIndex::load(args->index);
+      RtfIndex index = RtfIndex::load(args->index);
+      if (args->unary_floor >= 0) index.set_unary_floor(args->unary_floor);
       const QueryShape q =
           read_query_shape(args->query, sisi_options_from_metadata(index.metadata(), args->index), common.seed);
       const auto t0 = std::chrono::steady_clock::now();

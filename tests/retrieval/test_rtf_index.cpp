@@ -2,6 +2,7 @@
 // prefers the spatially consistent model over a part-scrambled twin; save / load round trips; bad files rejected.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 
 #include "mrf3d/retrieval/rtf_index.h"
@@ -62,6 +63,34 @@ TEST(RtfIndex, QueryFromAModelRanksItFirst) {
       }
     }
   }
+}
+
+// The unary floor ε: every score becomes log(1 + μ/ε) of the plain (ε = 0) score, zeros stay zeros, the unary
+// ranking is the plain sum of those; a negative ε is refused.
+TEST(RtfIndex, UnaryFloorPoolsLogScores) {
+  Fixture f = make_fixture(6, 12, 16);
+  Rng rng(7);
+  const auto q = test::sample_features(f.models[3], 4, 0.5f, rng);
+  const double eps = f.index.options().unary_floor;
+  ASSERT_GT(eps, 0.0);
+  RowMatrixXf pooled, plain;
+  f.index.unary_scores(q.descriptors, pooled);
+  f.index.set_unary_floor(0.0);
+  f.index.unary_scores(q.descriptors, plain);
+  ASSERT_EQ(pooled.rows(), plain.rows());
+  int zeros = 0;
+  for (Eigen::Index i = 0; i < plain.rows(); ++i)
+    for (Eigen::Index n = 0; n < plain.cols(); ++n) {
+      EXPECT_FLOAT_EQ(pooled(i, n), std::log1p(plain(i, n) / static_cast<float>(eps)));
+      zeros += plain(i, n) == 0.0f;
+    }
+  EXPECT_GT(zeros, 0);
+  f.index.set_unary_floor(eps);
+  const auto hits = f.index.search(q.descriptors, q.positions, 6, 1.0);
+  EXPECT_EQ(hits[0].model, 3);
+  EXPECT_NEAR(hits[0].score, pooled.col(3).cast<double>().sum(), 1e-3 * hits[0].score);
+  EXPECT_THROW(f.index.set_unary_floor(-1e-3), Error);
+  EXPECT_EQ(f.index.options().unary_floor, eps);
 }
 
 TEST(RtfIndex, PairwisePrefersTheSpatiallyConsistentModel) {

@@ -71,6 +71,7 @@ void check_options(const RtfIndexOptions& o) {
   if (!(o.sample_fraction > 0.0f && o.sample_fraction <= 1.0f)) bad("sample_fraction must be in (0, 1]");
   if (!(o.lambda > 0.0 && o.lambda <= 1.0)) bad("lambda must be in (0, 1]");
   if (o.neighbours < 1) bad("neighbours must be >= 1");
+  if (!(o.unary_floor >= 0.0) || !std::isfinite(o.unary_floor)) bad("unary_floor must be finite and >= 0");
   if (o.rerank_candidates < 0 || o.max_features_per_model < 0 || o.max_eval_samples < 0 || o.unary_dense_per_model < 0)
     bad("negative count");
 }
@@ -84,9 +85,11 @@ void write_options(BinaryWriter& w, const RtfIndexOptions& o) {
     w.write_pod<std::int32_t>(v);
   w.write_pod<float>(o.sample_fraction);
   w.write_pod<double>(o.lambda);
+  w.write_pod<double>(o.unary_floor);
 }
 
-RtfIndexOptions read_options(BinaryReader& r) {
+// version: the file's (2 has no unary floor: its indexes were searched with the plain sum, and still are).
+RtfIndexOptions read_options(BinaryReader& r, std::uint32_t version) {
   RtfIndexOptions o;
   for (int* v : {&o.unary_trees, &o.unary_depth, &o.voxel_grid, &o.voxel_trees, &o.voxel_depth, &o.split.num_directions,
                  &o.split.thresholds_per_direction, &o.split.nonzeros, &o.split.mean_difference_directions})
@@ -100,6 +103,7 @@ RtfIndexOptions read_options(BinaryReader& r) {
   o.chance_normalize = r.read_pod<std::int32_t>() != 0;
   o.sample_fraction = r.read_pod<float>();
   o.lambda = r.read_pod<double>();
+  o.unary_floor = version >= 3 ? r.read_pod<double>() : 0.0;
   try {
     check_options(o);
   } catch (const Error& e) {
@@ -290,6 +294,13 @@ void RtfIndex::build(const RtfIndexOptions& options, Rng& rng, const std::functi
   pending_dense_positions_.shrink_to_fit();
 }
 
+void RtfIndex::set_unary_floor(double floor) {
+  RtfIndexOptions o = options_;
+  o.unary_floor = floor;
+  check_options(o);
+  options_ = o;
+}
+
 void RtfIndex::unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, RowMatrixXf& mu) const {
   const int N = num_models();
   const Eigen::Index M = descriptors.rows();
@@ -304,6 +315,7 @@ void RtfIndex::unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, Ro
                                        leaves.data() + t * static_cast<std::size_t>(M));
   });
   const float w = 1.0f / static_cast<float>(T);
+  const auto floor = static_cast<float>(options_.unary_floor);
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, M, 16), [&](const tbb::blocked_range<Eigen::Index>& r) {
     for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
       float* out = mu.data() + i * N;
@@ -313,6 +325,8 @@ void RtfIndex::unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, Ro
         for (std::size_t c = 0; c < leaf.classes.size(); ++c) out[leaf.classes[c]] += w * leaf.probabilities[c];
       }
       for (int n = 0; n < N; ++n) out[n] *= model_weights_[static_cast<std::size_t>(n)];
+      if (floor > 0.0f)
+        for (int n = 0; n < N; ++n) out[n] = std::log1p(out[n] / floor);
     }
   });
 }
@@ -510,7 +524,7 @@ RtfIndex RtfIndex::load(const std::filesystem::path& path) {
   std::uint32_t version = 0;
   BinaryReader in = read_binary_file(path, kIndexFormat, 2, kIndexVersion, version);
   RtfIndex idx;
-  idx.options_ = read_options(in);
+  idx.options_ = read_options(in, version);
   idx.dim_ = in.read_pod<std::int32_t>();
   idx.num_training_features_ = in.read_pod<std::int64_t>();
   const auto N = in.read_pod<std::uint32_t>();

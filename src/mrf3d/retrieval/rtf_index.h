@@ -52,9 +52,13 @@ struct RtfIndexOptions {
   bool voxel_dense = true;         // the voxel forests also learn from the dense features (seed §2.5.2: all of
                                    // the model's patches), not only from its keypoints
   // Query-time defaults (search() may override λ):
-  double lambda = 0.9;           // λ of H = λI + (1 − λ)V
-  int neighbours = 8;            // k of the query's k-nearest-keypoint graph
-  int rerank_candidates = 32;    // models re-ranked by the pairwise term (0 = all)
+  double lambda = 0.9;         // λ of H = λI + (1 − λ)V
+  double unary_floor = 1e-4;   // ε: each patch's forest score μ_in enters as log(1 + μ_in / ε), the log-likelihood
+                               // ratio of model n against a floor of about one leaf vote (naive-Bayes pooling
+                               // of patches, as NBNN), so that a model is supported by many patches rather than
+                               // a few confident ones; 0 = the seed's plain μ_in (MeanAP 0.376 → 0.432 at 1e-4)
+  int neighbours = 8;          // k of the query's k-nearest-keypoint graph
+  int rerank_candidates = 32;  // models re-ranked by the pairwise term (0 = all)
   bool chance_normalize = true;  // divide model n's edge weights by the mean distance of two random matches in it
                                  // (its voxel histogram; times the database mean, so the scale stays), so models
                                  // whose patches fill few voxels are not favoured by chance
@@ -123,8 +127,11 @@ class RtfIndex {
   // Free text stored with the index (e.g. the feature settings the application used); saved and loaded as is.
   const std::string& metadata() const noexcept { return metadata_; }
   void set_metadata(std::string text) { metadata_ = std::move(text); }
+  // Overrides the stored unary floor ε for later searches (0 = plain μ); throws mrf3d::Error unless finite, >= 0.
+  void set_unary_floor(double floor);
 
-  // Unary scores μ (n × num_models()): row i = mean leaf histogram of descriptors.row(i) over the unary trees.
+  // Unary scores μ (n × num_models()): row i = mean leaf histogram of descriptors.row(i) over the unary trees,
+  // each column times its model weight, then log(1 + μ / ε) when options().unary_floor = ε > 0.
   void unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, RowMatrixXf& mu) const;
   // Matched points vᵢⁿ of every query feature in model n (voxel centres, model frame).
   void match_points(int n, const Eigen::Ref<const RowMatrixXf>& descriptors, Points3f& matched) const;
