@@ -632,24 +632,24 @@ LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where
     std::vector<float> row(dim, 0.0f);
     std::vector<RouteEntry> scratch;
     for (std::size_t i = 0; i < ns; ++i) {
-      const std::string split = "split " + std::to_string(i);
+      const auto split = [i] { return "split " + std::to_string(i); };  // built only for a message
       const std::size_t count = counts[i];
-      if (count > dim) fail(split, std::to_string(count) + " weights for dimension " + std::to_string(dim));
-      if (count > values.size() - next_value) fail(split, "split values run out");
+      if (count > dim) fail(split(), std::to_string(count) + " weights for dimension " + std::to_string(dim));
+      if (count > values.size() - next_value) fail(split(), "split values run out");
       const float* v = values.data() + next_value;
       next_value += count;
       for (std::size_t k = 0; k < count; ++k)
-        if (!std::isfinite(v[k])) fail(split, "non-finite weight");
+        if (!std::isfinite(v[k])) fail(split(), "non-finite weight");
       if (count == dim) {
         t.add_route_node(i, v, scratch);
         continue;
       }
-      if (count > coordinates.size() - next_coordinate) fail(split, "split coordinates run out");
+      if (count > coordinates.size() - next_coordinate) fail(split(), "split coordinates run out");
       const std::uint32_t* c = coordinates.data() + next_coordinate;
       next_coordinate += count;
       for (std::size_t k = 0; k < count; ++k) {
         if (c[k] >= dim || (k > 0 && c[k] <= c[k - 1]))
-          fail(split, "coordinate " + std::to_string(c[k]) + " is out of range or out of order");
+          fail(split(), "coordinate " + std::to_string(c[k]) + " is out of range or out of order");
         row[c[k]] = v[k];
       }
       t.add_route_node(i, row.data(), scratch);
