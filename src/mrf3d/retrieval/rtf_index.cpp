@@ -325,8 +325,9 @@ void RtfIndex::unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, Ro
         for (std::size_t c = 0; c < leaf.classes.size(); ++c) out[leaf.classes[c]] += w * leaf.probabilities[c];
       }
       for (int n = 0; n < N; ++n) out[n] *= model_weights_[static_cast<std::size_t>(n)];
-      if (floor > 0.0f)
-        for (int n = 0; n < N; ++n) out[n] = std::log1p(out[n] / floor);
+      if (floor > 0.0f)  // most models get no vote from a keypoint: log1p(0) = 0 needs no call
+        for (int n = 0; n < N; ++n)
+          if (out[n] > 0.0f) out[n] = std::log1p(out[n] / floor);
     }
   });
 }
