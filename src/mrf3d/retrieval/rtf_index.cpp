@@ -494,9 +494,11 @@ void RtfIndex::read_tree_frames(BinaryReader& in, RtfIndex& idx, int voxels) {
     for (std::uint32_t t = 0; t < count; ++t) {
       const std::string where = forest + " tree " + std::to_string(t);
       const auto raw_size = in.read_pod<std::uint64_t>();
-      if (raw_size > (std::uint64_t{1} << 34)) in.fail(where, "implausible size");
-      frames.push_back(
-          {in.view_byte_vector("compressed tree"), raw_size, where, f == 0 ? static_cast<int>(N) : voxels});
+      const std::span<const std::uint8_t> bytes = in.view_byte_vector("compressed tree");
+      // The frame header's own size must agree before a buffer of that size is allocated.
+      if (raw_size > (std::uint64_t{1} << 34) || ZSTD_getFrameContentSize(bytes.data(), bytes.size()) != raw_size)
+        in.fail(where, "implausible or inconsistent size");
+      frames.push_back({bytes, raw_size, where, f == 0 ? static_cast<int>(N) : voxels});
     }
   }
   in.expect_end();
