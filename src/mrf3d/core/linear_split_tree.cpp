@@ -516,7 +516,13 @@ void LinearSplitTree::leaf_indices_unchecked(const float* X, std::ptrdiff_t stri
       active = false;
       for (std::size_t k = 0; k < n; ++k)
         if (code[k] >= 0) {
+          const RouteNode& node = route_[static_cast<std::size_t>(code[k])];
+          if (node.count > 0) __builtin_prefetch(route_entries_.data() + node.begin);
+        }
+      for (std::size_t k = 0; k < n; ++k)
+        if (code[k] >= 0) {
           code[k] = route_step(code[k], X + static_cast<std::ptrdiff_t>(g + k) * stride);
+          if (code[k] >= 0) __builtin_prefetch(&route_[static_cast<std::size_t>(code[k])]);
           active = active || code[k] >= 0;
         }
     }

@@ -91,6 +91,10 @@ class LinearSplitTree {
 
   // Sparse distribution of one leaf (0 <= leaf < num_leaves()).
   LeafDistribution leaf_distribution(int leaf) const;
+  // A cache hint for a later leaf_distribution(leaf) (0 <= leaf < num_leaves(), unchecked): fetches its offsets.
+  void prefetch_leaf(int leaf) const noexcept {
+    __builtin_prefetch(leaf_offsets_.data() + static_cast<std::size_t>(leaf));
+  }
 
   // Batch routing: out[i] = leaf_index(X.row(i)); parallel over rows. out.size() must be X.rows().
   void leaf_indices(const Eigen::Ref<const RowMatrixXf>& X, std::span<std::int32_t> out) const;
