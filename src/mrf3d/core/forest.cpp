@@ -180,8 +180,7 @@ void Forest::save(const std::filesystem::path& path) const {
 Forest Forest::load(const std::filesystem::path& path) {
   std::uint32_t version = 0;
   BinaryReader in = read_binary_file(path, kForestFormat, 1, kForestVersion, version);
-  const auto layout = version >= 2 ? LinearSplitTree::SplitRowLayout::kCompactSplitRows
-                                   : LinearSplitTree::SplitRowLayout::kDenseSplitRows;
+  const auto layout = LinearSplitTree::split_row_layout(version, 2);
   const auto dim = in.read_pod<std::uint32_t>();
   const auto num_classes = in.read_pod<std::uint32_t>();
   const auto num_trees = in.read_pod<std::uint32_t>();

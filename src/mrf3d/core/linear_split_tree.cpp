@@ -750,7 +750,7 @@ void LinearSplitTree::save(const std::filesystem::path& path) const {
 LinearSplitTree LinearSplitTree::load(const std::filesystem::path& path) {
   std::uint32_t version = 0;
   BinaryReader in = read_binary_file(path, kTreeFormat, 1, kTreeVersion, version);
-  LinearSplitTree t = read(in, "", version >= 2 ? SplitRowLayout::kCompactSplitRows : SplitRowLayout::kDenseSplitRows);
+  LinearSplitTree t = read(in, "", split_row_layout(version, 2));
   in.expect_end();
   return t;
 }

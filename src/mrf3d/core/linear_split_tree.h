@@ -112,6 +112,10 @@ class LinearSplitTree {
   // count per split, then the coordinates and values of the sparse ones and the full rows of the dense ones —
   // a depth-14 retrieval forest's 8-of-128 rows take 1/7 of the space.
   enum class SplitRowLayout { kDenseSplitRows, kCompactSplitRows };
+  // The layout of a container file of `version`, whose format went compact at `first_compact_version`.
+  static constexpr SplitRowLayout split_row_layout(std::uint32_t version, std::uint32_t first_compact_version) {
+    return version >= first_compact_version ? SplitRowLayout::kCompactSplitRows : SplitRowLayout::kDenseSplitRows;
+  }
 
   // The payload alone, for containers holding several trees (Forest). write() uses kCompactSplitRows; read()
   // takes the layout the container's version implies and validates the whole structure; where prefixes error

@@ -250,8 +250,7 @@ void EpllComponentIndex::save(const std::filesystem::path& path) const {
 EpllComponentIndex EpllComponentIndex::load(const std::filesystem::path& path, const GaussianMixture& prior) {
   std::uint32_t version = 0;
   BinaryReader in = read_binary_file(path, kFormat, 1, kVersion, version);
-  const auto layout = version >= 2 ? LinearSplitTree::SplitRowLayout::kCompactSplitRows
-                                   : LinearSplitTree::SplitRowLayout::kDenseSplitRows;
+  const auto layout = LinearSplitTree::split_row_layout(version, 2);
   EpllComponentIndex index;
   const auto k = in.read_pod<std::uint32_t>();
   const auto d = in.read_pod<std::uint32_t>();

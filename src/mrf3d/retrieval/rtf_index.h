@@ -135,10 +135,11 @@ class RtfIndex {
   void unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, RowMatrixXf& mu) const;
   // Matched points vᵢⁿ of every query feature in model n (voxel centres, model frame).
   void match_points(int n, const Eigen::Ref<const RowMatrixXf>& descriptors, Points3f& matched) const;
+
+ private:
   // load()'s version-3 trees: per tree a raw size and a zstd frame, decompressed and read in parallel.
   static void read_tree_frames(BinaryReader& in, RtfIndex& idx, int voxels);
 
- private:
   RtfIndexOptions options_;                          // as built
   int dim_ = 0;                                      // descriptor dimension
   std::vector<std::string> names_;                   // per model: name
