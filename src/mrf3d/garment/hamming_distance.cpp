@@ -56,8 +56,51 @@ __attribute__((target("popcnt"))) void shifts_popcnt(const std::uint64_t* a, con
   for (int s = 0; s < sectors; ++s) out[s] = words_popcnt(a, b2 + static_cast<std::ptrdiff_t>(s) * wps, words);
 }
 
+// The 16 × 16 × 16 layout (64 words, 4 per sector): the 16 shifts' counts stay in 16 registers while each of a's
+// 8 vectors is loaded once, and one transposing tree (46 instructions) sums the 16 × 8 lanes, where the generic
+// loop below spilled every shift's lanes to memory and added them one by one.
+__attribute__((target("avx512f,avx512vpopcntdq"))) void shifts16_avx512(const std::uint64_t* a, const std::uint64_t* b2,
+                                                                        int* out) {
+  __m512i acc[16];
+#pragma GCC unroll 16
+  for (int s = 0; s < 16; ++s) acc[s] = _mm512_setzero_si512();
+#pragma GCC unroll 8
+  for (int c = 0; c < 8; ++c) {
+    const __m512i x = _mm512_loadu_si512(a + 8 * c);
+#pragma GCC unroll 16
+    for (int s = 0; s < 16; ++s)
+      acc[s] =
+          _mm512_add_epi64(acc[s], _mm512_popcnt_epi64(_mm512_xor_si512(x, _mm512_loadu_si512(b2 + 4 * s + 8 * c))));
+  }
+  // (The maskz forms with every lane set: GCC 12 warns on the plain forms' undefined pass-through operand.)
+  // acc[s] holds 8 partial sums of shift s. Level 1: v[k] 128-bit lane i = (shift 2k, shift 2k + 1) partials.
+  __m512i v[8];
+#pragma GCC unroll 8
+  for (int k = 0; k < 8; ++k)
+    v[k] = _mm512_add_epi64(_mm512_maskz_unpacklo_epi64(0xff, acc[2 * k], acc[2 * k + 1]),
+                            _mm512_maskz_unpackhi_epi64(0xff, acc[2 * k], acc[2 * k + 1]));
+  // Level 2: u[m] lanes = (4m, 4m+1) halves twice, then (4m+2, 4m+3) halves twice.
+  __m512i u[4];
+#pragma GCC unroll 4
+  for (int m = 0; m < 4; ++m)
+    u[m] = _mm512_add_epi64(_mm512_maskz_shuffle_i64x2(0xff, v[2 * m], v[2 * m + 1], _MM_SHUFFLE(2, 0, 2, 0)),
+                            _mm512_maskz_shuffle_i64x2(0xff, v[2 * m], v[2 * m + 1], _MM_SHUFFLE(3, 1, 3, 1)));
+    // Level 3: the totals of shifts 8n … 8n + 7 in lane order.
+#pragma GCC unroll 2
+  for (int n = 0; n < 2; ++n) {
+    const __m512i z =
+        _mm512_add_epi64(_mm512_maskz_shuffle_i64x2(0xff, u[2 * n], u[2 * n + 1], _MM_SHUFFLE(2, 0, 2, 0)),
+                         _mm512_maskz_shuffle_i64x2(0xff, u[2 * n], u[2 * n + 1], _MM_SHUFFLE(3, 1, 3, 1)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 8 * n), _mm512_maskz_cvtepi64_epi32(0xff, z));
+  }
+}
+
 __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts_avx512(const std::uint64_t* a, const std::uint64_t* b2,
                                                                       int words, int wps, int sectors, int* out) {
+  if (words == 64 && wps == 4 && sectors == 16) {
+    shifts16_avx512(a, b2, out);
+    return;
+  }
   if (words % 8 != 0) {
     shifts_popcnt(a, b2, words, wps, sectors, out);
     return;
