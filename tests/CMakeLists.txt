@@ -22,6 +22,14 @@ foreach(module ${MRF3D_TEST_MODULES})
   endif()
 endforeach()
 
+# The Hamming kernels below the host's best (MRF3D_HAMMING_ISA caps the run-time dispatch), so that an AVX-512 host
+# also runs the AVX2, POPCNT and portable ones.
+foreach(isa avx2 popcnt portable)
+  add_test(NAME garment.hamming_kernels_${isa}
+    COMMAND test_garment --gtest_filter=GarmentHamming.*:HammingIndex.*:LearnHammingWeights.*)
+  set_tests_properties(garment.hamming_kernels_${isa} PROPERTIES ENVIRONMENT MRF3D_HAMMING_ISA=${isa})
+endforeach()
+
 # The exported package works for a consumer project (find_package(mrf3d)).
 add_test(NAME install.find_package
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}

@@ -111,6 +111,42 @@ TEST(GarmentHamming, EarlyAbandonedWeightedSumEqualsTheFullSumWithinTheCutoff) {
   }
 }
 
+// Weights tied over the sectors: the column kernel (per-column mismatch counts times the column weights) gives the
+// per-bit weighted sum at every shift, up to float rounding; untied weights have no column weights.
+TEST(GarmentHamming, ColumnWeightedSumEqualsThePerBitSumForTiedWeights) {
+  for (const GarmentCodeLayout l : {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}, GarmentCodeLayout{16, 9, 5}}) {
+    Rng rng(23);
+    std::uniform_real_distribution<float> u(0.0f, 2.0f);
+    std::vector<float> column(static_cast<std::size_t>(l.bits_per_sector()));
+    for (float& v : column) v = u(rng);
+    column[3] = 0;  // a zero weight counts nothing
+    std::vector<float> weights(static_cast<std::size_t>(l.words()) * 64, 0.0f);
+    for (int s = 0; s < l.sectors; ++s)
+      for (int layer = 0; layer < l.layers; ++layer)
+        for (int ring = 0; ring < l.rings; ++ring)
+          weights[l.weight_index(layer, ring, s)] = column[static_cast<std::size_t>(layer * l.rings + ring)];
+    const std::vector<float> tied = tied_column_weights(weights, l);
+    ASSERT_EQ(tied, column);
+    for (int trial = 0; trial < 10; ++trial) {
+      const GarmentCode a = random_code(l, rng, trial % 2 ? 0.5 : 0.1), b = random_code(l, rng, 0.3);
+      for (const int shift : {0, 1, l.sectors - 1, 2 * l.sectors + 3, -1}) {
+        const float per_bit = weighted_hamming_at_shift(a, b, l, shift, weights);
+        const float by_column = column_weighted_hamming_at_shift(a.data(), b.data(), l, shift, tied.data());
+        EXPECT_NEAR(by_column, per_bit, 1e-5f * std::max(1.0f, per_bit)) << "shift " << shift;
+      }
+    }
+    // One bit: its column weight, at the shift that keeps it in place, nothing when a and b agree.
+    GarmentCode a(static_cast<std::size_t>(l.words()), 0), b = a;
+    a[l.word(1, 2, 0)] |= std::uint64_t{1} << l.bit(1, 2);
+    EXPECT_EQ(column_weighted_hamming_at_shift(a.data(), b.data(), l, 1, tied.data()),
+              column[static_cast<std::size_t>(l.rings + 2)]);
+    EXPECT_EQ(column_weighted_hamming_at_shift(a.data(), a.data(), l, 0, tied.data()), 0.0f);
+    weights[l.weight_index(1, 2, l.sectors - 1)] += 0.5f;  // one sector differs: not tied
+    EXPECT_TRUE(tied_column_weights(weights, l).empty());
+    EXPECT_TRUE(tied_column_weights(std::vector<float>(5), l).empty());
+  }
+}
+
 TEST(GarmentHamming, SectorCountProfileCountsEveryCell) {
   for (const GarmentCodeLayout l :
        {GarmentCodeLayout{}, GarmentCodeLayout{3, 5, 7}, GarmentCodeLayout{16, 9, 5}, GarmentCodeLayout{4, 4, 255}}) {

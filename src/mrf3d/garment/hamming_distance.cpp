@@ -650,11 +650,126 @@ __attribute__((target("avx512f"))) float weighted_shift_avx512(const std::uint64
 }
 #endif
 
+using ColumnWeightedKernel = float (*)(const std::uint64_t*, const std::uint64_t*, const GarmentCodeLayout&, int,
+                                       const float*);
+
+float column_weighted_portable(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& l, int shift,
+                               const float* v) {
+  const int wps = l.words_per_sector(), per_sector = l.bits_per_sector();
+  std::vector<int> count(static_cast<std::size_t>(per_sector), 0);
+  for (int sector = 0; sector < l.sectors; ++sector) {
+    const int from = ((sector - shift) % l.sectors + l.sectors) % l.sectors;  // R_s a: sector σ is a's σ − s
+    for (int g = 0; g < wps; ++g) {
+      std::uint64_t x = a[from * wps + g] ^ b[sector * wps + g];
+      while (x) {
+        const int j = 64 * g + std::countr_zero(x);
+        x &= x - 1;
+        if (j < per_sector) ++count[static_cast<std::size_t>(j)];
+      }
+    }
+  }
+  float sum = 0;
+  for (int j = 0; j < per_sector; ++j) sum += v[j] * static_cast<float>(count[static_cast<std::size_t>(j)]);
+  return sum;
+}
+
+#if defined(__x86_64__)
+__attribute__((target("avx512f,avx512bw"))) float column_weighted_avx512(const std::uint64_t* a, const std::uint64_t* b,
+                                                                         const GarmentCodeLayout& l, int shift,
+                                                                         const float* v) {
+  if (l.sectors != 16 || l.words_per_sector() != 4 || l.bits_per_sector() != 256)
+    return column_weighted_portable(a, b, l, shift, v);
+  // c[g] byte k = how many sectors differ in column 64g + k (≤ 16: no overflow).
+  const __m512i one = _mm512_set1_epi8(1);
+  __m512i c[4] = {_mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512()};
+  const int s = ((shift % 16) + 16) % 16;
+#pragma GCC unroll 16
+  for (int sector = 0; sector < 16; ++sector) {
+    const std::uint64_t* as = a + ((sector - s) & 15) * 4;
+    const std::uint64_t* bs = b + sector * 4;
+#pragma GCC unroll 4
+    for (int g = 0; g < 4; ++g) c[g] = _mm512_mask_add_epi8(c[g], static_cast<__mmask64>(as[g] ^ bs[g]), c[g], one);
+  }
+  // (maskz forms with every lane set: GCC 12 warns on the plain forms' undefined pass-through operand.)
+  __m512 acc0 = _mm512_setzero_ps(), acc1 = _mm512_setzero_ps();
+#pragma GCC unroll 4
+  for (int g = 0; g < 4; ++g) {
+    const __m512i bytes = c[g];
+    const __m512 f0 = _mm512_maskz_cvtepi32_ps(
+        0xffff, _mm512_maskz_cvtepu8_epi32(0xffff, _mm512_maskz_extracti32x4_epi32(0xf, bytes, 0)));
+    const __m512 f1 = _mm512_maskz_cvtepi32_ps(
+        0xffff, _mm512_maskz_cvtepu8_epi32(0xffff, _mm512_maskz_extracti32x4_epi32(0xf, bytes, 1)));
+    const __m512 f2 = _mm512_maskz_cvtepi32_ps(
+        0xffff, _mm512_maskz_cvtepu8_epi32(0xffff, _mm512_maskz_extracti32x4_epi32(0xf, bytes, 2)));
+    const __m512 f3 = _mm512_maskz_cvtepi32_ps(
+        0xffff, _mm512_maskz_cvtepu8_epi32(0xffff, _mm512_maskz_extracti32x4_epi32(0xf, bytes, 3)));
+    acc0 = _mm512_fmadd_ps(f0, _mm512_loadu_ps(v + 64 * g), acc0);
+    acc1 = _mm512_fmadd_ps(f1, _mm512_loadu_ps(v + 64 * g + 16), acc1);
+    acc0 = _mm512_fmadd_ps(f2, _mm512_loadu_ps(v + 64 * g + 32), acc0);
+    acc1 = _mm512_fmadd_ps(f3, _mm512_loadu_ps(v + 64 * g + 48), acc1);
+  }
+  return lane_total(acc0, acc1);
+}
+
+// AVX2: each 32-bit half of a XOR word spread to 32 bytes (byte i = bit i: its byte broadcast by VPSHUFB, tested
+// against a one-bit mask), subtracted from byte counters (a set bit compares to −1).
+__attribute__((target("avx2,fma"))) float column_weighted_avx2(const std::uint64_t* a, const std::uint64_t* b,
+                                                               const GarmentCodeLayout& l, int shift, const float* v) {
+  if (l.sectors != 16 || l.words_per_sector() != 4 || l.bits_per_sector() != 256)
+    return column_weighted_portable(a, b, l, shift, v);
+  const __m256i spread =
+      _mm256_setr_epi8(0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 2, 2, 2, 2, 2, 2, 3, 3, 3, 3, 3, 3, 3, 3);
+  const __m256i bits = _mm256_set1_epi64x(static_cast<long long>(0x8040201008040201ULL));
+  // c[h] byte i = how many sectors differ in column 32h + i (≤ 16).
+  __m256i c[8];
+  for (__m256i& x : c) x = _mm256_setzero_si256();
+  const int s = ((shift % 16) + 16) % 16;
+  for (int sector = 0; sector < 16; ++sector) {
+    const std::uint64_t* as = a + ((sector - s) & 15) * 4;
+    const std::uint64_t* bs = b + sector * 4;
+#pragma GCC unroll 4
+    for (int g = 0; g < 4; ++g) {
+      const std::uint64_t x = as[g] ^ bs[g];
+#pragma GCC unroll 2
+      for (int h = 0; h < 2; ++h) {
+        const __m256i y =
+            _mm256_shuffle_epi8(_mm256_set1_epi32(static_cast<int>(static_cast<std::uint32_t>(x >> (32 * h)))), spread);
+        c[2 * g + h] = _mm256_sub_epi8(c[2 * g + h], _mm256_cmpeq_epi8(_mm256_and_si256(y, bits), bits));
+      }
+    }
+  }
+  __m256 acc0 = _mm256_setzero_ps(), acc1 = _mm256_setzero_ps();
+  for (int h = 0; h < 8; ++h) {
+    const __m128i lo = _mm256_castsi256_si128(c[h]), hi = _mm256_extracti128_si256(c[h], 1);
+    const float* w = v + 32 * h;
+    acc0 = _mm256_fmadd_ps(_mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(lo)), _mm256_loadu_ps(w), acc0);
+    acc1 = _mm256_fmadd_ps(_mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_unpackhi_epi64(lo, lo))), _mm256_loadu_ps(w + 8),
+                           acc1);
+    acc0 = _mm256_fmadd_ps(_mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(hi)), _mm256_loadu_ps(w + 16), acc0);
+    acc1 = _mm256_fmadd_ps(_mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_unpackhi_epi64(hi, hi))),
+                           _mm256_loadu_ps(w + 24), acc1);
+  }
+  return lane_total_avx2(acc0, acc1);
+}
+
+#endif
+
+// The highest instruction-set level the kernels may use: 0 portable, 1 popcnt, 2 avx2, 3 avx512 (no cap).
+int isa_cap(const char* name) {
+  if (!name || !*name) return 3;
+  const std::string n(name);
+  if (n == "portable") return 0;
+  if (n == "popcnt") return 1;
+  if (n == "avx2") return 2;
+  return 3;
+}
+
 struct Dispatch {
   Kernel kernel = shifts_portable;                                     // the chosen implementation
   ProfileKernel profile = profile_l1_portable;                         // the profile lower bound's implementation
   WeightedProfileKernel weighted_profile = weighted_profile_portable;  // and the weighted one's
   WeightedShiftKernel weighted_shift = weighted_shift_portable;        // eq. 4.4 at one shift
+  ColumnWeightedKernel column_weighted = column_weighted_portable;     // eq. 4.4 at one shift, tied weights
   WordsKernel words = words_portable;                                  // one shift's plain distance
   GroupProfileKernel group_profile = group_profile_portable;           // per-word-group profile bounds
   MixedBoundKernel mixed_bounds = mixed_bounds_portable;               // mixed bounds of every shift
@@ -666,37 +781,44 @@ struct Dispatch {
   Dispatch() {
 #if defined(__x86_64__)
     __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx2")) {
+    // MRF3D_HAMMING_ISA (portable, popcnt, avx2) caps the instruction sets, so that an AVX-512 host also tests the
+    // AVX2 and portable kernels (tests/CMakeLists.txt); unset, the best the CPU has.
+    const int cap = isa_cap(std::getenv("MRF3D_HAMMING_ISA"));
+#define MRF3D_HAS(level, feature) (cap >= (level) && __builtin_cpu_supports(feature))
+    if (MRF3D_HAS(2, "avx2")) {
       profile = profile_l1_avx2;
       weighted_profile = weighted_profile_avx2;
       weighted_shift = weighted_shift_avx2;
     }
-    if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw")) {
+    if (MRF3D_HAS(2, "avx2") && MRF3D_HAS(2, "fma")) column_weighted = column_weighted_avx2;
+    if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512bw")) {
       profile = profile_l1_avx512;
       weighted_shift = weighted_shift_avx512;
       weighted_profile = weighted_profile_avx512;
+      column_weighted = column_weighted_avx512;
     }
-    if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vpopcntdq")) {
+    if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512vpopcntdq")) {
       kernel = shifts_avx512;
       name = "avx512-vpopcntdq";
-    } else if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt")) {
+    } else if (MRF3D_HAS(2, "avx2") && MRF3D_HAS(2, "popcnt")) {
       kernel = shifts_avx2;
       name = "avx2-pshufb";
-    } else if (__builtin_cpu_supports("popcnt")) {
+    } else if (MRF3D_HAS(1, "popcnt")) {
       kernel = shifts_popcnt;
       name = "popcnt";
     }
-    if (__builtin_cpu_supports("popcnt")) {
+    if (MRF3D_HAS(1, "popcnt")) {
       ladder = ladder_popcnt;
       group_counts = group_counts_popcnt;
       words = words_popcnt;
     }
-    if (__builtin_cpu_supports("avx2")) {
+    if (MRF3D_HAS(2, "avx2")) {
       group_profile = group_profile_avx2;
       mixed_bounds = mixed_bounds_avx2;
       many_profiles = many_profiles_avx2;
       many_weighted = many_weighted_profiles_avx2;
     }
+#undef MRF3D_HAS
 #endif
   }
 };
@@ -843,6 +965,23 @@ float bounded_weighted_hamming_at_shift(const std::uint64_t* a, const std::uint6
                                         int shift, const float* weights, float cutoff) {
   const int s = ((shift % layout.sectors) + layout.sectors) % layout.sectors;
   return dispatch().weighted_shift(a, b, layout.words(), s * layout.words_per_sector(), weights, cutoff);
+}
+
+std::vector<float> tied_column_weights(std::span<const float> weights, const GarmentCodeLayout& layout) {
+  const int per_sector = layout.bits_per_sector(), wps = layout.words_per_sector();
+  if (weights.size() != static_cast<std::size_t>(layout.words()) * 64) return {};
+  std::vector<float> column(weights.begin(), weights.begin() + per_sector);
+  for (int sector = 1; sector < layout.sectors; ++sector)
+    for (int j = 0; j < per_sector; ++j)
+      if (weights[static_cast<std::size_t>(sector) * wps * 64 + static_cast<std::size_t>(j)] !=
+          column[static_cast<std::size_t>(j)])
+        return {};
+  return column;
+}
+
+float column_weighted_hamming_at_shift(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& layout,
+                                       int shift, const float* column_weights) {
+  return dispatch().column_weighted(a, b, layout, shift, column_weights);
 }
 
 float weighted_rotation_invariant_hamming(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,

@@ -8,6 +8,7 @@
 // `a` is the code that is turned (a database entry); `b` stays fixed (the query), so weights are in b's frame.
 #include <cstdint>
 #include <span>
+#include <vector>
 
 #include "mrf3d/garment/garment_code.h"
 
@@ -39,6 +40,19 @@ float weighted_hamming_at_shift(std::span<const std::uint64_t> a, std::span<cons
 // sums only grow).
 float bounded_weighted_hamming_at_shift(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& layout,
                                         int shift, const float* weights, float cutoff);
+
+// Weights tied over the sectors (as learn_hamming_weights makes them): the bits_per_sector() column weights of a
+// per-bit weight vector (words()·64 entries, GarmentCodeLayout::weight_index) when every cell column (layer, ring)
+// has one weight in all Φ sectors; empty otherwise.
+std::vector<float> tied_column_weights(std::span<const float> weights, const GarmentCodeLayout& layout);
+
+// wᵀ(R_s a ⊕ b) for weights tied over the sectors, column_weights[j] (j = layer·R + ring) for cell column j of every
+// sector: Σ_j column_weights[j] · (sectors whose bit j differs). The value of weighted_hamming_at_shift with the tied
+// weights up to float rounding (its terms added in another order). No size checks (a, b: layout.words() words).
+// AVX-512BW kernel for the 16 × 16 × 16 layout: the 256 columns' mismatch counts as bytes (one masked byte add per
+// word), then 16 multiply-adds of 16 columns, against 256 masked adds per shift in the per-bit kernel.
+float column_weighted_hamming_at_shift(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& layout,
+                                       int shift, const float* column_weights);
 
 // Eq. 4.4 at the shift ŝ of eq. 4.3; *best_shift (if given) = ŝ.
 float weighted_rotation_invariant_hamming(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,

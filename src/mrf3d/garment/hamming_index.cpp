@@ -148,6 +148,7 @@ void HammingIndex::set_weights(std::vector<float> weights) {
       if (!(v >= 0) || !std::isfinite(v)) throw Error("HammingIndex::set_weights: weights must be finite and >= 0");
   }
   weights_ = std::move(weights);
+  column_weights_ = tied_column_weights(weights_, layout_);
   // Per cell column j, the smallest weight over the sectors, quantised down to 7 bits: scale·Σ_j wq_j·|pa_j − pb_j|
   // ≤ Σ_j min_φ w_φj · |pa_j − pb_j| ≤ eq. 4.4 at any shift.
   quantised_min_weights_.clear();
@@ -188,6 +189,12 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   const int sectors = layout_.sectors;
   const bool prune = pruning_ && profiles_usable();
   const bool weighted = metric == HammingMetric::weighted;
+  // Eq. 4.4 at shift s: the column kernel when the weights are tied over the sectors (every distance of a search,
+  // pruned or not, through the same kernel), else the per-bit sum, abandoned past `cutoff`.
+  auto weighted_at_shift = [&](const std::uint64_t* a, const std::uint64_t* query, int s, float cutoff) {
+    return column_weights_.empty() ? bounded_weighted_hamming_at_shift(a, query, layout_, s, weights_.data(), cutoff)
+                                   : column_weighted_hamming_at_shift(a, query, layout_, s, column_weights_.data());
+  };
   const std::size_t np = static_cast<std::size_t>(layout_.bits_per_sector());
   const int wps = layout_.words_per_sector();
   const std::size_t ncounts = static_cast<std::size_t>(sectors) * w;  // shifted group counts per query
@@ -241,7 +248,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
             hamming_all_shifts(a, q2, layout_, sc.d.data());
             const int s = static_cast<int>(std::min_element(sc.d.begin(), sc.d.end()) - sc.d.begin());
             float dist = static_cast<float>(sc.d[static_cast<std::size_t>(s)]);
-            if (weighted) dist = weighted_hamming_at_shift(std::span(a, w), std::span(query, w), layout_, s, weights_);
+            if (weighted) dist = weighted_at_shift(a, query, s, std::numeric_limits<float>::infinity());
             if (dist <= top.worst()) top.push(Hit{dist, i, s});
           }
           computed += end - first;
@@ -280,9 +287,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
               if (arg < 0) return;  // no shift admits the code
             }
             ++computed;
-            const float dist = weighted
-                                   ? bounded_weighted_hamming_at_shift(a, query, layout_, arg, weights_.data(), worst)
-                                   : static_cast<float>(best);
+            const float dist = weighted ? weighted_at_shift(a, query, arg, worst) : static_cast<float>(best);
             if (dist <= worst) top.push(Hit{dist, i, arg});
           };
           // The k codes with the smallest bounds are scored first (a tight k-th best early), then every other

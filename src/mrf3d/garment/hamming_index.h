@@ -21,8 +21,10 @@
 // the code's minimum so far) (bounded_min_shift_distance; at equality only a smaller shift can matter). When the
 // profile bound is below half the cutoff, or more than 6 shifts stay open after the first (random-like codes), the
 // Φ-shift kernel is used instead. Weighted metric: ŝ must be exact whatever the cutoff, so a candidate gets the
-// Φ-shift kernel (the ladder without a cutoff was measured slower on real codes), and its weighted sum stops once
-// it exceeds the k-th best (bounded_weighted_hamming_at_shift). The results are those of the full scan (tested);
+// Φ-shift kernel (the ladder without a cutoff was measured slower on real codes), then its weighted sum: with
+// weights tied over the sectors (as learn_hamming_weights makes them) the column kernel (per-column mismatch counts
+// times the column weights, column_weighted_hamming_at_shift), else the per-bit sum, stopped once it exceeds the
+// k-th best (bounded_weighted_hamming_at_shift). The results are those of the full scan (tested);
 // only the work changes, and how much depends on the data (near nothing on random codes, most of the database on
 // garment codes). Profiles and group popcounts are derived: not stored in the file (about 0.6 × the codes' memory).
 // Evaluated on real shorts codes and dropped: a pivot (triangle-inequality) bound — nearest-neighbour distances
@@ -106,6 +108,7 @@ class HammingIndex {
   std::vector<std::uint64_t> codes_;                 // ntotal × words, flat
   std::vector<std::int64_t> ids_;                    // one per code
   std::vector<float> weights_;                       // words·64 or empty
+  std::vector<float> column_weights_;                // bits_per_sector when weights_ are tied over the sectors
   std::vector<std::uint8_t> profiles_;               // ntotal × bits_per_sector sector counts (empty when Φ > 255)
   std::vector<std::uint8_t> quantised_min_weights_;  // per cell column: min weight over the sectors / scale, ≤ 127
   float weight_bound_scale_ = 0;                     // the weight of one quantisation step
