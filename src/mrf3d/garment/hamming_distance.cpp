@@ -754,6 +754,21 @@ __attribute__((target("avx2,fma"))) float column_weighted_avx2(const std::uint64
 
 #endif
 
+#if defined(__x86_64__)
+// sector_count_profile of a layout with 256 cells per sector (4 words): one masked byte add per word into four
+// 64-column byte counters.
+__attribute__((target("avx512f,avx512bw"))) void sector_counts_avx512(const std::uint64_t* code, int sectors,
+                                                                      std::uint8_t* out) {
+  const __m512i one = _mm512_set1_epi8(1);
+  __m512i c[4] = {_mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512()};
+  for (int sector = 0; sector < sectors; ++sector)
+#pragma GCC unroll 4
+    for (int g = 0; g < 4; ++g)
+      c[g] = _mm512_mask_add_epi8(c[g], static_cast<__mmask64>(code[sector * 4 + g]), c[g], one);
+  for (int g = 0; g < 4; ++g) _mm512_storeu_si512(out + 64 * g, c[g]);
+}
+#endif
+
 // The highest instruction-set level the kernels may use: 0 portable, 1 popcnt, 2 avx2, 3 avx512 (no cap).
 int isa_cap(const char* name) {
   if (!name || !*name) return 3;
@@ -770,10 +785,12 @@ struct Dispatch {
   WeightedProfileKernel weighted_profile = weighted_profile_portable;  // and the weighted one's
   WeightedShiftKernel weighted_shift = weighted_shift_portable;        // eq. 4.4 at one shift
   ColumnWeightedKernel column_weighted = column_weighted_portable;     // eq. 4.4 at one shift, tied weights
-  WordsKernel words = words_portable;                                  // one shift's plain distance
-  GroupProfileKernel group_profile = group_profile_portable;           // per-word-group profile bounds
-  MixedBoundKernel mixed_bounds = mixed_bounds_portable;               // mixed bounds of every shift
-  ManyProfilesKernel many_profiles = many_profiles_portable;           // one profile against several
+  // sector_count_profile for 256 cells per sector (null: the portable table loop)
+  void (*sector_counts)(const std::uint64_t*, int, std::uint8_t*) = nullptr;
+  WordsKernel words = words_portable;                                          // one shift's plain distance
+  GroupProfileKernel group_profile = group_profile_portable;                   // per-word-group profile bounds
+  MixedBoundKernel mixed_bounds = mixed_bounds_portable;                       // mixed bounds of every shift
+  ManyProfilesKernel many_profiles = many_profiles_portable;                   // one profile against several
   ManyWeightedProfilesKernel many_weighted = many_weighted_profiles_portable;  // and weighted
   LadderKernel ladder = ladder_portable;                                       // bounded_min_shift_distance
   GroupCountsKernel group_counts = group_counts_portable;                      // group_word_popcounts
@@ -796,6 +813,7 @@ struct Dispatch {
       weighted_shift = weighted_shift_avx512;
       weighted_profile = weighted_profile_avx512;
       column_weighted = column_weighted_avx512;
+      sector_counts = sector_counts_avx512;
     }
     if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512vpopcntdq")) {
       kernel = shifts_avx512;
@@ -843,6 +861,11 @@ void hamming_all_shifts(const std::uint64_t* a, const std::uint64_t* b2, const G
 const char* hamming_kernel_name() { return dispatch().name; }
 
 void sector_count_profile(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out) {
+  if (dispatch().sector_counts && layout.words_per_sector() == 4 && layout.bits_per_sector() == 256 &&
+      layout.sectors <= 255) {
+    dispatch().sector_counts(code, layout.sectors, out);
+    return;
+  }
   // Eight columns at a time: a byte of a word, spread to one bit per byte of a uint64 (table), summed over the
   // sectors. Counts ≤ Φ ≤ 255 never carry into the next byte. (It is per query: the bit loop cost microseconds.)
   static const std::array<std::uint64_t, 256> spread = [] {
