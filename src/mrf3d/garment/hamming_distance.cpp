@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <limits>
 #include <string>
+#include <type_traits>
 
 #include "mrf3d/util/error.h"
 
@@ -312,10 +313,15 @@ using LadderKernel = int (*)(const std::uint64_t*, const std::uint64_t*, int, in
 
 // The shift ladder (header); inlined into each target below so that the popcounts become POPCNT where it exists.
 // S, WPS: the layout's Φ and words per sector when known at compile time (0: take sectors, wps).
-template <int S, int WPS>
+// ShiftDistance (optional): a callable (a, b) → a whole shift's exact distance, used in place of the word-group
+// steps (with AVX-512 a whole 64-word shift costs about what one scalar group did).
+struct NoShiftDistance {};
+
+template <int S, int WPS, class ShiftDistance = NoShiftDistance>
 __attribute__((always_inline)) inline int ladder_body(const std::uint64_t* a, const std::uint64_t* b2, int sectors,
                                                       int wps, const int* lb, const int* lbg, int lim, int max_singles,
-                                                      int* shift, std::int64_t* computed) {
+                                                      int* shift, std::int64_t* computed,
+                                                      ShiftDistance shift_distance = {}) {
   if constexpr (S > 0) sectors = S;
   if constexpr (WPS > 0) wps = WPS;
   int s0 = 0;
@@ -340,7 +346,10 @@ __attribute__((always_inline)) inline int ladder_body(const std::uint64_t* a, co
       return static_cast<int>(d0 + d1);
     };
     int h = 0;
-    if constexpr (WPS == 4) {
+    if constexpr (!std::is_same_v<ShiftDistance, NoShiftDistance>) {
+      h = shift_distance(a, b);
+      if (h > cap) return;
+    } else if constexpr (WPS == 4) {
       // The two groups with the largest bounds first (their mismatches are the likeliest to pass the cap: on real
       // shorts codes 1.45 instead of 2.1 groups a shift), then the other two at once.
       int g0 = 0;
@@ -413,6 +422,36 @@ __attribute__((target("popcnt"))) int ladder_popcnt(const std::uint64_t* a, cons
                                                     int* shift, std::int64_t* computed) {
   if (sectors == 16 && wps == 4)
     return ladder_body<16, 4>(a, b2, sectors, wps, lb, lbg, lim, max_singles, shift, computed);
+  return ladder_body<0, 0>(a, b2, sectors, wps, lb, lbg, lim, max_singles, shift, computed);
+}
+// One shift's distance of the 16 × 16 × 16 layout (64 words): 8 vector XORs and VPOPCNTQs.
+__attribute__((target("avx512f,avx512vpopcntdq,avx2"))) inline int shift_distance64_avx512(const std::uint64_t* a,
+                                                                                           const std::uint64_t* b) {
+  __m512i acc0 = _mm512_setzero_si512(), acc1 = _mm512_setzero_si512();
+#pragma GCC unroll 4
+  for (int c = 0; c < 64; c += 16) {
+    acc0 = _mm512_add_epi64(
+        acc0, _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(a + c), _mm512_loadu_si512(b + c))));
+    acc1 = _mm512_add_epi64(
+        acc1, _mm512_popcnt_epi64(_mm512_xor_si512(_mm512_loadu_si512(a + c + 8), _mm512_loadu_si512(b + c + 8))));
+  }
+  const __m512i acc = _mm512_add_epi64(acc0, acc1);
+  const __m256i h =
+      _mm256_add_epi64(_mm512_maskz_extracti64x4_epi64(0xf, acc, 0), _mm512_maskz_extracti64x4_epi64(0xf, acc, 1));
+  const __m128i q = _mm_add_epi64(_mm256_castsi256_si128(h), _mm256_extracti128_si256(h, 1));
+  return static_cast<int>(_mm_cvtsi128_si64(_mm_add_epi64(q, _mm_unpackhi_epi64(q, q))));
+}
+
+__attribute__((target("avx512f,avx512vpopcntdq,avx2,popcnt"))) int ladder_avx512(const std::uint64_t* a,
+                                                                                 const std::uint64_t* b2, int sectors,
+                                                                                 int wps, const int* lb, const int* lbg,
+                                                                                 int lim, int max_singles, int* shift,
+                                                                                 std::int64_t* computed) {
+  if (sectors == 16 && wps == 4)
+    return ladder_body<16, 4>(
+        a, b2, sectors, wps, lb, lbg, lim, max_singles, shift, computed,
+        [](const std::uint64_t* x, const std::uint64_t* y)
+            __attribute__((always_inline)) { return shift_distance64_avx512(x, y); });
   return ladder_body<0, 0>(a, b2, sectors, wps, lb, lbg, lim, max_singles, shift, computed);
 }
 #endif
@@ -827,6 +866,7 @@ struct Dispatch {
     }
     if (MRF3D_HAS(1, "popcnt")) {
       ladder = ladder_popcnt;
+      if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512vpopcntdq") && MRF3D_HAS(2, "avx2")) ladder = ladder_avx512;
       group_counts = group_counts_popcnt;
       words = words_popcnt;
     }
