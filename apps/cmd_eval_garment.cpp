@@ -18,6 +18,7 @@
 #include "cli_common.h"
 #include "cli_parse.h"
 #include "mrf3d/garment/build_garment_database.h"
+#include "mrf3d/garment/cell_mismatch_rates.h"
 #include "mrf3d/garment/compute_depth_view_descriptor.h"
 #include "mrf3d/garment/compute_garment_feature.h"
 #include "mrf3d/garment/compute_geodesic_distances.h"
@@ -293,6 +294,26 @@ void save_capture_cache(const fs::path& file, const std::string& meta, const std
                     {"li_category", c.li_category}});
   fs::create_directories(file.parent_path());
   write_text(file, nlohmann::json{{"metadata", meta}, {"captures", list}}.dump() + "\n");
+}
+
+// Cell mismatch rates (cell_mismatch_rates) as JSON: overall, per layer and per ring (means over the cells).
+nlohmann::json cell_mismatch_json(const CellMismatchRates& r, const GarmentCodeLayout& l) {
+  auto mean = [&](const std::vector<double>& v, int layer, int ring) {
+    double sum = 0;
+    int n = 0;
+    for (int y = 0; y < l.layers; ++y)
+      for (int x = 0; x < l.rings; ++x)
+        if ((layer < 0 || y == layer) && (ring < 0 || x == ring)) {
+          sum += v[static_cast<std::size_t>(y * l.rings + x)];
+          ++n;
+        }
+    return n ? sum / n : 0.0;
+  };
+  nlohmann::json by_layer = nlohmann::json::array(), by_ring = nlohmann::json::array();
+  for (int y = 0; y < l.layers; ++y) by_layer.push_back({{"own", mean(r.own, y, -1)}, {"other", mean(r.other, y, -1)}});
+  for (int x = 0; x < l.rings; ++x) by_ring.push_back({{"own", mean(r.own, -1, x)}, {"other", mean(r.other, -1, x)}});
+  return {{"own", mean(r.own, -1, -1)},   {"other", mean(r.other, -1, -1)}, {"own_pairs", r.own_pairs},
+          {"other_pairs", r.other_pairs}, {"by_layer", by_layer},           {"by_ring", by_ring}};
 }
 
 // A domain-adaptation variant of the table; the first is the one reported as "weighted".
@@ -942,6 +963,25 @@ int run_eval(const Args& a, const CommonOptions& common) {
       static_cast<double>(stats_plain.exact) / static_cast<double>(std::max<std::int64_t>(stats_plain.scanned, 1));
   res["search_exact_fraction_weighted"] = static_cast<double>(stats_weighted.exact) /
                                           static_cast<double>(std::max<std::int64_t>(stats_weighted.scanned, 1));
+  {
+    // What domain adaptation can learn: per layer and per ring, how often a cell disagrees between the test
+    // captures and the entries of their own pose, and of other poses; and between database entries of one pose
+    // (other materials) and of other poses.
+    std::vector<std::uint64_t> test_codes;
+    std::vector<std::int64_t> test_labels;
+    for (const GapCapture& c : caps)
+      if (!c.calibration) {
+        test_codes.insert(test_codes.end(), c.code.begin(), c.code.end());
+        test_labels.push_back(c.grasp_index);
+      }
+    std::vector<std::int64_t> self(db_labels.size());
+    std::iota(self.begin(), self.end(), 0);
+    res["cell_mismatch"] = {
+        {"test_captures",
+         cell_mismatch_json(cell_mismatch_rates(index, db_labels, test_codes, test_labels), index.layout())},
+        {"database",
+         cell_mismatch_json(cell_mismatch_rates(index, db_labels, index.codes(), db_labels, self), index.layout())}};
+  }
   if (classify) {
     const double n = std::max<double>(1, static_cast<double>(rows.size()));
     nlohmann::json ca{{"plain", category_hits[0] / n},
