@@ -729,7 +729,8 @@ __attribute__((target("avx512f,avx512bw"))) float column_weighted_avx512(const s
 #pragma GCC unroll 4
     for (int g = 0; g < 4; ++g) c[g] = _mm512_mask_add_epi8(c[g], static_cast<__mmask64>(as[g] ^ bs[g]), c[g], one);
   }
-  // (maskz forms with every lane set: GCC 12 warns on the plain forms' undefined pass-through operand.)
+  // Counts to floats times the column weights (maskz forms with every lane set: GCC 12 warns on the plain forms'
+  // undefined pass-through operand).
   __m512 acc0 = _mm512_setzero_ps(), acc1 = _mm512_setzero_ps();
 #pragma GCC unroll 4
   for (int g = 0; g < 4; ++g) {
@@ -791,9 +792,6 @@ __attribute__((target("avx2,fma"))) float column_weighted_avx2(const std::uint64
   return lane_total_avx2(acc0, acc1);
 }
 
-#endif
-
-#if defined(__x86_64__)
 // sector_count_profile of a layout with 256 cells per sector (4 words): one masked byte add per word into four
 // 64-column byte counters.
 __attribute__((target("avx512f,avx512bw"))) void sector_counts_avx512(const std::uint64_t* code, int sectors,
@@ -808,7 +806,8 @@ __attribute__((target("avx512f,avx512bw"))) void sector_counts_avx512(const std:
 }
 #endif
 
-// The highest instruction-set level the kernels may use: 0 portable, 1 popcnt, 2 avx2, 3 avx512 (no cap).
+// The highest instruction-set level the kernels may use: 0 portable, 1 popcnt, 2 avx2, 3 avx512 (no cap; also for
+// any other name).
 int isa_cap(const char* name) {
   if (!name || !*name) return 3;
   const std::string n(name);
