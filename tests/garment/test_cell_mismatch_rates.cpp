@@ -5,19 +5,10 @@
 #include "mrf3d/garment/cell_mismatch_rates.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/random.h"
+#include "random_pose_database.h"
 
 namespace mrf3d {
 namespace {
-
-GarmentCode random_cells(const GarmentCodeLayout& l, Rng& rng) {
-  std::bernoulli_distribution half(0.5);
-  GarmentCode c(static_cast<std::size_t>(l.words()), 0);
-  for (int s = 0; s < l.sectors; ++s)
-    for (int layer = 0; layer < l.layers; ++layer)
-      for (int ring = 0; ring < l.rings; ++ring)
-        if (half(rng)) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
-  return c;
-}
 
 // Queries: a pose's code turned by some sectors with layer 2 replaced by noise. Against their own pose the cells
 // of layer 2 disagree half the time and the others never; against other (random) poses every cell about half the
@@ -28,29 +19,10 @@ TEST(CellMismatchRates, NoisyLayerShowsAgainstTheOwnPoseOnly) {
   const int poses = 12;
   HammingIndex db(l);
   std::vector<std::int64_t> labels;
-  std::vector<GarmentCode> codes;
-  for (int p = 0; p < poses; ++p) {
-    codes.push_back(random_cells(l, rng));
-    const std::int64_t id = p;
-    db.add(codes.back(), std::span(&id, 1));
-    labels.push_back(p);
-  }
-  std::bernoulli_distribution half(0.5);
+  const std::vector<GarmentCode> codes = test::random_pose_database(l, poses, rng, db, labels);
   std::vector<std::uint64_t> queries;
   std::vector<std::int64_t> query_labels;
-  for (int j = 0; j < 40; ++j) {
-    const int p = j % poses;
-    GarmentCode c = codes[static_cast<std::size_t>(p)];
-    for (int s = 0; s < l.sectors; ++s)
-      for (int ring = 0; ring < l.rings; ++ring) {
-        const std::uint64_t m = std::uint64_t{1} << l.bit(2, ring);
-        std::uint64_t& w = c[l.word(2, ring, s)];
-        w = half(rng) ? (w | m) : (w & ~m);
-      }
-    c = rotate_sectors(c, l, j % l.sectors);
-    queries.insert(queries.end(), c.begin(), c.end());
-    query_labels.push_back(p);
-  }
+  test::noisy_pose_queries(codes, l, 40, 2, 2, 0.0, rng, queries, query_labels);
   const CellMismatchRates r = cell_mismatch_rates(db, labels, queries, query_labels);
   EXPECT_EQ(r.own_pairs, 40);
   EXPECT_EQ(r.other_pairs, 40 * (poses - 1));

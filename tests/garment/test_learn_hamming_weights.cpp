@@ -8,28 +8,10 @@
 #include "mrf3d/garment/learn_hamming_weights.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/random.h"
+#include "random_pose_database.h"
 
 namespace mrf3d {
 namespace {
-
-// One random code per pose (bits on with probability ½), added to `db` with id = label = pose; returns the codes.
-std::vector<GarmentCode> random_pose_database(const GarmentCodeLayout& l, int poses, Rng& rng, HammingIndex& db,
-                                              std::vector<std::int64_t>& labels) {
-  std::bernoulli_distribution half(0.5);
-  std::vector<GarmentCode> codes;
-  for (int p = 0; p < poses; ++p) {
-    GarmentCode c(static_cast<std::size_t>(l.words()), 0);
-    for (int s = 0; s < l.sectors; ++s)
-      for (int layer = 0; layer < l.layers; ++layer)
-        for (int ring = 0; ring < l.rings; ++ring)
-          if (half(rng)) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
-    const std::int64_t id = p;
-    db.add(c, std::span(&id, 1));
-    labels.push_back(p);
-    codes.push_back(c);
-  }
-  return codes;
-}
 
 // Database: 30 poses with random codes. Calibration queries: a pose's code turned by a random shift, with the
 // bottom 4 layers replaced by noise (the "material-dependent" part) and 2 % of the other bits flipped. The learned
@@ -37,31 +19,13 @@ std::vector<GarmentCode> random_pose_database(const GarmentCodeLayout& l, int po
 TEST(LearnHammingWeights, DownweightsUnreliableLayers) {
   const GarmentCodeLayout l;
   Rng rng(9);
-  std::bernoulli_distribution half(0.5), rare(0.02);
-  std::uniform_int_distribution<int> any_shift(0, l.sectors - 1);
   const int poses = 30;
   HammingIndex db(l);
   std::vector<std::int64_t> db_labels;
-  const std::vector<GarmentCode> codes = random_pose_database(l, poses, rng, db, db_labels);
+  const std::vector<GarmentCode> codes = test::random_pose_database(l, poses, rng, db, db_labels);
   std::vector<std::uint64_t> queries;
   std::vector<std::int64_t> query_labels;
-  for (int j = 0; j < 40; ++j) {
-    const int p = j % poses;
-    GarmentCode c = codes[static_cast<std::size_t>(p)];
-    for (int s = 0; s < l.sectors; ++s)
-      for (int layer = 0; layer < l.layers; ++layer)
-        for (int ring = 0; ring < l.rings; ++ring) {
-          const std::uint64_t m = std::uint64_t{1} << l.bit(layer, ring);
-          std::uint64_t& w = c[l.word(layer, ring, s)];
-          if (layer >= 12)
-            w = half(rng) ? (w | m) : (w & ~m);
-          else if (rare(rng))
-            w ^= m;
-        }
-    c = rotate_sectors(c, l, any_shift(rng));
-    queries.insert(queries.end(), c.begin(), c.end());
-    query_labels.push_back(p);
-  }
+  test::noisy_pose_queries(codes, l, 40, 12, 15, 0.02, rng, queries, query_labels);
   LearnWeightsOptions o;
   o.max_negatives = 10;
   o.c_grid.clear();  // the seed's C = 10 (plain Hamming already ranks these queries first: every C would tie)
@@ -95,7 +59,7 @@ TEST(LearnHammingWeights, TowardsUniformKeepsUnitWeightsAtSmallC) {
   std::bernoulli_distribution half(0.5), rare(0.05);
   HammingIndex db(l);
   std::vector<std::int64_t> db_labels;
-  const std::vector<GarmentCode> codes = random_pose_database(l, 12, rng, db, db_labels);
+  const std::vector<GarmentCode> codes = test::random_pose_database(l, 12, rng, db, db_labels);
   std::vector<std::uint64_t> queries;
   std::vector<std::int64_t> labels;
   for (int j = 0; j < 4; ++j) {
@@ -148,7 +112,7 @@ TEST(LearnHammingWeights, GeodesicCriterionChoosesTyingAndBeatsPlain) {
   const int poses = 30;
   HammingIndex db(l);
   std::vector<std::int64_t> db_labels;
-  const std::vector<GarmentCode> codes = random_pose_database(l, poses, rng, db, db_labels);
+  const std::vector<GarmentCode> codes = test::random_pose_database(l, poses, rng, db, db_labels);
   auto make_queries = [&](int count, int first, std::vector<std::uint64_t>& q, std::vector<std::int64_t>& labels,
                           std::vector<float>& dist) {
     for (int j = 0; j < count; ++j) {
