@@ -3,7 +3,6 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <bit>
 #include <string>
 
 #include "mrf3d/garment/hamming_distance.h"
@@ -22,31 +21,23 @@ CellMismatchRates cell_mismatch_rates(const HammingIndex& database, std::span<co
       (!excluded_slots.empty() && excluded_slots.size() != nq))
     throw Error("cell_mismatch_rates: " + std::to_string(database_labels.size()) + " labels for " + std::to_string(n) +
                 " codes, " + std::to_string(queries.size()) + " query words for " + std::to_string(nq) + " queries");
-  const int wps = l.words_per_sector(), words = l.words();
   // Per query: mismatching (sector, cell) counts against own-pose and other entries, then summed in query order.
   std::vector<std::vector<double>> own(nq, std::vector<double>(cells)), other(nq, std::vector<double>(cells));
   std::vector<std::int64_t> own_pairs(nq), other_pairs(nq);
   tbb::parallel_for(std::size_t{0}, nq, [&](std::size_t j) {
     const std::uint64_t* b = queries.data() + j * w;
     const GarmentCode b2 = double_code(std::span(b, w));
-    std::vector<int> d(static_cast<std::size_t>(l.sectors));
+    std::vector<int> d(static_cast<std::size_t>(l.sectors)), counts(cells);
     for (std::size_t i = 0; i < n; ++i) {
       if (!excluded_slots.empty() && excluded_slots[j] == static_cast<std::int64_t>(i)) continue;
       const std::uint64_t* a = database.codes().data() + i * w;
       hamming_all_shifts(a, b2.data(), l, d.data());
       const int s = static_cast<int>(std::min_element(d.begin(), d.end()) - d.begin());
       const bool mine = database_labels[i] == query_labels[j];
-      std::vector<double>& acc = mine ? own[j] : other[j];
       ++(mine ? own_pairs[j] : other_pairs[j]);
-      const int off = s * wps;  // R_s a: word x of b meets word x − off of a
-      for (int x = 0; x < words; ++x) {
-        std::uint64_t m = a[(x - off + words) % words] ^ b[x];
-        while (m) {
-          const std::size_t cell = static_cast<std::size_t>((x % wps) * 64 + std::countr_zero(m));
-          m &= m - 1;
-          if (cell < cells) acc[cell] += 1;
-        }
-      }
+      column_mismatch_counts(a, b, l, s, counts.data());
+      std::vector<double>& acc = mine ? own[j] : other[j];
+      for (std::size_t c = 0; c < cells; ++c) acc[c] += counts[c];
     }
   });
   CellMismatchRates r;

@@ -694,22 +694,34 @@ using ColumnWeightedKernel = float (*)(const std::uint64_t*, const std::uint64_t
 
 float column_weighted_portable(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& l, int shift,
                                const float* v) {
-  const int wps = l.words_per_sector(), per_sector = l.bits_per_sector();
-  std::vector<int> count(static_cast<std::size_t>(per_sector), 0);
-  for (int sector = 0; sector < l.sectors; ++sector) {
-    const int from = ((sector - shift) % l.sectors + l.sectors) % l.sectors;  // R_s a: sector σ is a's σ − s
-    for (int g = 0; g < wps; ++g) {
-      std::uint64_t x = a[from * wps + g] ^ b[sector * wps + g];
-      while (x) {
-        const int j = 64 * g + std::countr_zero(x);
-        x &= x - 1;
-        if (j < per_sector) ++count[static_cast<std::size_t>(j)];
-      }
-    }
-  }
+  std::vector<int> count(static_cast<std::size_t>(l.bits_per_sector()));
+  column_mismatch_counts(a, b, l, shift, count.data());
   float sum = 0;
-  for (int j = 0; j < per_sector; ++j) sum += v[j] * static_cast<float>(count[static_cast<std::size_t>(j)]);
+  for (int j = 0; j < l.bits_per_sector(); ++j) sum += v[j] * static_cast<float>(count[static_cast<std::size_t>(j)]);
   return sum;
+}
+
+using SectorCountsKernel = void (*)(const std::uint64_t*, const GarmentCodeLayout&, std::uint8_t*);
+
+void sector_counts_portable(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out) {
+  // Eight columns at a time: a byte of a word, spread to one bit per byte of a uint64 (table), summed over the
+  // sectors. Counts ≤ Φ ≤ 255 never carry into the next byte. (It is per query: the bit loop cost microseconds.)
+  static const std::array<std::uint64_t, 256> spread = [] {
+    std::array<std::uint64_t, 256> t{};
+    for (int v = 0; v < 256; ++v)
+      for (int k = 0; k < 8; ++k)
+        if ((v >> k) & 1) t[static_cast<std::size_t>(v)] |= std::uint64_t{1} << (8 * k);
+    return t;
+  }();
+  const int n = layout.bits_per_sector(), wps = layout.words_per_sector();
+  for (int w = 0; w < wps; ++w)
+    for (int k = 0; k < 8 && w * 64 + 8 * k < n; ++k) {
+      std::uint64_t acc = 0;
+      for (int s = 0; s < layout.sectors; ++s)
+        acc += spread[(code[static_cast<std::size_t>(s) * wps + w] >> (8 * k)) & 0xff];
+      const int j = w * 64 + 8 * k;
+      for (int b = 0; b < 8 && j + b < n; ++b) out[j + b] = static_cast<std::uint8_t>(acc >> (8 * b));
+    }
 }
 
 #if defined(__x86_64__)
@@ -794,8 +806,14 @@ __attribute__((target("avx2,fma"))) float column_weighted_avx2(const std::uint64
 
 // sector_count_profile of a layout with 256 cells per sector (4 words): one masked byte add per word into four
 // 64-column byte counters.
-__attribute__((target("avx512f,avx512bw"))) void sector_counts_avx512(const std::uint64_t* code, int sectors,
+__attribute__((target("avx512f,avx512bw"))) void sector_counts_avx512(const std::uint64_t* code,
+                                                                      const GarmentCodeLayout& layout,
                                                                       std::uint8_t* out) {
+  if (layout.words_per_sector() != 4 || layout.bits_per_sector() != 256 || layout.sectors > 255) {
+    sector_counts_portable(code, layout, out);
+    return;
+  }
+  const int sectors = layout.sectors;
   const __m512i one = _mm512_set1_epi8(1);
   __m512i c[4] = {_mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512()};
   for (int sector = 0; sector < sectors; ++sector)
@@ -823,12 +841,11 @@ struct Dispatch {
   WeightedProfileKernel weighted_profile = weighted_profile_portable;  // and the weighted one's
   WeightedShiftKernel weighted_shift = weighted_shift_portable;        // eq. 4.4 at one shift
   ColumnWeightedKernel column_weighted = column_weighted_portable;     // eq. 4.4 at one shift, tied weights
-  // sector_count_profile for 256 cells per sector (null: the portable table loop)
-  void (*sector_counts)(const std::uint64_t*, int, std::uint8_t*) = nullptr;
-  WordsKernel words = words_portable;                                          // one shift's plain distance
-  GroupProfileKernel group_profile = group_profile_portable;                   // per-word-group profile bounds
-  MixedBoundKernel mixed_bounds = mixed_bounds_portable;                       // mixed bounds of every shift
-  ManyProfilesKernel many_profiles = many_profiles_portable;                   // one profile against several
+  SectorCountsKernel sector_counts = sector_counts_portable;           // sector_count_profile
+  WordsKernel words = words_portable;                                  // one shift's plain distance
+  GroupProfileKernel group_profile = group_profile_portable;           // per-word-group profile bounds
+  MixedBoundKernel mixed_bounds = mixed_bounds_portable;               // mixed bounds of every shift
+  ManyProfilesKernel many_profiles = many_profiles_portable;           // one profile against several
   ManyWeightedProfilesKernel many_weighted = many_weighted_profiles_portable;  // and weighted
   LadderKernel ladder = ladder_portable;                                       // bounded_min_shift_distance
   GroupCountsKernel group_counts = group_counts_portable;                      // group_word_popcounts
@@ -900,29 +917,7 @@ void hamming_all_shifts(const std::uint64_t* a, const std::uint64_t* b2, const G
 const char* hamming_kernel_name() { return dispatch().name; }
 
 void sector_count_profile(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out) {
-  if (dispatch().sector_counts && layout.words_per_sector() == 4 && layout.bits_per_sector() == 256 &&
-      layout.sectors <= 255) {
-    dispatch().sector_counts(code, layout.sectors, out);
-    return;
-  }
-  // Eight columns at a time: a byte of a word, spread to one bit per byte of a uint64 (table), summed over the
-  // sectors. Counts ≤ Φ ≤ 255 never carry into the next byte. (It is per query: the bit loop cost microseconds.)
-  static const std::array<std::uint64_t, 256> spread = [] {
-    std::array<std::uint64_t, 256> t{};
-    for (int v = 0; v < 256; ++v)
-      for (int k = 0; k < 8; ++k)
-        if ((v >> k) & 1) t[static_cast<std::size_t>(v)] |= std::uint64_t{1} << (8 * k);
-    return t;
-  }();
-  const int n = layout.bits_per_sector(), wps = layout.words_per_sector();
-  for (int w = 0; w < wps; ++w)
-    for (int k = 0; k < 8 && w * 64 + 8 * k < n; ++k) {
-      std::uint64_t acc = 0;
-      for (int s = 0; s < layout.sectors; ++s)
-        acc += spread[(code[static_cast<std::size_t>(s) * wps + w] >> (8 * k)) & 0xff];
-      const int j = w * 64 + 8 * k;
-      for (int b = 0; b < 8 && j + b < n; ++b) out[j + b] = static_cast<std::uint8_t>(acc >> (8 * b));
-    }
+  dispatch().sector_counts(code, layout, out);
 }
 
 int hamming_words(const std::uint64_t* a, const std::uint64_t* b, int words) { return dispatch().words(a, b, words); }
@@ -1044,6 +1039,24 @@ std::vector<float> tied_column_weights(std::span<const float> weights, const Gar
 float column_weighted_hamming_at_shift(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& layout,
                                        int shift, const float* column_weights) {
   return dispatch().column_weighted(a, b, layout, shift, column_weights);
+}
+
+void column_mismatch_counts(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& layout, int shift,
+                            int* counts) {
+  const int wps = layout.words_per_sector(), per_sector = layout.bits_per_sector(), sectors = layout.sectors;
+  std::fill(counts, counts + per_sector, 0);
+  const int s = ((shift % sectors) + sectors) % sectors;
+  for (int sector = 0; sector < sectors; ++sector) {
+    const int from = (sector - s + sectors) % sectors;  // R_s a: sector σ is a's σ − s
+    for (int g = 0; g < wps; ++g) {
+      std::uint64_t x = a[from * wps + g] ^ b[sector * wps + g];
+      while (x) {
+        const int j = 64 * g + std::countr_zero(x);
+        x &= x - 1;
+        if (j < per_sector) ++counts[j];  // (padding bits are never set; kept safe anyway)
+      }
+    }
+  }
 }
 
 float weighted_rotation_invariant_hamming(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,

@@ -54,6 +54,11 @@ std::vector<float> tied_column_weights(std::span<const float> weights, const Gar
 float column_weighted_hamming_at_shift(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& layout,
                                        int shift, const float* column_weights);
 
+// Per cell column j (= layer·R + ring): counts[j] = the sectors whose bit j differs in R_s a ⊕ b (bits_per_sector()
+// entries; shift any integer, taken mod Φ). The terms of column_weighted_hamming_at_shift; a portable bit loop.
+void column_mismatch_counts(const std::uint64_t* a, const std::uint64_t* b, const GarmentCodeLayout& layout, int shift,
+                            int* counts);
+
 // Eq. 4.4 at the shift ŝ of eq. 4.3; *best_shift (if given) = ŝ.
 float weighted_rotation_invariant_hamming(std::span<const std::uint64_t> a, std::span<const std::uint64_t> b,
                                           const GarmentCodeLayout& layout, std::span<const float> weights,

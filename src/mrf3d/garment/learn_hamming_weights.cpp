@@ -21,24 +21,26 @@ void quiet(const char*) {}
 
 // Bits of (R_s a ⊕ b) as a dense count vector of length dims: per bit (group empty), or summed per group of the
 // cell columns (group[layer·R + ring], the same for every sector; group2 a second group the bit also counts in,
-// for layer_ring, or empty).
+// for layer_ring, or empty) from the per-column mismatch counts. `columns` is scratch (bits_per_sector()).
 void xor_features(const std::uint64_t* a, std::span<const std::uint64_t> b, const GarmentCodeLayout& l, int shift,
-                  const std::vector<int>& group, const std::vector<int>& group2, std::vector<float>& out) {
-  const int words = l.words(), wps = l.words_per_sector(), off = shift * wps, per_sector = l.bits_per_sector();
+                  const std::vector<int>& group, const std::vector<int>& group2, std::vector<int>& columns,
+                  std::vector<float>& out) {
   std::fill(out.begin(), out.end(), 0.0f);
+  if (!group.empty()) {
+    column_mismatch_counts(a, b.data(), l, shift, columns.data());
+    for (std::size_t cell = 0; cell < columns.size(); ++cell) {
+      out[static_cast<std::size_t>(group[cell])] += static_cast<float>(columns[cell]);
+      if (!group2.empty()) out[static_cast<std::size_t>(group2[cell])] += static_cast<float>(columns[cell]);
+    }
+    return;
+  }
+  const int words = l.words(), wps = l.words_per_sector(), off = shift * wps, per_sector = l.bits_per_sector();
   for (int w = 0; w < words; ++w) {
     std::uint64_t x = a[(w - off + words) % words] ^ b[static_cast<std::size_t>(w)];
     while (x) {
       const int bit = std::countr_zero(x);
       x &= x - 1;
-      const int in_sector = (w % wps) * 64 + bit;  // layer·R + ring
-      if (in_sector >= per_sector) continue;
-      if (group.empty()) {
-        out[static_cast<std::size_t>(w) * 64 + bit] += 1.0f;
-        continue;
-      }
-      out[static_cast<std::size_t>(group[static_cast<std::size_t>(in_sector)])] += 1.0f;
-      if (!group2.empty()) out[static_cast<std::size_t>(group2[static_cast<std::size_t>(in_sector)])] += 1.0f;
+      if ((w % wps) * 64 + bit < per_sector) out[static_cast<std::size_t>(w) * 64 + bit] += 1.0f;
     }
   }
 }
@@ -281,11 +283,12 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
   auto features_for = [&](const WeightGroups& g) {
     std::vector<QueryFeatures> qs = base;
     std::vector<float> f(g.dims);
+    std::vector<int> columns(static_cast<std::size_t>(l.bits_per_sector()));
     for (std::size_t j = 0; j < nq; ++j) {
       const std::span<const std::uint64_t> q = queries.subspan(j * w, w);
       qs[j].features.resize(n * g.dims);
       for (std::size_t i = 0; i < n; ++i) {
-        xor_features(database.codes().data() + i * w, q, l, best_shift[j][i], g.group, g.group2, f);
+        xor_features(database.codes().data() + i * w, q, l, best_shift[j][i], g.group, g.group2, columns, f);
         std::copy(f.begin(), f.end(), qs[j].features.begin() + static_cast<std::ptrdiff_t>(i * g.dims));
       }
     }

@@ -319,15 +319,14 @@ void RtfIndex::unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, Ro
   tbb::parallel_for(tbb::blocked_range<Eigen::Index>(0, M, 16), [&](const tbb::blocked_range<Eigen::Index>& r) {
     for (Eigen::Index i = r.begin(); i < r.end(); ++i) {
       float* out = mu.data() + i * N;
+      auto leaf_of = [&](std::size_t t) {
+        return leaves[t * static_cast<std::size_t>(M) + static_cast<std::size_t>(i)];
+      };
       constexpr std::size_t kAhead = 8;  // trees whose leaf offsets are fetched ahead of their turn
-      for (std::size_t t = 0; t < std::min(kAhead, T); ++t)
-        unary_[t].prefetch_leaf(leaves[t * static_cast<std::size_t>(M) + static_cast<std::size_t>(i)]);
+      for (std::size_t t = 0; t < std::min(kAhead, T); ++t) unary_[t].prefetch_leaf(leaf_of(t));
       for (std::size_t t = 0; t < T; ++t) {
-        if (t + kAhead < T)
-          unary_[t + kAhead].prefetch_leaf(
-              leaves[(t + kAhead) * static_cast<std::size_t>(M) + static_cast<std::size_t>(i)]);
-        const LeafDistribution leaf =
-            unary_[t].leaf_distribution(leaves[t * static_cast<std::size_t>(M) + static_cast<std::size_t>(i)]);
+        if (t + kAhead < T) unary_[t + kAhead].prefetch_leaf(leaf_of(t + kAhead));
+        const LeafDistribution leaf = unary_[t].leaf_distribution(leaf_of(t));
         for (std::size_t c = 0; c < leaf.classes.size(); ++c) out[leaf.classes[c]] += w * leaf.probabilities[c];
       }
       for (int n = 0; n < N; ++n) out[n] *= model_weights_[static_cast<std::size_t>(n)];
