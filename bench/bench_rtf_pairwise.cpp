@@ -166,7 +166,9 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
   const RtfIndex index = RtfIndex::load(o.index);
   const int N = index.num_models();
   const SisiOptions sisi = cli::sisi_options_from_metadata(index.metadata(), o.index);
-  const std::vector<ModelFeatures> db = database_features(o, index, sisi);
+  SisiOptions match_sisi = sisi;  // the exact matchers' features
+  if (o.support_radius > 0) match_sisi.support_radius = o.support_radius;
+  const std::vector<ModelFeatures> db = database_features(o, index, match_sisi);
   const auto files = list_category_folders(o.queries, cli::kQueryExtensions, 1);
   const int M = std::min(o.top, N);
 
@@ -193,6 +195,13 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
   for (std::size_t q = 0; q < files.size(); ++q) {
     const cli::QueryShape shape = cli::read_query_shape(files[q].path, sisi, derive_rng(o.seed, q)());
     const SisiFeatures& f = shape.features;
+    SisiFeatures matched_features;  // the query's features for the exact matchers (same keypoints)
+    if (o.support_radius > 0) {
+      matched_features = cli::read_query_shape(files[q].path, match_sisi, derive_rng(o.seed, q)()).features;
+      if (matched_features.positions != f.positions)
+        throw Error("rtf-pairwise bench: " + files[q].path.string() + ": other keypoints at another support radius");
+    }
+    const RowMatrixXf& match_descriptors = o.support_radius > 0 ? matched_features.descriptors : f.descriptors;
     const auto hits = index.search(f.descriptors, f.positions, N, 1.0);
     for (const auto& h : hits) unary_order[q].push_back(h.model);
     for (int n = 0; n < N; ++n) num_relevant[q] += index.model_category(n) == files[q].category;
@@ -212,7 +221,7 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
         Points3f voxel;
         index.match_points(n, f.descriptors, voxel);
         // Exact nearest feature: unit descriptors, so the largest dot product.
-        const Eigen::MatrixXf dots = f.descriptors * m.descriptors.transpose();
+        const Eigen::MatrixXf dots = match_descriptors * m.descriptors.transpose();
         const double bbox_scale = m.diagonal / std::max(query_diag, 1e-12f);
         const double diag = m.diagonal;
         cand.value.clear();

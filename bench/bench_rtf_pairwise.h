@@ -5,7 +5,7 @@
 //   voxel    the index's voxel-forest matches (the seed's matcher; what rtf uses),
 //   exact    each query feature's nearest database feature of that model by descriptor distance, among all of
 //            them, its mesh's (keypoints and dense) or its training scans' keypoints (--train-scans), all recomputed
-//            with the index's SISI settings and the build's seed streams,
+//            with the index's SISI settings (or another support radius) and the build's seed streams,
 // with the measures over the query graph's edges (i, j), all in units of the model's bounding-box diagonal:
 //   spread      ‖v_i − v_j‖,
 //   geometric   |‖v_i − v_j‖ − s‖p_i − p_j‖| with the scale s from the bounding boxes or the SISI scales,
@@ -30,6 +30,8 @@ struct RtfPairwiseBenchOptions {
   int train_scans = 0;           // also match against the keypoints of this many training scans per model
                                  // (as the build's --train-scans, views 2–4)
   std::uint64_t seed = 0;        // eval retrieval's --seed (the queries' streams)
+  double support_radius = 0;     // the exact matchers' spin-image support in units of the keypoint scale, database
+                                 // and query alike (0 = the index's); the keypoints stay the same
   int threads = 0;
 };
 
