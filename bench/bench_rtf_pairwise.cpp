@@ -181,6 +181,11 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
   std::vector<std::string> variants;
   for (const auto& m : matchers)
     for (const auto& x : measures) variants.push_back(m + " " + x);
+  // Support coherence, no matched points: how much of model n's unary support u_in (the pooled scores) is shared by
+  // neighbouring query patches, Σ_E min(u_i, u_j) / Σ_E max(u_i, u_j) and Σ_E u_i·u_j / Σ_E (u_i² + u_j²)/2 (negated:
+  // lower = more coherent).
+  variants.push_back("support jaccard");
+  variants.push_back("support cosine");
   const std::size_t V = variants.size();
   struct Candidate {
     int model;
@@ -207,6 +212,8 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
     for (int n = 0; n < N; ++n) num_relevant[q] += index.model_category(n) == files[q].category;
     const std::vector<GraphEdge> edges = build_knn_graph(f.positions, index.options().neighbours);
     const float query_diag = bbox_diagonal(f.positions);
+    RowMatrixXf mu;
+    index.unary_scores(f.descriptors, mu);
     per_query[q].resize(static_cast<std::size_t>(M));
     tbb::parallel_for(tbb::blocked_range<int>(0, M, 1), [&](const tbb::blocked_range<int>& r) {
       for (int c = r.begin(); c < r.end(); ++c) {
@@ -260,6 +267,16 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
           const Measures g = measure(v, f.positions, edges, median(ratio), diag);
           cand.value.insert(cand.value.end(), {b.spread, b.geometric, g.geometric, -b.consistent});
         }
+        double lo = 0, hi = 0, prod = 0, sq = 0;
+        for (const auto& e : edges) {
+          const double ui = mu(e[0], n), uj = mu(e[1], n);
+          lo += std::min(ui, uj);
+          hi += std::max(ui, uj);
+          prod += ui * uj;
+          sq += 0.5 * (ui * ui + uj * uj);
+        }
+        cand.value.push_back(hi > 0 ? -lo / hi : 0.0);
+        cand.value.push_back(sq > 0 ? -prod / sq : 0.0);
       }
     });
   }
