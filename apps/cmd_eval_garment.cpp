@@ -17,6 +17,8 @@
 
 #include "cli_common.h"
 #include "cli_parse.h"
+#include "eval_garment_unseen.h"
+#include "garment_cli_common.h"
 #include "mrf3d/garment/build_garment_database.h"
 #include "mrf3d/garment/cell_mismatch_rates.h"
 #include "mrf3d/garment/compute_depth_view_descriptor.h"
@@ -58,6 +60,7 @@ struct Args {
   int limit_grasps = 0, test_poses = 0, calibration_poses = 5, frames = 300, max_sim_vertices = 3000;
   int max_steps = 20000, views = 36;
   bool known_rotation = false, no_baseline = false;
+  UnseenGarmentOptions unseen;  // --unseen: garments not in the database (seed §4.5.4)
 };
 
 // One capture of the evaluation (calibration or test), with the domain gap applied.
@@ -86,36 +89,6 @@ struct CategoryDatabase {
   std::vector<GarmentCode> codes;  // one per entry
   std::vector<float> views;        // entries × views × descriptor dim (empty without the baseline)
 };
-
-// A material between two neighbouring database materials (t in [0.25, 0.75] of the way), or, with one database
-// material, that one perturbed by ±(10–25)%: never a database setting.
-GarmentMaterial gap_material(const std::vector<GarmentMaterial>& db, Rng& rng, int index) {
-  std::uniform_real_distribution<float> u(0.25f, 0.75f);
-  GarmentMaterial m;
-  if (db.size() >= 2) {
-    const std::size_t a = std::uniform_int_distribution<std::size_t>(0, db.size() - 2)(rng);
-    const GarmentMaterial& p = db[a];
-    const GarmentMaterial& q = db[a + 1];
-    const float t = u(rng);
-    auto mix = [t](float x, float y) { return (1 - t) * x + t * y; };
-    m = {"",
-         mix(p.stretch_stiffness, q.stretch_stiffness),
-         mix(p.bending_stiffness, q.bending_stiffness),
-         mix(p.friction, q.friction),
-         mix(p.mass_per_area, q.mass_per_area),
-         mix(p.damping, q.damping)};
-  } else {
-    const GarmentMaterial& p = db.front();
-    std::uniform_real_distribution<float> s(0.1f, 0.25f);
-    auto sign = [&] { return std::bernoulli_distribution(0.5)(rng) ? 1.f : -1.f; };
-    m = p;
-    m.stretch_stiffness = std::clamp(p.stretch_stiffness * (1 - s(rng)), 0.05f, 1.f);
-    m.bending_stiffness = std::clamp(p.bending_stiffness * (1 + sign() * s(rng)), 0.f, 1.f);
-    m.mass_per_area = p.mass_per_area * (1 + sign() * s(rng));
-  }
-  m.name = "gap" + std::to_string(index);
-  return m;
-}
 
 // Vertex neighbours of a triangle mesh (edge adjacency), sorted and unique.
 std::vector<std::vector<int>> vertex_neighbours(const TriangleMesh& mesh) {
@@ -433,6 +406,11 @@ int run_eval(const Args& a, const CommonOptions& common) {
     other_dbs.emplace_back(path, std::move(o));
   }
   if (!a.other_db.empty() && other_dbs.empty()) throw UsageError("--other-db: no database given");
+  for (const std::string& m : a.unseen.meshes) {  // --unseen meshes too
+    GarmentMeshOptions mo;
+    mo.scale = a.unseen.scale;
+    naming_input(m, [&] { return read_garment_mesh(m, mo); });
+  }
 
   const auto t_total = Clock::now();
   GarmentDatabase db;
@@ -994,6 +972,26 @@ int run_eval(const Args& a, const CommonOptions& common) {
     ca["garments"] = garments;
     res["category_accuracy"] = ca;
   }
+  if (!a.unseen.meshes.empty()) {
+    UnseenContext uc;
+    uc.db = &db;
+    uc.index = &index;
+    if (classify) {
+      uc.union_index = &union_index;
+      uc.category_of = &category_of;
+      uc.category_names = &category_names;
+    }
+    uc.db_materials = db_materials;
+    uc.rig = rig;
+    uc.features = fo;
+    uc.simulation.settle_speed = a.settle_speed;
+    uc.simulation.max_steps = a.max_steps;
+    uc.max_sim_vertices = a.max_sim_vertices;
+    uc.spacing = a.spacing;
+    uc.seed = common.seed;
+    uc.out = out;
+    res["unseen"] = evaluate_unseen_garments(a.unseen, uc);
+  }
   res["total_seconds"] = seconds_since(t_total);
   fs::create_directories(out);
   std::vector<PlotSeries> curves{cdf(ep, "plain Hamming"), cdf(ew, "weighted (domain adaptation)")};
@@ -1056,6 +1054,15 @@ void register_eval_garment(Registration r) {
   sub->add_flag("--no-baseline", a->no_baseline, "Skip the Li et al. 2014 per-frame baseline");
   sub->add_option("--other-db", a->other_db,
                   "Category classification: other garments' databases (DB1,DB2,...; e.g. OUT/db of earlier runs)");
+  sub->add_option("--unseen", a->unseen.meshes,
+                  "Unseen garments (seed §4.5.4): meshes M1,M2,... recognised against this database with its weights")
+      ->delimiter(',');
+  sub->add_option("--unseen-scale", a->unseen.scale, "Scale of the unseen meshes' units to metres")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--unseen-poses", a->unseen.poses, "Grasp points captured per unseen garment")
+      ->check(CLI::Range(1, 100000));
+  sub->add_option("--unseen-marked", a->unseen.marked, "Marked rest meshes written per unseen garment")
+      ->check(CLI::NonNegativeNumber);
   add_common_options(*sub, r.common);
   sub->callback([a, &run = r.run, &common = r.common] {
     run = [a, &common] {

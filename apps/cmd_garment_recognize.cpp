@@ -11,6 +11,7 @@
 
 #include "cli_common.h"
 #include "cli_parse.h"
+#include "garment_cli_common.h"
 #include "mrf3d/garment/compute_garment_feature.h"
 #include "mrf3d/garment/garment_database.h"
 #include "mrf3d/garment/hamming_distance.h"
@@ -116,26 +117,6 @@ nlohmann::json entry_json(const GarmentDatabase& db, std::size_t e) {
           {"material", entry.material.name},
           {"garment", entry.garment},
           {"category", entry.category}};
-}
-
-// The rest mesh grey, with the vertices within `radius` of the predicted grasp point red and of the true one
-// yellow (the seed's Fig. 4.11 colours).
-TriangleMesh marked_rest_mesh(const TriangleMesh& rest, int predicted, int truth) {
-  const Points3f& v = rest.vertices();
-  const float extent = (v.colwise().maxCoeff() - v.colwise().minCoeff()).norm();
-  const float radius = 0.02f * extent;
-  Colors3u8 c(v.rows(), 3);
-  c.setConstant(170);
-  auto paint = [&](int vertex, std::uint8_t r, std::uint8_t g, std::uint8_t b) {
-    if (vertex < 0 || vertex >= v.rows()) return;
-    for (Eigen::Index i = 0; i < v.rows(); ++i)
-      if ((v.row(i) - v.row(vertex)).norm() <= radius) c.row(i) << r, g, b;
-  };
-  paint(truth, 255, 220, 0);
-  paint(predicted, 230, 20, 20);
-  TriangleMesh out = rest;
-  out.set_vertex_colors(std::move(c));
-  return out;
 }
 
 }  // namespace

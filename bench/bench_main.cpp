@@ -92,9 +92,10 @@ int main(int argc, char** argv) {
   pairwise_cmd->add_option("--train-scans", pairwise.train_scans, "the build's --train-scans (matched too)")
       ->check(CLI::Range(0, 64));
   pairwise_cmd->add_option("--seed", pairwise.seed, "eval retrieval's --seed");
-  pairwise_cmd->add_option("--support-radius", pairwise.support_radius,
-                           "spin-image support (units of the keypoint scale) of the exact matchers' descriptors "
-                           "(0 = the index's)")
+  pairwise_cmd
+      ->add_option("--support-radius", pairwise.support_radius,
+                   "spin-image support (units of the keypoint scale) of the exact matchers' descriptors "
+                   "(0 = the index's)")
       ->check(CLI::Range(0.0, 100.0));
   pairwise_cmd->add_option("--threads", pairwise.threads, "worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
 

@@ -132,6 +132,72 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   // A 0.08 m wide strip and a 0.3 m square sheet differ in width in every frame.
   EXPECT_EQ(ca["li2014"].get<double>(), 1.0);
 
+  // --unseen (seed §4.5.4): the strip, written in centimetres, recognised against the sheet's database with its
+  // weights; --other-db adds the category over the union. Geodesic errors on the sheet, at most its diagonal.
+  const auto strip_cm = dir / "strip_cm.ply";
+  write_triangle_mesh(strip_cm, sheet(9, 8.0f, 40.0f));
+  const auto unseen_out = dir / "unseen_out";
+  args = {"eval",
+          "garment",
+          "--db",
+          (out / "db").string(),
+          "--out",
+          unseen_out.string(),
+          "--no-baseline",
+          "--unseen",
+          strip_cm.string(),
+          "--unseen-scale",
+          "0.01",
+          "--unseen-poses",
+          "3",
+          "--unseen-marked",
+          "1",
+          "--other-db",
+          (strip_out / "db").string()};
+  args.insert(args.end(), tiny.begin(), tiny.end());
+  const auto u = test::run_cli(args);
+  ASSERT_EQ(u.exit_code, 0) << u.err;
+  const auto ju = nlohmann::json::parse(u.out);
+  ASSERT_TRUE(ju.contains("unseen"));
+  ASSERT_EQ(ju["unseen"]["garments"].size(), 1u);
+  const auto& ug = ju["unseen"]["garments"][0];
+  EXPECT_EQ(ug["garment"], "strip_cm");
+  const int unseen_poses = ug["poses"].get<int>();
+  EXPECT_EQ(unseen_poses + ug["failed_simulations"].get<int>(), std::min(3, ug["grasp_points"].get<int>()));
+  EXPECT_GE(unseen_poses, 1);
+  for (const char* key : {"mean_error_plain_m", "median_error_plain_m", "mean_error_weighted_m"}) {
+    const double v = ug[key].get<double>();
+    EXPECT_TRUE(v >= 0 && v <= 0.43) << key << " = " << v;
+  }
+  double share = 0;
+  for (const auto& [category, fraction] : ug["category_plain"].items()) {
+    EXPECT_TRUE(category == "sheet" || category == "strip") << category;
+    share += fraction.get<double>();
+  }
+  EXPECT_NEAR(share, 1.0, 1e-9);
+  std::ifstream unseen_csv(unseen_out / "unseen" / "unseen.csv");
+  int unseen_rows = -1;  // not counting the header
+  for (std::string line; std::getline(unseen_csv, line);) ++unseen_rows;
+  EXPECT_EQ(unseen_rows, unseen_poses);
+  EXPECT_TRUE(std::filesystem::is_regular_file(unseen_out / "unseen" / "strip_cm_0_predicted.ply"));
+  EXPECT_TRUE(std::filesystem::is_regular_file(unseen_out / "unseen" / "strip_cm_0_truth.ply"));
+  EXPECT_FALSE(std::filesystem::exists(unseen_out / "unseen" / "strip_cm_1_predicted.ply"));  // --unseen-marked 1
+  // An unseen mesh that cannot be read: exit 1 before anything is written.
+  args = {"eval",
+          "garment",
+          "--db",
+          (out / "db").string(),
+          "--out",
+          (dir / "bad_unseen").string(),
+          "--no-baseline",
+          "--unseen",
+          (dir / "missing.obj").string()};
+  args.insert(args.end(), tiny.begin(), tiny.end());
+  const auto bu = test::run_cli(args);
+  EXPECT_EQ(bu.exit_code, 1) << bu.err;
+  EXPECT_NE(bu.err.find("missing.obj"), std::string::npos) << bu.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "bad_unseen"));
+
   // --no-baseline: no Li et al. 2014 figures, two methods.
   const auto plain_out = dir / "plain_out";
   args = {"eval", "garment", "--db", (out / "db").string(), "--out", plain_out.string(), "--no-baseline"};

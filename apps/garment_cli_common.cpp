@@ -1,0 +1,54 @@
+#include "garment_cli_common.h"
+
+#include <algorithm>
+#include <random>
+
+namespace mrf3d::cli {
+
+GarmentMaterial gap_material(const std::vector<GarmentMaterial>& db, Rng& rng, int index) {
+  std::uniform_real_distribution<float> u(0.25f, 0.75f);
+  GarmentMaterial m;
+  if (db.size() >= 2) {
+    const std::size_t a = std::uniform_int_distribution<std::size_t>(0, db.size() - 2)(rng);
+    const GarmentMaterial& p = db[a];
+    const GarmentMaterial& q = db[a + 1];
+    const float t = u(rng);
+    auto mix = [t](float x, float y) { return (1 - t) * x + t * y; };
+    m = {"",
+         mix(p.stretch_stiffness, q.stretch_stiffness),
+         mix(p.bending_stiffness, q.bending_stiffness),
+         mix(p.friction, q.friction),
+         mix(p.mass_per_area, q.mass_per_area),
+         mix(p.damping, q.damping)};
+  } else {
+    const GarmentMaterial& p = db.front();
+    std::uniform_real_distribution<float> s(0.1f, 0.25f);
+    auto sign = [&] { return std::bernoulli_distribution(0.5)(rng) ? 1.f : -1.f; };
+    m = p;
+    m.stretch_stiffness = std::clamp(p.stretch_stiffness * (1 - s(rng)), 0.05f, 1.f);
+    m.bending_stiffness = std::clamp(p.bending_stiffness * (1 + sign() * s(rng)), 0.f, 1.f);
+    m.mass_per_area = p.mass_per_area * (1 + sign() * s(rng));
+  }
+  m.name = "gap" + std::to_string(index);
+  return m;
+}
+
+TriangleMesh marked_rest_mesh(const TriangleMesh& rest, int predicted, int truth) {
+  const Points3f& v = rest.vertices();
+  const float extent = (v.colwise().maxCoeff() - v.colwise().minCoeff()).norm();
+  const float radius = 0.02f * extent;
+  Colors3u8 c(v.rows(), 3);
+  c.setConstant(170);
+  auto paint = [&](int vertex, std::uint8_t r, std::uint8_t g, std::uint8_t b) {
+    if (vertex < 0 || vertex >= v.rows()) return;
+    for (Eigen::Index i = 0; i < v.rows(); ++i)
+      if ((v.row(i) - v.row(vertex)).norm() <= radius) c.row(i) << r, g, b;
+  };
+  paint(truth, 255, 220, 0);
+  paint(predicted, 230, 20, 20);
+  TriangleMesh out = rest;
+  out.set_vertex_colors(std::move(c));
+  return out;
+}
+
+}  // namespace mrf3d::cli

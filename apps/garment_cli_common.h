@@ -1,0 +1,17 @@
+#pragma once
+// Helpers shared by the garment commands (garment recognize, eval garment and its unseen-garment part).
+#include "mrf3d/garment/garment_database.h"
+#include "mrf3d/geometry/triangle_mesh.h"
+#include "mrf3d/util/random.h"
+
+namespace mrf3d::cli {
+
+// The domain gap's material: between two neighbouring database materials (t in [0.25, 0.75] of the way), or, with
+// one database material, that one perturbed by ±(10–25)%: never a database setting. Named "gap<index>".
+GarmentMaterial gap_material(const std::vector<GarmentMaterial>& db, Rng& rng, int index);
+
+// The rest mesh grey, with the vertices within 2 % of its extent of the predicted grasp point red and of the true
+// one yellow (the seed's Fig. 4.11 colours); a vertex of -1 is not painted.
+TriangleMesh marked_rest_mesh(const TriangleMesh& rest, int predicted, int truth);
+
+}  // namespace mrf3d::cli
