@@ -13,6 +13,7 @@
 #include <fstream>
 #include <limits>
 #include <numeric>
+#include <random>
 #include <set>
 
 #include "cli_common.h"
@@ -287,6 +288,36 @@ nlohmann::json cell_mismatch_json(const CellMismatchRates& r, const GarmentCodeL
   for (int x = 0; x < l.rings; ++x) by_ring.push_back({{"own", mean(r.own, -1, x)}, {"other", mean(r.other, -1, x)}});
   return {{"own", mean(r.own, -1, -1)},   {"other", mean(r.other, -1, -1)}, {"own_pairs", r.own_pairs},
           {"other_pairs", r.other_pairs}, {"by_layer", by_layer},           {"by_ring", by_ring}};
+}
+
+// Paired comparison of two methods' errors on the same captures (a: the candidate, b: the reference): how many
+// captures each wins, the mean difference a − b and its 95 % percentile-bootstrap interval (2000 resamples of the
+// captures), so that "better" can be told from the noise of a few captures.
+nlohmann::json paired_comparison(const std::vector<double>& a, const std::vector<double>& b, Rng rng) {
+  const std::size_t n = std::min(a.size(), b.size());
+  int better = 0, worse = 0;
+  std::vector<double> diff(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    diff[i] = a[i] - b[i];
+    better += diff[i] < 0;
+    worse += diff[i] > 0;
+  }
+  std::vector<double> means;
+  if (n > 0) {
+    std::uniform_int_distribution<std::size_t> pick(0, n - 1);
+    for (int r = 0; r < 2000; ++r) {
+      double s = 0;
+      for (std::size_t i = 0; i < n; ++i) s += diff[pick(rng)];
+      means.push_back(s / static_cast<double>(n));
+    }
+    std::sort(means.begin(), means.end());
+  }
+  return {{"captures", n},
+          {"better", better},
+          {"worse", worse},
+          {"same", static_cast<int>(n) - better - worse},
+          {"mean_difference_m", mean_of(diff)},
+          {"ci95_m", n > 0 ? nlohmann::json{means[50], means[1949]} : nlohmann::json::array()}};
 }
 
 // A domain-adaptation variant of the table; the first is the one reported as "weighted".
@@ -931,6 +962,7 @@ int run_eval(const Args& a, const CommonOptions& common) {
   }
   res["methods"] = methods;
   res["domain_adaptation"] = da;
+  res["weighted_vs_plain"] = paired_comparison(ew, ep, derive_rng(common.seed, 900000));
   res["svm_c"] = w.C;
   res["cv_rank_plain"] = w.cv_rank_plain;
   res["cv_rank_weighted"] = w.cv_rank_weighted;

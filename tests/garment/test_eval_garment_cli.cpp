@@ -96,6 +96,15 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   EXPECT_EQ(j["methods"][2]["method"], "li2014");
   EXPECT_EQ(j["methods"][2]["mean_error_m"], j["mean_error_li2014_m"]);
   EXPECT_EQ(j["methods"][1]["median_error_m"], j["median_error_weighted_m"]);
+  // The paired comparison of weighted and plain errors over the same test captures.
+  const auto& pc = j["weighted_vs_plain"];
+  EXPECT_EQ(pc["captures"], 3);
+  EXPECT_EQ(pc["better"].get<int>() + pc["worse"].get<int>() + pc["same"].get<int>(), 3);
+  EXPECT_NEAR(pc["mean_difference_m"].get<double>(),
+              j["mean_error_weighted_m"].get<double>() - j["mean_error_plain_m"].get<double>(), 1e-12);
+  ASSERT_EQ(pc["ci95_m"].size(), 2u);
+  EXPECT_LE(pc["ci95_m"][0].get<double>(), pc["mean_difference_m"].get<double>() + 1e-12);
+  EXPECT_GE(pc["ci95_m"][1].get<double>(), pc["mean_difference_m"].get<double>() - 1e-12);
   EXPECT_FALSE(j.contains("category_accuracy"));  // no --other-db
   EXPECT_TRUE(std::filesystem::is_regular_file(out / "error_cdf.png"));
   EXPECT_TRUE(std::filesystem::is_regular_file(out / "result.json"));
