@@ -739,11 +739,13 @@ int run_eval(const Args& a, const CommonOptions& common) {
         cal_pose_distances.push_back(std::isfinite(d) ? static_cast<float>(d) : 1e3f);
       }
     }
-  std::vector<LearnedWeights> learned;
-  for (const Variant& v : variants)
-    learned.push_back(
-        learn_hamming_weights(index, db_labels, cal_codes, cal_labels, v.options,
-                              v.near_poses ? std::span<const float>(cal_pose_distances) : std::span<const float>()));
+  // The variants are independent (each its own cross-validation on one thread): learned in parallel.
+  std::vector<LearnedWeights> learned(variants.size());
+  tbb::parallel_for(std::size_t{0}, variants.size(), std::size_t{1}, [&](std::size_t v) {
+    learned[v] = learn_hamming_weights(
+        index, db_labels, cal_codes, cal_labels, variants[v].options,
+        variants[v].near_poses ? std::span<const float>(cal_pose_distances) : std::span<const float>());
+  });
   const LearnedWeights& w = learned.front();
   index.set_weights(w.weights);
   if (classify) {

@@ -1,6 +1,7 @@
 #include "mrf3d/garment/learn_hamming_weights.h"
 
 #include <linear.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <bit>
@@ -171,7 +172,13 @@ std::vector<double> train_weights(const std::vector<QueryFeatures>& qs, const st
   param.C = C;
   param.nr_weight = 0;
   param.p = 0.1;
-  set_print_string_function(quiet);
+  // liblinear's print hook is one global: set once (thread-safe static initialisation), so that weights can be
+  // learned on several threads at once (eval garment's variants).
+  static const bool silenced = [] {
+    set_print_string_function(quiet);
+    return true;
+  }();
+  (void)silenced;
   if (const char* problem_text = check_parameter(&prob, &param))
     throw Error(std::string("learn weights: liblinear rejects the problem: ") + problem_text);
   std::unique_ptr<model, ModelDeleter> m(train(&prob, &param));
@@ -321,20 +328,26 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
       const WeightGroups g = weight_groups(l, tying);
       const std::vector<QueryFeatures> qs = features_for(g);
       std::vector<double> ranks;
-      for (const double c : options.c_grid) {
-        // Query j is held out in fold j mod folds (leave-one-out up to kMaxFolds queries).
-        const std::size_t folds = std::min(nq, kMaxFolds);
+      // Query j is held out in fold j mod folds (leave-one-out up to kMaxFolds queries). Every (C, fold) is trained
+      // on its own thread; the held-out scores are then summed in (C, fold, query) order, as one thread would.
+      const std::size_t folds = std::min(nq, kMaxFolds);
+      const std::size_t runs = options.c_grid.size() * folds;
+      std::vector<std::vector<HeldOutScore>> held_out(runs);
+      tbb::parallel_for(std::size_t{0}, runs, std::size_t{1}, [&](std::size_t t) {
+        const std::size_t fold = t % folds;
+        std::vector<char> use(nq, 1);
+        for (std::size_t j = fold; j < nq; j += folds) use[j] = 0;
+        const std::vector<double> wf = train_weights(qs, use, g.dims, options, options.c_grid[t / folds], nullptr);
+        for (std::size_t j = fold; j < nq; j += folds) held_out[t].push_back(held_out_score(qs[j], wf, g.dims));
+      });
+      for (std::size_t ci = 0; ci < options.c_grid.size(); ++ci) {
+        const double c = options.c_grid[ci];
         CvSetting st{tying, c, 0, 0};
-        for (std::size_t fold = 0; fold < folds; ++fold) {
-          std::vector<char> use(nq, 1);
-          for (std::size_t j = fold; j < nq; j += folds) use[j] = 0;
-          const std::vector<double> wf = train_weights(qs, use, g.dims, options, c, nullptr);
-          for (std::size_t j = fold; j < nq; j += folds) {
-            const HeldOutScore sc = held_out_score(qs[j], wf, g.dims);
+        for (std::size_t fold = 0; fold < folds; ++fold)
+          for (const HeldOutScore& sc : held_out[ci * folds + fold]) {
             st.rank += sc.rank / static_cast<double>(nq);
             st.error += sc.error / static_cast<double>(nq);
           }
-        }
         result.cv_settings.push_back(st);
         ranks.push_back(st.rank);
         const double score = geodesic ? st.error : st.rank;
