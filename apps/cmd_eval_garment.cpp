@@ -890,17 +890,6 @@ int run_eval(const Args& a, const CommonOptions& common) {
     if (c.calibration) rec_s.push_back(c.reconstruct_s);
 
   // Geodesic-error CDF (cm): fraction of test captures with an error at most x.
-  auto cdf = [](std::vector<double> e, const std::string& label) {
-    std::sort(e.begin(), e.end());
-    PlotSeries s{label, {0}, {0}};
-    for (std::size_t k = 0; k < e.size(); ++k) {
-      s.x.push_back(100 * e[k]);
-      s.y.push_back(static_cast<double>(k) / static_cast<double>(e.size()));
-      s.x.push_back(100 * e[k]);
-      s.y.push_back(static_cast<double>(k + 1) / static_cast<double>(e.size()));
-    }
-    return s;
-  };
   PlotOptions po;
   po.title = db.garment() + ": geodesic error of the grasp point (" + std::to_string(rows.size()) + " test captures)";
   po.x_label = "geodesic error [cm]";
@@ -1028,8 +1017,9 @@ int run_eval(const Args& a, const CommonOptions& common) {
   }
   res["total_seconds"] = seconds_since(t_total);
   fs::create_directories(out);
-  std::vector<PlotSeries> curves{cdf(ep, "plain Hamming"), cdf(ew, "weighted (domain adaptation)")};
-  if (li) curves.push_back(cdf(el, "Li et al. 2014 (per-frame NN + vote)"));
+  std::vector<PlotSeries> curves{error_cdf_series(ep, "plain Hamming"),
+                                 error_cdf_series(ew, "weighted (domain adaptation)")};
+  if (li) curves.push_back(error_cdf_series(el, "Li et al. 2014 (per-frame NN + vote)"));
   write_line_plot(out / "error_cdf.png", curves, po);
   write_text(out / "captures.csv", csv);
   write_text(out / "result.json", res.dump(1) + "\n");

@@ -24,6 +24,7 @@
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/progress_bar.h"
 #include "mrf3d/util/seconds_since.h"
+#include "mrf3d/util/write_line_plot.h"
 
 namespace mrf3d::cli {
 
@@ -75,6 +76,7 @@ nlohmann::json evaluate_unseen_garments(const UnseenGarmentOptions& options, con
     TriangleMesh mesh;
   };
   std::vector<Marked> marked;
+  std::vector<PlotSeries> curves;  // geodesic-error CDF per garment and metric
 
   for (std::size_t g = 0; g < options.meshes.size(); ++g) {
     const std::string& path = options.meshes[g];
@@ -207,6 +209,8 @@ nlohmann::json evaluate_unseen_garments(const UnseenGarmentOptions& options, con
       row["category_weighted"] = shares[1];
     }
     garments.push_back(row);
+    curves.push_back(error_cdf_series(errors[0], name + ", plain Hamming"));
+    curves.push_back(error_cdf_series(errors[1], name + ", weighted"));
   }
 
   const fs::path dir = c.out / "unseen";
@@ -219,6 +223,13 @@ nlohmann::json evaluate_unseen_garments(const UnseenGarmentOptions& options, con
       if (!f) throw Error((dir / "unseen.csv").string() + ": write failed");
     }
     for (const Marked& m : marked) write_triangle_mesh(tmp / m.name, m.mesh);
+    PlotOptions po;
+    po.title = "unseen garments against " + db.garment() + ": geodesic error of the grasp point";
+    po.x_label = "geodesic error on the " + db.garment() + " rest mesh [cm]";
+    po.y_label = "fraction of captures";
+    po.y_min = 0;
+    po.y_max = 1;
+    write_line_plot(tmp / "error_cdf.png", curves, po);
   });
   return {{"database_garment", db.garment()},
           {"correspondence", "per-axis bounding-box transfer about the area centroids (GraspPointTransfer)"},

@@ -43,8 +43,8 @@ struct UnseenContext {
   std::filesystem::path out;                                 // unseen/ (per-pose CSV and marked meshes) goes here
 };
 
-// Runs the evaluation and writes out/unseen/ (atomically: unseen.csv, <garment>_<k>_predicted.ply with the
-// database rest mesh marked (red: predicted, weighted; yellow: the transferred truth), <garment>_<k>_truth.ply with
+// Runs the evaluation and writes out/unseen/ (atomically: unseen.csv, error_cdf.png, <garment>_<k>_predicted.ply with
+// the database rest mesh marked (red: predicted, weighted; yellow: the transferred truth), <garment>_<k>_truth.ply with
 // the unseen rest mesh and its held point). Returns the JSON summary (per garment: mean / median geodesic error,
 // plain and weighted, category shares, failed simulations). Throws InputError naming a mesh that cannot be read or
 // prepared, and Error when no pose of a garment settles.

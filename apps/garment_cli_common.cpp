@@ -51,4 +51,17 @@ TriangleMesh marked_rest_mesh(const TriangleMesh& rest, int predicted, int truth
   return out;
 }
 
+PlotSeries error_cdf_series(std::vector<double> errors, const std::string& label) {
+  std::sort(errors.begin(), errors.end());
+  PlotSeries s{label, {0}, {0}};
+  const double n = static_cast<double>(errors.size());
+  for (std::size_t k = 0; k < errors.size(); ++k) {
+    s.x.push_back(100 * errors[k]);
+    s.y.push_back(static_cast<double>(k) / n);
+    s.x.push_back(100 * errors[k]);
+    s.y.push_back(static_cast<double>(k + 1) / n);
+  }
+  return s;
+}
+
 }  // namespace mrf3d::cli

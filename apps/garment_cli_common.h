@@ -3,6 +3,7 @@
 #include "mrf3d/garment/garment_database.h"
 #include "mrf3d/geometry/triangle_mesh.h"
 #include "mrf3d/util/random.h"
+#include "mrf3d/util/write_line_plot.h"
 
 namespace mrf3d::cli {
 
@@ -13,5 +14,9 @@ GarmentMaterial gap_material(const std::vector<GarmentMaterial>& db, Rng& rng, i
 // The rest mesh grey, with the vertices within 2 % of its extent of the predicted grasp point red and of the true
 // one yellow (the seed's Fig. 4.11 colours); a vertex of -1 is not painted.
 TriangleMesh marked_rest_mesh(const TriangleMesh& rest, int predicted, int truth);
+
+// The empirical CDF of geodesic errors [m] as a plot series in cm: the fraction of captures with an error at most x
+// (a step per capture).
+PlotSeries error_cdf_series(std::vector<double> errors, const std::string& label);
 
 }  // namespace mrf3d::cli

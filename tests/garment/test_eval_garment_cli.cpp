@@ -188,6 +188,7 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   int unseen_rows = -1;  // not counting the header
   for (std::string line; std::getline(unseen_csv, line);) ++unseen_rows;
   EXPECT_EQ(unseen_rows, unseen_poses);
+  EXPECT_TRUE(std::filesystem::is_regular_file(unseen_out / "unseen" / "error_cdf.png"));
   EXPECT_TRUE(std::filesystem::is_regular_file(unseen_out / "unseen" / "strip_cm_0_predicted.ply"));
   EXPECT_TRUE(std::filesystem::is_regular_file(unseen_out / "unseen" / "strip_cm_0_truth.ply"));
   EXPECT_FALSE(std::filesystem::exists(unseen_out / "unseen" / "strip_cm_1_predicted.ply"));  // --unseen-marked 1
