@@ -116,16 +116,6 @@ double grasp_error(const std::vector<double>& dist, const TriangleMesh& rest, in
   return static_cast<double>((rest.vertices().row(vertex) - rest.vertices().row(held)).norm());
 }
 
-double mean_of(const std::vector<double>& v) {
-  return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
-}
-double median_of(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 void write_text(const fs::path& path, const std::string& text) {
   write_file_atomically(path, [&](const fs::path& tmp) {
     std::ofstream f(tmp);

@@ -48,17 +48,6 @@ struct UnseenPose {
   std::string category[2];           // --other-db: the union's nearest category, plain / weighted
 };
 
-double mean_of(const std::vector<double>& v) {
-  return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
-}
-
-double median_of(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 }  // namespace
 
 nlohmann::json evaluate_unseen_garments(const UnseenGarmentOptions& options, const UnseenContext& c) {

@@ -1,6 +1,7 @@
 #include "garment_cli_common.h"
 
 #include <algorithm>
+#include <numeric>
 #include <random>
 
 namespace mrf3d::cli {
@@ -62,6 +63,17 @@ PlotSeries error_cdf_series(std::vector<double> errors, const std::string& label
     s.y.push_back(static_cast<double>(k + 1) / n);
   }
   return s;
+}
+
+double mean_of(const std::vector<double>& v) {
+  return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+}
+
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
 }  // namespace mrf3d::cli

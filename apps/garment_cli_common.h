@@ -19,4 +19,8 @@ TriangleMesh marked_rest_mesh(const TriangleMesh& rest, int predicted, int truth
 // (a step per capture).
 PlotSeries error_cdf_series(std::vector<double> errors, const std::string& label);
 
+// Mean and median of a list (0 for an empty one).
+double mean_of(const std::vector<double>& v);
+double median_of(std::vector<double> v);
+
 }  // namespace mrf3d::cli

@@ -9,6 +9,27 @@
 
 namespace mrf3d::test {
 
+// A flat nu × nv grid: vertex (i, j) (index j·nu + i) at origin + u·i/(nu − 1) + v·j/(nv − 1); each cell split into
+// the triangles (a, b, d) and (a, d, c) of its corners a = (i, j), b = (i + 1, j), c = (i, j + 1), d = (i + 1, j + 1).
+inline TriangleMesh grid_sheet(int nu, int nv, const Eigen::Vector3f& origin, const Eigen::Vector3f& u,
+                               const Eigen::Vector3f& v) {
+  Points3f p(nu * nv, 3);
+  for (int j = 0; j < nv; ++j)
+    for (int i = 0; i < nu; ++i)
+      p.row(j * nu + i) = (origin + u * (static_cast<float>(i) / static_cast<float>(nu - 1)) +
+                           v * (static_cast<float>(j) / static_cast<float>(nv - 1)))
+                              .transpose();
+  Triangles3i t(2 * (nu - 1) * (nv - 1), 3);
+  int r = 0;
+  for (int j = 0; j + 1 < nv; ++j)
+    for (int i = 0; i + 1 < nu; ++i) {
+      const int a = j * nu + i, b = a + 1, c = a + nu, d = c + 1;
+      t.row(r++) << a, b, d;
+      t.row(r++) << a, d, c;
+    }
+  return TriangleMesh(std::move(p), std::move(t));
+}
+
 // A closed surface swept about the vertical line through (cx, cy): `profile` lists (z, radius) from the top down
 // (radius > 0); each ring is an ellipse with semi-axes radius (x) and aspect · radius (y); consecutive rings are
 // joined, the top and bottom are capped. (aspect < 1 breaks the rotational symmetry, so that ICP can observe the

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "garment_shapes.h"
 #include "mrf3d/geometry/triangle_mesh.h"
 #include "mrf3d/io/write_triangle_mesh.h"
 #include "test_data.h"
@@ -19,18 +20,7 @@ namespace {
 // A width × height sheet (default a 0.3 m square) of n × n vertices in the y = 0 plane (the garment files' y-up
 // convention).
 TriangleMesh sheet(int n, float width = 0.3f, float height = 0.3f) {
-  Points3f v(n * n, 3);
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) v.row(j * n + i) << width * i / (n - 1), 0, height * j / (n - 1);
-  Triangles3i t(2 * (n - 1) * (n - 1), 3);
-  int r = 0;
-  for (int j = 0; j + 1 < n; ++j)
-    for (int i = 0; i + 1 < n; ++i) {
-      const int a = j * n + i, b = a + 1, c = a + n, d = c + 1;
-      t.row(r++) << a, b, d;
-      t.row(r++) << a, d, c;
-    }
-  return TriangleMesh(std::move(v), std::move(t));
+  return test::grid_sheet(n, n, Eigen::Vector3f::Zero(), {width, 0, 0}, {0, 0, height});
 }
 
 // The CDF plot is drawn with cairo, whose fontconfig keeps caches that LeakSanitizer reports at exit: while alive,

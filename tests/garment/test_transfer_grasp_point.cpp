@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include "garment_shapes.h"
 #include "mrf3d/garment/transfer_grasp_point.h"
 #include "mrf3d/util/error.h"
 
@@ -8,21 +9,7 @@ namespace {
 
 // An n × n grid of size.x × size.y in a z = const plane (x across, y up), moved by offset.
 TriangleMesh grid(int n, const Eigen::Vector3f& size, const Eigen::Vector3f& offset) {
-  Points3f v(n * n, 3);
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      const float x = static_cast<float>(i) / (n - 1), y = static_cast<float>(j) / (n - 1);
-      v.row(j * n + i) << offset.x() + size.x() * x, offset.y() + size.y() * y, offset.z();
-    }
-  Triangles3i t(2 * (n - 1) * (n - 1), 3);
-  int r = 0;
-  for (int j = 0; j + 1 < n; ++j)
-    for (int i = 0; i + 1 < n; ++i) {
-      const int a = j * n + i, b = a + 1, c = a + n, d = c + 1;
-      t.row(r++) << a, b, d;
-      t.row(r++) << a, d, c;
-    }
-  return TriangleMesh(std::move(v), std::move(t));
+  return test::grid_sheet(n, n, offset, {size.x(), 0, 0}, {0, size.y(), 0});
 }
 
 TEST(GraspPointTransfer, MapsEveryVertexOfAStretchedCopyToItself) {
