@@ -534,7 +534,13 @@ TEST(HammingIndex, PrunedSearchEqualsFullScanWithNearDuplicates) {
                    HammingMetric::plain, {}, &st);
       EXPECT_GT(st.exact, static_cast<std::int64_t>(nstar));  // more than the seeds (an empty heap: all shifts)
       EXPECT_GT(st.ladder, st.exact / 2) << "layers=" << l.layers;
-      EXPECT_LT(st.shifts, (st.exact + st.ladder) * l.sectors / 2) << "layers=" << l.layers;
+      if (staged_shift_distance_fast(l)) {
+        // The staged kernel ran instead of the ladder (it starts every shift of its codes): it rejected some codes
+        // part-way, so fewer got an exact distance than the seeds and the staged codes together.
+        EXPECT_LT(st.exact, static_cast<std::int64_t>(nstar) + st.ladder) << "layers=" << l.layers;
+      } else {
+        EXPECT_LT(st.shifts, (st.exact + st.ladder) * l.sectors / 2) << "layers=" << l.layers;
+      }
     }
   }
 }
@@ -621,6 +627,59 @@ TEST(HammingIndex, BatchedSearchOverSeveralBlocksEqualsFullScan) {
       const auto [full, pruned] = expect_pruned_equals_full(index, queries, nq, k, m, what);
       EXPECT_LT(pruned.exact, full.scanned / 4) << what;
     }
+}
+
+TEST(GarmentHamming, StagedDistanceEqualsAllShiftsAndRejectsOnlyBeyondTheLimit) {
+  // Every word group counted in some order: the distances of every shift are hamming_all_shifts'; with a limit
+  // below the minimum the code is rejected, with any limit at or above it never (the staged bounds are lower bounds).
+  const GarmentCodeLayout l;  // 16 × 16 × 16
+  ASSERT_TRUE(staged_shift_distance_layout(l));
+  Rng rng(11);
+  const int order[4] = {2, 1, 3, 0};
+  for (int trial = 0; trial < 40; ++trial) {
+    GarmentCode a = random_code(l, rng), b = random_code(l, rng);
+    if (trial % 2) {  // near codes (garment-like distances): b a turned copy of a with a few flips
+      b = rotate_sectors(a, l, trial % 16);
+      for (int f = 0; f < trial; ++f) b[rng() % b.size()] ^= std::uint64_t{1} << (rng() % 64);
+    }
+    const GarmentCode b2 = double_code(b);
+    std::vector<int> want(16);
+    hamming_all_shifts(a.data(), b2.data(), l, want.data());
+    const int best = *std::min_element(want.begin(), want.end());
+    std::vector<std::uint64_t> agm(a.size()), bgm2(2 * b.size());
+    to_group_major(a.data(), l, agm.data());
+    to_group_major_doubled(b.data(), l, bgm2.data());
+    std::vector<std::uint8_t> pa(256), pb(256);
+    sector_count_profile(a.data(), l, pa.data());
+    sector_count_profile(b.data(), l, pb.data());
+    int pg[4];
+    group_profile_bounds(pa.data(), pb.data(), l, pg);
+    for (const int lim : {best - 1, best, best + 7, 1 << 30}) {
+      std::vector<int> d(16, -1);
+      int shift = -2;
+      const int got = staged_min_shift_distance(agm.data(), bgm2.data(), l, pg, order, lim, &shift, d.data());
+      if (lim < best) {
+        // Rejected part-way, or counted to the end: either way no distance at or below the limit.
+        if (shift >= 0) {
+          EXPECT_GT(got, lim) << trial;
+        }
+        continue;
+      }
+      ASSERT_GE(shift, 0) << "trial " << trial << " lim " << lim;
+      EXPECT_EQ(got, best) << trial;
+      EXPECT_EQ(d, want) << trial;
+      EXPECT_EQ(d[static_cast<std::size_t>(shift)], best);
+      EXPECT_EQ(shift, static_cast<int>(std::min_element(want.begin(), want.end()) - want.begin()));
+    }
+  }
+  // Another layout is refused.
+  GarmentCodeLayout other;
+  other.layers = 8;
+  std::vector<std::uint64_t> x(static_cast<std::size_t>(2 * other.words()));
+  int pg[4] = {0, 0, 0, 0}, shift = 0;
+  std::vector<int> d(static_cast<std::size_t>(other.sectors));
+  EXPECT_FALSE(staged_shift_distance_layout(other));
+  EXPECT_THROW(staged_min_shift_distance(x.data(), x.data(), other, pg, order, 0, &shift, d.data()), Error);
 }
 
 }  // namespace

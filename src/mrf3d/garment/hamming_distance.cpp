@@ -60,6 +60,35 @@ __attribute__((target("popcnt"))) void shifts_popcnt(const std::uint64_t* a, con
 // The 16 × 16 × 16 layout (64 words, 4 per sector): the 16 shifts' counts stay in 16 registers while each of a's
 // 8 vectors is loaded once, and one transposing tree (46 instructions) sums the 16 × 8 lanes, where the generic
 // loop below spilled every shift's lanes to memory and added them one by one.
+// The totals of 16 accumulators of 8 qword partial sums each (acc[s]: shift s), as 16 dwords in shift order: one
+// transposing tree of 46 instructions instead of 16 horizontal sums.
+// (The maskz forms with every lane set: GCC 12 warns on the plain forms' undefined pass-through operand.)
+__attribute__((target("avx512f,avx512vpopcntdq"), always_inline)) inline __m512i lane_totals16_avx512(
+    const __m512i* acc) {
+  // Level 1: v[k] 128-bit lane i = (shift 2k, shift 2k + 1) partials.
+  __m512i v[8];
+#pragma GCC unroll 8
+  for (int k = 0; k < 8; ++k)
+    v[k] = _mm512_add_epi64(_mm512_maskz_unpacklo_epi64(0xff, acc[2 * k], acc[2 * k + 1]),
+                            _mm512_maskz_unpackhi_epi64(0xff, acc[2 * k], acc[2 * k + 1]));
+  // Level 2: u[m] lanes = (4m, 4m+1) halves twice, then (4m+2, 4m+3) halves twice.
+  __m512i u[4];
+#pragma GCC unroll 4
+  for (int m = 0; m < 4; ++m)
+    u[m] = _mm512_add_epi64(_mm512_maskz_shuffle_i64x2(0xff, v[2 * m], v[2 * m + 1], _MM_SHUFFLE(2, 0, 2, 0)),
+                            _mm512_maskz_shuffle_i64x2(0xff, v[2 * m], v[2 * m + 1], _MM_SHUFFLE(3, 1, 3, 1)));
+  // Level 3: the totals of shifts 8n … 8n + 7 in lane order, narrowed to dwords.
+  __m256i half[2];
+#pragma GCC unroll 2
+  for (int n = 0; n < 2; ++n) {
+    const __m512i z =
+        _mm512_add_epi64(_mm512_maskz_shuffle_i64x2(0xff, u[2 * n], u[2 * n + 1], _MM_SHUFFLE(2, 0, 2, 0)),
+                         _mm512_maskz_shuffle_i64x2(0xff, u[2 * n], u[2 * n + 1], _MM_SHUFFLE(3, 1, 3, 1)));
+    half[n] = _mm512_maskz_cvtepi64_epi32(0xff, z);
+  }
+  return _mm512_maskz_inserti64x4(0xff, _mm512_castsi256_si512(half[0]), half[1], 1);
+}
+
 __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts16_avx512(const std::uint64_t* a, const std::uint64_t* b2,
                                                                         int* out) {
   __m512i acc[16];
@@ -73,20 +102,18 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts16_avx512(const st
       acc[s] =
           _mm512_add_epi64(acc[s], _mm512_popcnt_epi64(_mm512_xor_si512(x, _mm512_loadu_si512(b2 + 4 * s + 8 * c))));
   }
-  // (The maskz forms with every lane set: GCC 12 warns on the plain forms' undefined pass-through operand.)
-  // acc[s] holds 8 partial sums of shift s. Level 1: v[k] 128-bit lane i = (shift 2k, shift 2k + 1) partials.
+  // acc[s] holds 8 partial sums of shift s. The lane tree of lane_totals16_avx512, with the two halves stored as
+  // they come (measured 5–9 % faster in the full scan than building one 16-dword vector).
   __m512i v[8];
 #pragma GCC unroll 8
   for (int k = 0; k < 8; ++k)
     v[k] = _mm512_add_epi64(_mm512_maskz_unpacklo_epi64(0xff, acc[2 * k], acc[2 * k + 1]),
                             _mm512_maskz_unpackhi_epi64(0xff, acc[2 * k], acc[2 * k + 1]));
-  // Level 2: u[m] lanes = (4m, 4m+1) halves twice, then (4m+2, 4m+3) halves twice.
   __m512i u[4];
 #pragma GCC unroll 4
   for (int m = 0; m < 4; ++m)
     u[m] = _mm512_add_epi64(_mm512_maskz_shuffle_i64x2(0xff, v[2 * m], v[2 * m + 1], _MM_SHUFFLE(2, 0, 2, 0)),
                             _mm512_maskz_shuffle_i64x2(0xff, v[2 * m], v[2 * m + 1], _MM_SHUFFLE(3, 1, 3, 1)));
-    // Level 3: the totals of shifts 8n … 8n + 7 in lane order.
 #pragma GCC unroll 2
   for (int n = 0; n < 2; ++n) {
     const __m512i z =
@@ -125,9 +152,39 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts_avx512(const std:
     out[s] = static_cast<int>(lanes[0] + lanes[1] + lanes[2] + lanes[3] + lanes[4] + lanes[5] + lanes[6] + lanes[7]);
   }
 }
+
+// staged_min_shift_distance for the 16 × 16 × 16 layout (a and b group-major): per word group the 16 shifts' counts
+// in 16 registers (2 vectors of a, 2 unaligned loads of b per shift), one lane tree, then the early-out test.
+__attribute__((target("avx512f,avx512vpopcntdq"))) int staged_avx512(const std::uint64_t* a_gm,
+                                                                     const std::uint64_t* b_gm2, const int* pg,
+                                                                     const int* order, int lim, int* arg, int* d) {
+  __m512i total = _mm512_setzero_si512();
+  int rest = pg[0] + pg[1] + pg[2] + pg[3];
+  const __m512i limit = _mm512_set1_epi32(lim);
+  for (int k = 0; k < 4; ++k) {
+    const int g = order[k];
+    rest -= pg[g];
+    const __m512i a0 = _mm512_loadu_si512(a_gm + 16 * g), a1 = _mm512_loadu_si512(a_gm + 16 * g + 8);
+    const std::uint64_t* b = b_gm2 + 32 * g;
+    __m512i acc[16];
+#pragma GCC unroll 16
+    for (int s = 0; s < 16; ++s)
+      acc[s] = _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(a0, _mm512_loadu_si512(b + s))),
+                                _mm512_popcnt_epi64(_mm512_xor_si512(a1, _mm512_loadu_si512(b + s + 8))));
+    total = _mm512_add_epi32(total, lane_totals16_avx512(acc));
+    if (k < 3 && _mm512_cmple_epi32_mask(_mm512_add_epi32(total, _mm512_set1_epi32(rest)), limit) == 0) {
+      *arg = -1;
+      return -1;
+    }
+  }
+  _mm512_storeu_si512(d, total);
+  *arg = static_cast<int>(std::min_element(d, d + 16) - d);  // (_mm512_reduce_min_epi32 trips GCC 12's warning)
+  return d[*arg];
+}
 #endif
 
 using ProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, int);
+using StagedKernel = int (*)(const std::uint64_t*, const std::uint64_t*, const int*, const int*, int, int*, int*);
 
 int profile_l1_portable(const std::uint8_t* pa, const std::uint8_t* pb, int n) {
   int sum = 0;  // GCC turns this loop into PSADBW at -O2 and above
@@ -824,6 +881,32 @@ __attribute__((target("avx512f,avx512bw"))) void sector_counts_avx512(const std:
 }
 #endif
 
+// staged_min_shift_distance, portable.
+int staged_portable(const std::uint64_t* a_gm, const std::uint64_t* b_gm2, const int* pg, const int* order, int lim,
+                    int* arg, int* d) {
+  constexpr int kSectors = 16;
+  int total[kSectors] = {};
+  int rest = pg[0] + pg[1] + pg[2] + pg[3];
+  for (int k = 0; k < 4; ++k) {
+    const int g = order[k];
+    rest -= pg[g];
+    const std::uint64_t* a = a_gm + kSectors * g;
+    const std::uint64_t* b = b_gm2 + 2 * kSectors * g;
+    bool open = false;
+    for (int s = 0; s < kSectors; ++s) {
+      for (int f = 0; f < kSectors; ++f) total[s] += std::popcount(a[f] ^ b[f + s]);
+      open = open || total[s] + rest <= lim;
+    }
+    if (k < 3 && !open) {
+      *arg = -1;
+      return -1;
+    }
+  }
+  std::copy(total, total + kSectors, d);
+  *arg = static_cast<int>(std::min_element(total, total + kSectors) - total);
+  return total[*arg];
+}
+
 // The highest instruction-set level the kernels may use: 0 portable, 1 popcnt, 2 avx2, 3 avx512 (no cap; also for
 // any other name).
 int isa_cap(const char* name) {
@@ -849,7 +932,9 @@ struct Dispatch {
   ManyWeightedProfilesKernel many_weighted = many_weighted_profiles_portable;  // and weighted
   LadderKernel ladder = ladder_portable;                                       // bounded_min_shift_distance
   GroupCountsKernel group_counts = group_counts_portable;                      // group_word_popcounts
-  const char* name = "portable";                                               // the shift kernel's name
+  StagedKernel staged = staged_portable;                                       // staged_min_shift_distance
+  bool staged_fast = false;       // staged has a vector kernel (the index then prefers it to the shift ladder)
+  const char* name = "portable";  // the shift kernel's name
   Dispatch() {
 #if defined(__x86_64__)
     __builtin_cpu_init();
@@ -873,6 +958,8 @@ struct Dispatch {
     if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512vpopcntdq")) {
       kernel = shifts_avx512;
       name = "avx512-vpopcntdq";
+      staged = staged_avx512;
+      staged_fast = true;
     } else if (MRF3D_HAS(2, "avx2") && MRF3D_HAS(2, "popcnt")) {
       kernel = shifts_avx2;
       name = "avx2-pshufb";
@@ -961,6 +1048,34 @@ int bounded_min_shift_distance(const std::uint64_t* a, const std::uint64_t* b2, 
                                std::int64_t* computed) {
   return dispatch().ladder(a, b2, layout.sectors, layout.words_per_sector(), lb, lbg, lim, max_singles, shift,
                            computed);
+}
+
+bool staged_shift_distance_fast(const GarmentCodeLayout& layout) {
+  return dispatch().staged_fast && staged_shift_distance_layout(layout);
+}
+
+bool staged_shift_distance_layout(const GarmentCodeLayout& layout) {
+  return layout.sectors == 16 && layout.words_per_sector() == 4;
+}
+
+void to_group_major(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint64_t* out) {
+  const int sectors = layout.sectors, wps = layout.words_per_sector();
+  for (int g = 0; g < wps; ++g)
+    for (int f = 0; f < sectors; ++f) out[g * sectors + f] = code[f * wps + g];
+}
+
+void to_group_major_doubled(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint64_t* out) {
+  const int sectors = layout.sectors, wps = layout.words_per_sector();
+  for (int g = 0; g < wps; ++g)
+    for (int t = 0; t < 2 * sectors; ++t) out[g * 2 * sectors + t] = code[(t % sectors) * wps + g];
+}
+
+int staged_min_shift_distance(const std::uint64_t* a_gm, const std::uint64_t* b_gm2, const GarmentCodeLayout& layout,
+                              const int* pg, const int* order, int lim, int* shift, int* d) {
+  if (!staged_shift_distance_layout(layout))
+    throw Error("staged_min_shift_distance: needs 16 sectors of 4 words, the layout has " +
+                std::to_string(layout.sectors) + " of " + std::to_string(layout.words_per_sector()));
+  return dispatch().staged(a_gm, b_gm2, pg, order, lim, shift, d);
 }
 
 void profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, int n, int* out) {

@@ -25,6 +25,11 @@ constexpr float kProfileRatio = 0.5f;
 // The ladder hands a code to the Φ-shift kernel when, after its first shift, more shifts than this still need an
 // exact distance (flat bounds: random-like codes; measured 6 better than 3 or 16 on real shorts codes).
 constexpr int kLadderSingles = 6;
+// The staged kernel's word groups, most telling first: word group g holds layers 4g … 4g + 3, and the top layers
+// (near the held point) look alike in every pose. Measured offline on the shorts, jeans and sweater database codes
+// (each 8th turned and searched among the others): 2, 1, 3, 0 needs 1.64–1.66 groups per code on average before its
+// outcome is known (1.51 for the best order of the sweater alone), 0, 1, 2, 3 1.86–2.17.
+constexpr int kStageOrder[4] = {2, 1, 3, 0};
 // Queries whose profile bounds are computed together, code-major (each code's profile loaded once for all), and
 // queries whose derived forms are held at once.
 constexpr std::size_t kQueryBlock = 8;
@@ -68,10 +73,11 @@ class TopK {
 
 // What the bounds need of a chunk of queries (computed once per query, reused by every database block).
 struct QueryForms {
-  std::vector<std::uint64_t> doubled;  // per query: the code twice (hamming_all_shifts, single shifts)
-  std::vector<std::uint8_t> profiles;  // per query: sector_count_profile
-  std::vector<std::uint8_t> counts;    // per query: shifted_group_word_popcounts (mixed bounds)
-  std::vector<Hit> hits;               // per query × block: the block's k best (count in `found`)
+  std::vector<std::uint64_t> doubled;      // per query: the code twice (hamming_all_shifts, single shifts)
+  std::vector<std::uint64_t> group_major;  // per query: to_group_major_doubled (the staged kernel)
+  std::vector<std::uint8_t> profiles;      // per query: sector_count_profile
+  std::vector<std::uint8_t> counts;        // per query: shifted_group_word_popcounts (mixed bounds)
+  std::vector<Hit> hits;                   // per query × block: the block's k best (count in `found`)
   std::vector<int> found;
   std::vector<Hit> merged;  // one query's hits of every block
   bool busy = false;        // in use by a search on this thread (a nested search gets its own)
@@ -137,6 +143,13 @@ void HammingIndex::append_profiles(std::size_t added) {
   profiles_.resize(ids_.size() * p);
   for (std::size_t i = first; i < ids_.size(); ++i)
     sector_count_profile(codes_.data() + i * w, layout_, profiles_.data() + i * p);
+  // A second copy in the staged kernel's layout (a code's word groups are then two vector loads each): measured
+  // 10–13 % faster on real codes than gathering them with shuffles per candidate, at 512 bytes more per code.
+  if (staged_shift_distance_layout(layout_)) {
+    codes_group_major_.resize(ids_.size() * w);
+    for (std::size_t i = first; i < ids_.size(); ++i)
+      to_group_major(codes_.data() + i * w, layout_, codes_group_major_.data() + i * w);
+  }
 }
 
 void HammingIndex::set_weights(std::vector<float> weights) {
@@ -189,6 +202,8 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   const int sectors = layout_.sectors;
   const bool prune = pruning_ && profiles_usable();
   const bool weighted = metric == HammingMetric::weighted;
+  // Plain pruned search on a machine with the staged kernel: it replaces the shift ladder.
+  const bool staged = prune && !weighted && staged_shift_distance_fast(layout_);
   // Eq. 4.4 at shift s: the column kernel when the weights are tied over the sectors (every distance of a search,
   // pruned or not, through the same kernel), else the per-bit sum, abandoned past `cutoff`.
   auto weighted_at_shift = [&](const std::uint64_t* a, const std::uint64_t* query, int s, float cutoff) {
@@ -240,6 +255,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         const std::uint64_t* q2 = forms->doubled.data() + qi * 2 * w;
         const std::uint8_t* qp = forms->profiles.data() + qi * np;
         const std::uint8_t* qc = forms->counts.data() + qi * ncounts;
+        const std::uint64_t* qgm = staged ? forms->group_major.data() + qi * 2 * w : nullptr;
         const float* bound = prune ? sc.bounds.data() + j * len : nullptr;
         TopK top(sc.heap, k);
         if (!prune) {  // the plain full scan (the reference the pruned search must equal)
@@ -275,6 +291,15 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
               // more than it saved (measured 43 vs 37 µs a query). Plain: no cutoff yet, or bounds far below it
               // (random-like codes: the ladder would reject few shifts).
               all_shifts();
+            } else if (staged) {
+              // Word group by word group (the most telling first), out as soon as no shift can reach the k-th best.
+              const int lim = static_cast<int>(worst) - (i < top.worst_slot() ? 0 : 1);
+              ++laddered;
+              group_profile_bounds(profiles_.data() + static_cast<std::size_t>(i) * np, qp, layout_, sc.groups.data());
+              best = staged_min_shift_distance(codes_group_major_.data() + static_cast<std::size_t>(i) * w, qgm,
+                                               layout_, sc.groups.data(), kStageOrder, lim, &arg, sc.d.data());
+              shifts_computed += sectors;  // every shift started (a rejected code's part-way)
+              if (arg < 0) return;         // no shift admits the code
             } else {
               const int lim = static_cast<int>(worst) - (i < top.worst_slot() ? 0 : 1);
               ++laddered;
@@ -332,6 +357,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   for (std::size_t q0 = 0; q0 < nq; q0 += chunk) {
     const std::size_t nc = std::min(chunk, nq - q0);
     forms->doubled.resize(nc * 2 * w);
+    if (staged) forms->group_major.resize(nc * 2 * w);
     forms->profiles.resize(nc * np);
     forms->counts.resize(nc * ncounts);
     forms->hits.resize(nc * static_cast<std::size_t>(blocks) * kk);
@@ -345,6 +371,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         sector_count_profile(query, layout_, forms->profiles.data() + qi * np);
         if (!weighted) shifted_group_word_popcounts(query, layout_, forms->counts.data() + qi * ncounts);
       }
+      if (staged) to_group_major_doubled(query, layout_, forms->group_major.data() + qi * 2 * w);
     }
     if (blocks == 1)
       run_block(q0, nc, 0);  // small databases: no task overhead
@@ -386,6 +413,7 @@ void HammingIndex::reset() {
   ids_.clear();
   profiles_.clear();
   group_counts_.clear();
+  codes_group_major_.clear();
 }
 
 void HammingIndex::save(const std::filesystem::path& path) const {

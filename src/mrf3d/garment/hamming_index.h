@@ -51,7 +51,8 @@ struct HammingSearchStats {
   std::int64_t scanned = 0;  // query × stored-code pairs considered
   std::int64_t exact = 0;    // of which got their exact distance (the rest were pruned by a bound)
   std::int64_t shifts = 0;   // single-shift distances started, also those abandoned part-way (full scan: scanned × Φ)
-  std::int64_t ladder = 0;   // pairs that went through the shift ladder (mixed bounds of every shift)
+  std::int64_t ladder = 0;   // pairs that went through the shift ladder (mixed bounds of every shift) or, where
+                             // it is used, the staged kernel (word group by word group, early out)
 };
 
 enum class HammingMetric {
@@ -113,6 +114,7 @@ class HammingIndex {
   std::vector<std::uint8_t> quantised_min_weights_;  // per cell column: min weight over the sectors / scale, ≤ 127
   float weight_bound_scale_ = 0;                     // the weight of one quantisation step
   std::vector<std::uint8_t> group_counts_;           // ntotal × words: group_word_popcounts (mixed bounds)
+  std::vector<std::uint64_t> codes_group_major_;     // ntotal × words: to_group_major (the staged kernel's layout)
   bool pruning_ = true;                              // skip codes whose profile bound reaches the k-th best
 
   bool profiles_usable() const noexcept;    // Φ ≤ 255 (counts fit a byte)
