@@ -369,7 +369,8 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
       std::copy(query, query + w, q2 + w);
       if (prune) {
         sector_count_profile(query, layout_, forms->profiles.data() + qi * np);
-        if (!weighted) shifted_group_word_popcounts(query, layout_, forms->counts.data() + qi * ncounts);
+        if (!weighted && !staged)  // the ladder's mixed bounds only
+          shifted_group_word_popcounts(query, layout_, forms->counts.data() + qi * ncounts);
       }
       if (staged) to_group_major_doubled(query, layout_, forms->group_major.data() + qi * 2 * w);
     }
