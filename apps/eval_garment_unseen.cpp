@@ -119,7 +119,7 @@ nlohmann::json evaluate_unseen_garments(const UnseenGarmentOptions& options, con
         ++failed;
         spdlog::warn("{}: grasp point {} left out: {}", path, p.grasp_index, p.failure);
       }
-    if (failed == static_cast<int>(poses.size()))
+    if (!poses.empty() && failed == static_cast<int>(poses.size()))
       throw Error(path + ": no pose of the unseen garment settled (first: " + poses.front().failure + ")");
 
     // Capture, reconstruct, code, recognise.
