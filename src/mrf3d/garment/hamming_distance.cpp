@@ -1067,7 +1067,8 @@ void to_group_major(const std::uint64_t* code, const GarmentCodeLayout& layout, 
 void to_group_major_doubled(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint64_t* out) {
   const int sectors = layout.sectors, wps = layout.words_per_sector();
   for (int g = 0; g < wps; ++g)
-    for (int t = 0; t < 2 * sectors; ++t) out[g * 2 * sectors + t] = code[(t % sectors) * wps + g];
+    for (int f = 0; f < sectors; ++f)  // (no modulo: it took 7 % of a small database's search)
+      out[g * 2 * sectors + f] = out[g * 2 * sectors + sectors + f] = code[f * wps + g];
 }
 
 int staged_min_shift_distance(const std::uint64_t* a_gm, const std::uint64_t* b_gm2, const GarmentCodeLayout& layout,
