@@ -103,7 +103,7 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts16_avx512(const st
           _mm512_add_epi64(acc[s], _mm512_popcnt_epi64(_mm512_xor_si512(x, _mm512_loadu_si512(b2 + 4 * s + 8 * c))));
   }
   // acc[s] holds 8 partial sums of shift s. The lane tree of lane_totals16_avx512, with the two halves stored as
-  // they come (measured 5–9 % faster in the full scan than building one 16-dword vector).
+  // they come (measured 6 % faster in the full scan than lane_totals16_avx512 and one 512-bit store, 5 rounds).
   __m512i v[8];
 #pragma GCC unroll 8
   for (int k = 0; k < 8; ++k)
