@@ -534,7 +534,7 @@ TEST(HammingIndex, PrunedSearchEqualsFullScanWithNearDuplicates) {
                    HammingMetric::plain, {}, &st);
       EXPECT_GT(st.exact, static_cast<std::int64_t>(nstar));  // more than the seeds (an empty heap: all shifts)
       EXPECT_GT(st.ladder, st.exact / 2) << "layers=" << l.layers;
-      if (staged_shift_distance_fast(l)) {
+      if (staged_shift_kernel(l) != nullptr) {
         // The staged kernel ran instead of the ladder (it starts every shift of its codes): it rejected some codes
         // part-way, so fewer got an exact distance than the seeds and the staged codes together.
         EXPECT_LT(st.exact, static_cast<std::int64_t>(nstar) + st.ladder) << "layers=" << l.layers;
@@ -652,12 +652,11 @@ TEST(GarmentHamming, StagedDistanceEqualsAllShiftsAndRejectsOnlyBeyondTheLimit) 
     std::vector<std::uint8_t> pa(256), pb(256);
     sector_count_profile(a.data(), l, pa.data());
     sector_count_profile(b.data(), l, pb.data());
-    int pg[4];
-    group_profile_bounds(pa.data(), pb.data(), l, pg);
     for (const int lim : {best - 1, best, best + 7, 1 << 30}) {
       std::vector<int> d(16, -1);
       int shift = -2;
-      const int got = staged_min_shift_distance(agm.data(), bgm2.data(), l, pg, order, lim, &shift, d.data());
+      const int got =
+          staged_min_shift_distance(agm.data(), bgm2.data(), l, pa.data(), pb.data(), order, lim, &shift, d.data());
       if (lim < best) {
         // Rejected part-way, or counted to the end: either way no distance at or below the limit.
         if (shift >= 0) {
@@ -676,10 +675,13 @@ TEST(GarmentHamming, StagedDistanceEqualsAllShiftsAndRejectsOnlyBeyondTheLimit) 
   GarmentCodeLayout other;
   other.layers = 8;
   std::vector<std::uint64_t> x(static_cast<std::size_t>(2 * other.words()));
-  int pg[4] = {0, 0, 0, 0}, shift = 0;
+  std::vector<std::uint8_t> p(static_cast<std::size_t>(other.bits_per_sector()));
+  int shift = 0;
   std::vector<int> d(static_cast<std::size_t>(other.sectors));
   EXPECT_FALSE(staged_shift_distance_layout(other));
-  EXPECT_THROW(staged_min_shift_distance(x.data(), x.data(), other, pg, order, 0, &shift, d.data()), Error);
+  EXPECT_EQ(staged_shift_kernel(other), nullptr);
+  EXPECT_THROW(staged_min_shift_distance(x.data(), x.data(), other, p.data(), p.data(), order, 0, &shift, d.data()),
+               Error);
 }
 
 }  // namespace

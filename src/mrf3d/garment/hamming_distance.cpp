@@ -153,11 +153,24 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts_avx512(const std:
   }
 }
 
-// staged_min_shift_distance for the 16 × 16 × 16 layout (a and b group-major): per word group the 16 shifts' counts
+// staged_min_shift_distance for the 16 × 16 × 16 layout (a and b group-major), the group bounds computed here from
+// the profiles (one call per candidate instead of two): per word group the 16 shifts' counts
 // in 16 registers (2 vectors of a, 2 unaligned loads of b per shift), one lane tree, then the early-out test.
-__attribute__((target("avx512f,avx512vpopcntdq"))) int staged_avx512(const std::uint64_t* a_gm,
-                                                                     const std::uint64_t* b_gm2, const int* pg,
-                                                                     const int* order, int lim, int* arg, int* d) {
+__attribute__((target("avx512f,avx512bw,avx512vpopcntdq"))) int staged_avx512(const std::uint64_t* a_gm,
+                                                                              const std::uint64_t* b_gm2,
+                                                                              const std::uint8_t* pa,
+                                                                              const std::uint8_t* pb, const int* order,
+                                                                              int lim, int* arg, int* d) {
+  // The word groups' profile bounds (group_profile_bounds): one VPSADBW per group of 64 cell columns.
+  alignas(64) std::uint64_t sad[4][8];
+#pragma GCC unroll 4
+  for (int g = 0; g < 4; ++g)
+    _mm512_store_si512(sad[g], _mm512_sad_epu8(_mm512_loadu_si512(pa + 64 * g), _mm512_loadu_si512(pb + 64 * g)));
+  int pg[4];
+#pragma GCC unroll 4
+  for (int g = 0; g < 4; ++g)
+    pg[g] =
+        static_cast<int>(sad[g][0] + sad[g][1] + sad[g][2] + sad[g][3] + sad[g][4] + sad[g][5] + sad[g][6] + sad[g][7]);
   __m512i total = _mm512_setzero_si512();
   int rest = pg[0] + pg[1] + pg[2] + pg[3];
   const __m512i limit = _mm512_set1_epi32(lim);
@@ -184,7 +197,7 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) int staged_avx512(const std::
 #endif
 
 using ProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, int);
-using StagedKernel = int (*)(const std::uint64_t*, const std::uint64_t*, const int*, const int*, int, int*, int*);
+using StagedKernel = StagedShiftKernel;
 
 int profile_l1_portable(const std::uint8_t* pa, const std::uint8_t* pb, int n) {
   int sum = 0;  // GCC turns this loop into PSADBW at -O2 and above
@@ -882,9 +895,11 @@ __attribute__((target("avx512f,avx512bw"))) void sector_counts_avx512(const std:
 #endif
 
 // staged_min_shift_distance, portable.
-int staged_portable(const std::uint64_t* a_gm, const std::uint64_t* b_gm2, const int* pg, const int* order, int lim,
-                    int* arg, int* d) {
+int staged_portable(const std::uint64_t* a_gm, const std::uint64_t* b_gm2, const std::uint8_t* pa,
+                    const std::uint8_t* pb, const int* order, int lim, int* arg, int* d) {
   constexpr int kSectors = 16;
+  int pg[4];
+  group_profile_portable(pa, pb, 256, 4, pg);
   int total[kSectors] = {};
   int rest = pg[0] + pg[1] + pg[2] + pg[3];
   for (int k = 0; k < 4; ++k) {
@@ -955,11 +970,13 @@ struct Dispatch {
       column_weighted = column_weighted_avx512;
       sector_counts = sector_counts_avx512;
     }
+    if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512bw") && MRF3D_HAS(3, "avx512vpopcntdq")) {
+      staged = staged_avx512;
+      staged_fast = true;
+    }
     if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512vpopcntdq")) {
       kernel = shifts_avx512;
       name = "avx512-vpopcntdq";
-      staged = staged_avx512;
-      staged_fast = true;
     } else if (MRF3D_HAS(2, "avx2") && MRF3D_HAS(2, "popcnt")) {
       kernel = shifts_avx2;
       name = "avx2-pshufb";
@@ -1050,8 +1067,8 @@ int bounded_min_shift_distance(const std::uint64_t* a, const std::uint64_t* b2, 
                            computed);
 }
 
-bool staged_shift_distance_fast(const GarmentCodeLayout& layout) {
-  return dispatch().staged_fast && staged_shift_distance_layout(layout);
+StagedShiftKernel staged_shift_kernel(const GarmentCodeLayout& layout) {
+  return dispatch().staged_fast && staged_shift_distance_layout(layout) ? dispatch().staged : nullptr;
 }
 
 bool staged_shift_distance_layout(const GarmentCodeLayout& layout) {
@@ -1072,11 +1089,12 @@ void to_group_major_doubled(const std::uint64_t* code, const GarmentCodeLayout& 
 }
 
 int staged_min_shift_distance(const std::uint64_t* a_gm, const std::uint64_t* b_gm2, const GarmentCodeLayout& layout,
-                              const int* pg, const int* order, int lim, int* shift, int* d) {
+                              const std::uint8_t* pa, const std::uint8_t* pb, const int* order, int lim, int* shift,
+                              int* d) {
   if (!staged_shift_distance_layout(layout))
     throw Error("staged_min_shift_distance: needs 16 sectors of 4 words, the layout has " +
                 std::to_string(layout.sectors) + " of " + std::to_string(layout.words_per_sector()));
-  return dispatch().staged(a_gm, b_gm2, pg, order, lim, shift, d);
+  return dispatch().staged(a_gm, b_gm2, pa, pb, order, lim, shift, d);
 }
 
 void profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, int n, int* out) {

@@ -106,21 +106,25 @@ int hamming_words(const std::uint64_t* a, const std::uint64_t* b, int words);
 //   to_group_major: out[g·Φ + φ] = code[φ·4 + g] (word group g of every sector together; words() words), the form
 //     of a; to_group_major_doubled: out[g·2Φ + t] = code[(t mod Φ)·4 + g] (the same twice over; 2·words() words),
 //     the form of b;
-//   staged_min_shift_distance: the distance of a to b (group-major forms) at every shift, counted one word group at a
-//   time
-//     in `order` (a permutation of 0 … 3); after each group, every shift's count so far plus pg[g] of the groups
-//     still to count (group_profile_bounds: each bounds its group's count at any shift) bounds that shift's distance
-//     from below, and once no shift's bound is ≤ lim the code is rejected: returns −1 and *shift = −1. Otherwise
-//     d[s] = the distance at shift s for all 16 shifts (as hamming_all_shifts) and it returns the smallest, *shift
-//     its first shift. Throws mrf3d::Error for another layout.
-//   staged_shift_distance_layout: the layout is one the staged kernel takes; staged_shift_distance_fast: and this
-//     machine has its vector kernel (AVX-512 VPOPCNTQ), which is when the index uses it.
+//   staged_min_shift_distance: the distance of a to b (group-major forms) at every shift, counted one word group at
+//     a time in `order` (a permutation of 0 … 3); after each group, every shift's count so far plus the profile
+//     bounds of the groups still to count (group_profile_bounds of the codes' sector_count_profiles pa, pb: each
+//     bounds its group's count at any shift) bounds that shift's distance from below, and once no shift's bound is
+//     ≤ lim the code is rejected: returns −1 and *shift = −1. Otherwise d[s] = the distance at shift s for all 16
+//     shifts (as hamming_all_shifts) and it returns the smallest, *shift its first shift. Throws mrf3d::Error for
+//     another layout.
+//   staged_shift_distance_layout: the layout is one the staged kernel takes;
+//   staged_shift_kernel: the vector kernel behind staged_min_shift_distance (AVX-512 BW + VPOPCNTQ; the same
+//     arguments without the layout, no checks), or nullptr where there is none (the index then keeps the ladder).
+using StagedShiftKernel = int (*)(const std::uint64_t* a_gm, const std::uint64_t* b_gm2, const std::uint8_t* pa,
+                                  const std::uint8_t* pb, const int* order, int lim, int* shift, int* d);
 bool staged_shift_distance_layout(const GarmentCodeLayout& layout);
-bool staged_shift_distance_fast(const GarmentCodeLayout& layout);
+StagedShiftKernel staged_shift_kernel(const GarmentCodeLayout& layout);
 void to_group_major(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint64_t* out);
 void to_group_major_doubled(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint64_t* out);
 int staged_min_shift_distance(const std::uint64_t* a_gm, const std::uint64_t* b_gm2, const GarmentCodeLayout& layout,
-                              const int* pg, const int* order, int lim, int* shift, int* d);
+                              const std::uint8_t* pa, const std::uint8_t* pb, const int* order, int lim, int* shift,
+                              int* d);
 
 // AVX2 kernels for the 16 × 16 × 16 layout.
 void group_word_popcounts(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out);

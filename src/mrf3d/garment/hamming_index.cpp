@@ -203,7 +203,8 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   const bool prune = pruning_ && profiles_usable();
   const bool weighted = metric == HammingMetric::weighted;
   // Plain pruned search on a machine with the staged kernel: it replaces the shift ladder.
-  const bool staged = prune && !weighted && staged_shift_distance_fast(layout_);
+  const StagedShiftKernel staged_kernel = prune && !weighted ? staged_shift_kernel(layout_) : nullptr;
+  const bool staged = staged_kernel != nullptr;
   // Eq. 4.4 at shift s: the column kernel when the weights are tied over the sectors (every distance of a search,
   // pruned or not, through the same kernel), else the per-bit sum, abandoned past `cutoff`.
   auto weighted_at_shift = [&](const std::uint64_t* a, const std::uint64_t* query, int s, float cutoff) {
@@ -295,9 +296,9 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
               // Word group by word group (the most telling first), out as soon as no shift can reach the k-th best.
               const int lim = static_cast<int>(worst) - (i < top.worst_slot() ? 0 : 1);
               ++laddered;
-              group_profile_bounds(profiles_.data() + static_cast<std::size_t>(i) * np, qp, layout_, sc.groups.data());
-              best = staged_min_shift_distance(codes_group_major_.data() + static_cast<std::size_t>(i) * w, qgm,
-                                               layout_, sc.groups.data(), kStageOrder, lim, &arg, sc.d.data());
+              best = staged_kernel(codes_group_major_.data() + static_cast<std::size_t>(i) * w, qgm,
+                                   profiles_.data() + static_cast<std::size_t>(i) * np, qp, kStageOrder, lim, &arg,
+                                   sc.d.data());
               shifts_computed += sectors;  // every shift started (a rejected code's part-way)
               if (arg < 0) return;         // no shift admits the code
             } else {
