@@ -56,4 +56,23 @@ inline void noisy_pose_queries(const std::vector<GarmentCode>& codes, const Garm
   }
 }
 
+// A database of `poses` random codes and `count` noisy queries of them (noisy_pose_queries), drawn from one seed in
+// that order: the set-up of the weight-learning and cell-mismatch tests.
+struct NoisyPoseSet {
+  HammingIndex db;                         // one code per pose, id = pose
+  std::vector<std::int64_t> labels;        // per database code: its pose
+  std::vector<GarmentCode> codes;          // the database codes
+  std::vector<std::uint64_t> queries;      // count codes, flat
+  std::vector<std::int64_t> query_labels;  // per query: its pose
+};
+
+inline NoisyPoseSet noisy_pose_set(const GarmentCodeLayout& l, std::uint64_t seed, int poses, int count,
+                                   int noisy_first, int noisy_last, double flip) {
+  NoisyPoseSet set{HammingIndex(l), {}, {}, {}, {}};
+  Rng rng(seed);
+  set.codes = random_pose_database(l, poses, rng, set.db, set.labels);
+  noisy_pose_queries(set.codes, l, count, noisy_first, noisy_last, flip, rng, set.queries, set.query_labels);
+  return set;
+}
+
 }  // namespace mrf3d::test

@@ -15,14 +15,12 @@ namespace {
 // time. A database code as its own query, excluded from its own slot, counts only the other entries.
 TEST(CellMismatchRates, NoisyLayerShowsAgainstTheOwnPoseOnly) {
   const GarmentCodeLayout l;
-  Rng rng(5);
   const int poses = 12;
-  HammingIndex db(l);
-  std::vector<std::int64_t> labels;
-  const std::vector<GarmentCode> codes = test::random_pose_database(l, poses, rng, db, labels);
-  std::vector<std::uint64_t> queries;
-  std::vector<std::int64_t> query_labels;
-  test::noisy_pose_queries(codes, l, 40, 2, 2, 0.0, rng, queries, query_labels);
+  const test::NoisyPoseSet set = test::noisy_pose_set(l, 5, poses, 40, 2, 2, 0.0);
+  const HammingIndex& db = set.db;
+  const std::vector<std::int64_t>& labels = set.labels;
+  const std::vector<std::uint64_t>& queries = set.queries;
+  const std::vector<std::int64_t>& query_labels = set.query_labels;
   const CellMismatchRates r = cell_mismatch_rates(db, labels, queries, query_labels);
   EXPECT_EQ(r.own_pairs, 40);
   EXPECT_EQ(r.other_pairs, 40 * (poses - 1));

@@ -136,25 +136,16 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   const auto strip_cm = dir / "strip_cm.ply";
   write_triangle_mesh(strip_cm, sheet(9, 8.0f, 40.0f));
   const auto unseen_out = dir / "unseen_out";
-  args = {"eval",
-          "garment",
-          "--db",
-          (out / "db").string(),
-          "--out",
-          unseen_out.string(),
-          "--no-baseline",
-          "--unseen",
-          strip_cm.string(),
-          "--unseen-scale",
-          "0.01",
-          "--unseen-poses",
-          "3",
-          "--unseen-marked",
-          "1",
-          "--other-db",
-          (strip_out / "db").string()};
-  args.insert(args.end(), tiny.begin(), tiny.end());
-  const auto u = test::run_cli(args);
+  // eval garment on the sheet's database, --no-baseline, the tiny setting, then `extra`, into `out_dir`.
+  auto run_on_sheet_db = [&](const std::filesystem::path& out_dir, const std::vector<std::string>& extra) {
+    std::vector<std::string> run_args = {"eval",  "garment",        "--db",         (out / "db").string(),
+                                         "--out", out_dir.string(), "--no-baseline"};
+    run_args.insert(run_args.end(), tiny.begin(), tiny.end());
+    run_args.insert(run_args.end(), extra.begin(), extra.end());
+    return test::run_cli(run_args);
+  };
+  const auto u = run_on_sheet_db(unseen_out, {"--unseen", strip_cm.string(), "--unseen-scale", "0.01", "--unseen-poses",
+                                              "3", "--unseen-marked", "1", "--other-db", (strip_out / "db").string()});
   ASSERT_EQ(u.exit_code, 0) << u.err;
   const auto ju = nlohmann::json::parse(u.out);
   ASSERT_TRUE(ju.contains("unseen"));
@@ -183,26 +174,14 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   EXPECT_TRUE(std::filesystem::is_regular_file(unseen_out / "unseen" / "strip_cm_0_truth.ply"));
   EXPECT_FALSE(std::filesystem::exists(unseen_out / "unseen" / "strip_cm_1_predicted.ply"));  // --unseen-marked 1
   // An unseen mesh that cannot be read: exit 1 before anything is written.
-  args = {"eval",
-          "garment",
-          "--db",
-          (out / "db").string(),
-          "--out",
-          (dir / "bad_unseen").string(),
-          "--no-baseline",
-          "--unseen",
-          (dir / "missing.obj").string()};
-  args.insert(args.end(), tiny.begin(), tiny.end());
-  const auto bu = test::run_cli(args);
+  const auto bu = run_on_sheet_db(dir / "bad_unseen", {"--unseen", (dir / "missing.obj").string()});
   EXPECT_EQ(bu.exit_code, 1) << bu.err;
   EXPECT_NE(bu.err.find("missing.obj"), std::string::npos) << bu.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "bad_unseen"));
 
   // --no-baseline: no Li et al. 2014 figures, two methods.
   const auto plain_out = dir / "plain_out";
-  args = {"eval", "garment", "--db", (out / "db").string(), "--out", plain_out.string(), "--no-baseline"};
-  args.insert(args.end(), tiny.begin(), tiny.end());
-  const auto p = test::run_cli(args);
+  const auto p = run_on_sheet_db(plain_out, {});
   ASSERT_EQ(p.exit_code, 0) << p.err;
   const auto jp = nlohmann::json::parse(p.out);
   EXPECT_FALSE(jp.contains("mean_error_li2014_m"));
@@ -213,12 +192,9 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   // (errors of every domain-adaptation variant, each capture's prediction); another capture setting is a miss.
   const auto cache = dir / "cache";
   auto cached_run = [&](const std::string& name, const std::vector<std::string>& extra) {
-    std::vector<std::string> c_args = {
-        "eval",          "garment",      "--db",        (out / "db").string(), "--out", (dir / name).string(),
-        "--no-baseline", "--code-cache", cache.string()};
-    c_args.insert(c_args.end(), tiny.begin(), tiny.end());
+    std::vector<std::string> c_args = {"--code-cache", cache.string()};
     c_args.insert(c_args.end(), extra.begin(), extra.end());
-    const auto rc = test::run_cli(c_args);
+    const auto rc = run_on_sheet_db(dir / name, c_args);
     EXPECT_EQ(rc.exit_code, 0) << rc.err;
     return nlohmann::json::parse(rc.out);
   };
@@ -251,11 +227,7 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   // An unknown variant or a non-positive C is a usage error before anything runs or is written.
   for (const std::vector<std::string>& bad : {std::vector<std::string>{"--da-variants", "no-such-variant"},
                                               std::vector<std::string>{"--svm-c-grid", "0,1"}}) {
-    std::vector<std::string> b_args = {
-        "eval", "garment", "--db", (out / "db").string(), "--out", (dir / "bad_da").string(), "--no-baseline"};
-    b_args.insert(b_args.end(), tiny.begin(), tiny.end());
-    b_args.insert(b_args.end(), bad.begin(), bad.end());
-    const auto rb = test::run_cli(b_args);
+    const auto rb = run_on_sheet_db(dir / "bad_da", bad);
     EXPECT_EQ(rb.exit_code, 2) << rb.err;
     EXPECT_NE(rb.err.find(bad[0]), std::string::npos) << rb.err;
     EXPECT_FALSE(std::filesystem::exists(dir / "bad_da"));

@@ -18,14 +18,11 @@ namespace {
 // weights must trust the top layers more than the noisy bottom ones, and must not rank worse than no weights.
 TEST(LearnHammingWeights, DownweightsUnreliableLayers) {
   const GarmentCodeLayout l;
-  Rng rng(9);
-  const int poses = 30;
-  HammingIndex db(l);
-  std::vector<std::int64_t> db_labels;
-  const std::vector<GarmentCode> codes = test::random_pose_database(l, poses, rng, db, db_labels);
-  std::vector<std::uint64_t> queries;
-  std::vector<std::int64_t> query_labels;
-  test::noisy_pose_queries(codes, l, 40, 12, 15, 0.02, rng, queries, query_labels);
+  const test::NoisyPoseSet set = test::noisy_pose_set(l, 9, 30, 40, 12, 15, 0.02);
+  const HammingIndex& db = set.db;
+  const std::vector<std::int64_t>& db_labels = set.labels;
+  const std::vector<std::uint64_t>& queries = set.queries;
+  const std::vector<std::int64_t>& query_labels = set.query_labels;
   LearnWeightsOptions o;
   o.max_negatives = 10;
   o.c_grid.clear();  // the seed's C = 10 (plain Hamming already ranks these queries first: every C would tie)

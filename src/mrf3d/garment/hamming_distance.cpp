@@ -60,11 +60,11 @@ __attribute__((target("popcnt"))) void shifts_popcnt(const std::uint64_t* a, con
 // The 16 × 16 × 16 layout (64 words, 4 per sector): the 16 shifts' counts stay in 16 registers while each of a's
 // 8 vectors is loaded once, and one transposing tree (46 instructions) sums the 16 × 8 lanes, where the generic
 // loop below spilled every shift's lanes to memory and added them one by one.
-// The totals of 16 accumulators of 8 qword partial sums each (acc[s]: shift s), as 16 dwords in shift order: one
-// transposing tree of 46 instructions instead of 16 horizontal sums.
+// The totals of 16 accumulators of 8 qword partial sums each (acc[s]: shift s) in shift order, as two halves of 8
+// dwords (shifts 0–7, 8–15): one transposing tree of 46 instructions instead of 16 horizontal sums.
 // (The maskz forms with every lane set: GCC 12 warns on the plain forms' undefined pass-through operand.)
-__attribute__((target("avx512f,avx512vpopcntdq"), always_inline)) inline __m512i lane_totals16_avx512(
-    const __m512i* acc) {
+__attribute__((target("avx512f,avx512vpopcntdq"), always_inline)) inline void lane_totals16_avx512(const __m512i* acc,
+                                                                                                   __m256i* half) {
   // Level 1: v[k] 128-bit lane i = (shift 2k, shift 2k + 1) partials.
   __m512i v[8];
 #pragma GCC unroll 8
@@ -77,8 +77,7 @@ __attribute__((target("avx512f,avx512vpopcntdq"), always_inline)) inline __m512i
   for (int m = 0; m < 4; ++m)
     u[m] = _mm512_add_epi64(_mm512_maskz_shuffle_i64x2(0xff, v[2 * m], v[2 * m + 1], _MM_SHUFFLE(2, 0, 2, 0)),
                             _mm512_maskz_shuffle_i64x2(0xff, v[2 * m], v[2 * m + 1], _MM_SHUFFLE(3, 1, 3, 1)));
-  // Level 3: the totals of shifts 8n … 8n + 7 in lane order, narrowed to dwords.
-  __m256i half[2];
+    // Level 3: the totals of shifts 8n … 8n + 7 in lane order, narrowed to dwords.
 #pragma GCC unroll 2
   for (int n = 0; n < 2; ++n) {
     const __m512i z =
@@ -86,7 +85,6 @@ __attribute__((target("avx512f,avx512vpopcntdq"), always_inline)) inline __m512i
                          _mm512_maskz_shuffle_i64x2(0xff, u[2 * n], u[2 * n + 1], _MM_SHUFFLE(3, 1, 3, 1)));
     half[n] = _mm512_maskz_cvtepi64_epi32(0xff, z);
   }
-  return _mm512_maskz_inserti64x4(0xff, _mm512_castsi256_si512(half[0]), half[1], 1);
 }
 
 __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts16_avx512(const std::uint64_t* a, const std::uint64_t* b2,
@@ -102,25 +100,12 @@ __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts16_avx512(const st
       acc[s] =
           _mm512_add_epi64(acc[s], _mm512_popcnt_epi64(_mm512_xor_si512(x, _mm512_loadu_si512(b2 + 4 * s + 8 * c))));
   }
-  // acc[s] holds 8 partial sums of shift s. The lane tree of lane_totals16_avx512, with the two halves stored as
-  // they come (measured 6 % faster in the full scan than lane_totals16_avx512 and one 512-bit store, 5 rounds).
-  __m512i v[8];
-#pragma GCC unroll 8
-  for (int k = 0; k < 8; ++k)
-    v[k] = _mm512_add_epi64(_mm512_maskz_unpacklo_epi64(0xff, acc[2 * k], acc[2 * k + 1]),
-                            _mm512_maskz_unpackhi_epi64(0xff, acc[2 * k], acc[2 * k + 1]));
-  __m512i u[4];
-#pragma GCC unroll 4
-  for (int m = 0; m < 4; ++m)
-    u[m] = _mm512_add_epi64(_mm512_maskz_shuffle_i64x2(0xff, v[2 * m], v[2 * m + 1], _MM_SHUFFLE(2, 0, 2, 0)),
-                            _mm512_maskz_shuffle_i64x2(0xff, v[2 * m], v[2 * m + 1], _MM_SHUFFLE(3, 1, 3, 1)));
-#pragma GCC unroll 2
-  for (int n = 0; n < 2; ++n) {
-    const __m512i z =
-        _mm512_add_epi64(_mm512_maskz_shuffle_i64x2(0xff, u[2 * n], u[2 * n + 1], _MM_SHUFFLE(2, 0, 2, 0)),
-                         _mm512_maskz_shuffle_i64x2(0xff, u[2 * n], u[2 * n + 1], _MM_SHUFFLE(3, 1, 3, 1)));
-    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 8 * n), _mm512_maskz_cvtepi64_epi32(0xff, z));
-  }
+  // acc[s] holds 8 partial sums of shift s; the halves are stored as they are (one 16-dword vector and a 512-bit
+  // store measured 6 % slower in the full scan).
+  __m256i half[2];
+  lane_totals16_avx512(acc, half);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(out), half[0]);
+  _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + 8), half[1]);
 }
 
 __attribute__((target("avx512f,avx512vpopcntdq"))) void shifts_avx512(const std::uint64_t* a, const std::uint64_t* b2,
@@ -184,7 +169,9 @@ __attribute__((target("avx512f,avx512bw,avx512vpopcntdq"))) int staged_avx512(co
     for (int s = 0; s < 16; ++s)
       acc[s] = _mm512_add_epi64(_mm512_popcnt_epi64(_mm512_xor_si512(a0, _mm512_loadu_si512(b + s))),
                                 _mm512_popcnt_epi64(_mm512_xor_si512(a1, _mm512_loadu_si512(b + s + 8))));
-    total = _mm512_add_epi32(total, lane_totals16_avx512(acc));
+    __m256i half[2];
+    lane_totals16_avx512(acc, half);
+    total = _mm512_add_epi32(total, _mm512_maskz_inserti64x4(0xff, _mm512_castsi256_si512(half[0]), half[1], 1));
     if (k < 3 && _mm512_cmple_epi32_mask(_mm512_add_epi32(total, _mm512_set1_epi32(rest)), limit) == 0) {
       *arg = -1;
       return -1;

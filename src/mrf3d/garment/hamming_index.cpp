@@ -137,18 +137,20 @@ void HammingIndex::append_profiles(std::size_t added) {
   if (!profiles_usable()) return;
   const std::size_t w = static_cast<std::size_t>(words()), p = static_cast<std::size_t>(layout_.bits_per_sector());
   const std::size_t first = ids_.size() - added;
-  group_counts_.resize(ids_.size() * w);
-  for (std::size_t i = first; i < ids_.size(); ++i)
-    group_word_popcounts(codes_.data() + i * w, layout_, group_counts_.data() + i * w);
   profiles_.resize(ids_.size() * p);
   for (std::size_t i = first; i < ids_.size(); ++i)
     sector_count_profile(codes_.data() + i * w, layout_, profiles_.data() + i * p);
-  // A second copy in the staged kernel's layout (a code's word groups are then two vector loads each): measured
-  // 10–13 % faster on real codes than gathering them with shuffles per candidate, at 512 bytes more per code.
-  if (staged_shift_distance_layout(layout_)) {
+  // What the plain search's candidates need: with the staged kernel, a second copy of the codes in its layout (a
+  // code's word groups are then two vector loads each: measured 10–13 % faster on real codes than gathering them with
+  // shuffles per candidate, at 512 bytes more per code); else the shift ladder's group word popcounts.
+  if (staged_shift_kernel(layout_)) {
     codes_group_major_.resize(ids_.size() * w);
     for (std::size_t i = first; i < ids_.size(); ++i)
       to_group_major(codes_.data() + i * w, layout_, codes_group_major_.data() + i * w);
+  } else {
+    group_counts_.resize(ids_.size() * w);
+    for (std::size_t i = first; i < ids_.size(); ++i)
+      group_word_popcounts(codes_.data() + i * w, layout_, group_counts_.data() + i * w);
   }
 }
 

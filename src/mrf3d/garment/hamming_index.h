@@ -113,9 +113,9 @@ class HammingIndex {
   std::vector<std::uint8_t> profiles_;               // ntotal × bits_per_sector sector counts (empty when Φ > 255)
   std::vector<std::uint8_t> quantised_min_weights_;  // per cell column: min weight over the sectors / scale, ≤ 127
   float weight_bound_scale_ = 0;                     // the weight of one quantisation step
-  std::vector<std::uint8_t> group_counts_;           // ntotal × words: group_word_popcounts (mixed bounds)
-  std::vector<std::uint64_t> codes_group_major_;     // ntotal × words: to_group_major (the staged kernel's layout)
-  bool pruning_ = true;                              // skip codes whose profile bound reaches the k-th best
+  std::vector<std::uint8_t> group_counts_;  // ntotal × words: group_word_popcounts (the ladder; no staged kernel)
+  std::vector<std::uint64_t> codes_group_major_;  // ntotal × words: to_group_major (with the staged kernel)
+  bool pruning_ = true;                           // skip codes whose profile bound reaches the k-th best
 
   bool profiles_usable() const noexcept;    // Φ ≤ 255 (counts fit a byte)
   void append_profiles(std::size_t added);  // profiles of the last `added` codes
