@@ -30,6 +30,10 @@ constexpr int kLadderSingles = 6;
 // (each 8th turned and searched among the others): 2, 1, 3, 0 needs 1.64–1.66 groups per code on average before its
 // outcome is known (1.51 for the best order of the sweater alone), 0, 1, 2, 3 1.86–2.17.
 constexpr int kStageOrder[4] = {2, 1, 3, 0};
+// Codes scored before the slot-order pass besides the k with the smallest profile bounds: a tighter k-th best from
+// the start. Real codes, plain, batched: 0 → 3 took shorts 58 → 63, jeans 73 → 76, sweater 48–49 → 51–52 M codes/s
+// (1, 2, 4, 5 and 7 measured no better, 15 worse).
+constexpr std::size_t kExtraSeeds = 3;
 // Queries whose profile bounds are computed together, code-major (each code's profile loaded once for all), and
 // queries whose derived forms are held at once.
 constexpr std::size_t kQueryBlock = 8;
@@ -275,8 +279,10 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
           // The exact distance of slot i, offered to the heap: ŝ and its plain distance through the shift ladder
           // (mixed bounds of every shift, then single shifts in ascending bound order while a bound can still
           // beat the code's minimum so far or, plain metric, the k-th best), or the Φ-shift kernel; weighted:
-          // then the weighted sum, stopped once it cannot reach the k-th best.
-          auto score = [&](std::int64_t i) {
+          // then the weighted sum, stopped once it cannot reach the k-th best. An extra seed (plain) goes through the
+          // early-out paths whatever its bound: on garment-like codes it rarely beats the first seed, and the
+          // Φ-shift kernel there cost 4 % of the search.
+          auto score = [&](std::int64_t i, bool extra_seed) {
             const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
             int best = std::numeric_limits<int>::max(), arg = -1;  // the code's minimum so far and its shift
             auto all_shifts = [&] {
@@ -289,7 +295,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
             // scoring; plain distances are whole numbers, exact as floats).
             const float worst = top.worst();
             if (weighted || !std::isfinite(worst) ||
-                bound[static_cast<std::size_t>(i - first)] < kProfileRatio * worst) {
+                (!extra_seed && bound[static_cast<std::size_t>(i - first)] < kProfileRatio * worst)) {
               // Weighted: ŝ must be exact whatever the cutoff, and on real codes the ladder without a cutoff cost
               // more than it saved (measured 43 vs 37 µs a query). Plain: no cutoff yet, or bounds far below it
               // (random-like codes: the ladder would reject few shifts).
@@ -318,8 +324,8 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
             const float dist = weighted ? weighted_at_shift(a, query, arg, worst) : static_cast<float>(best);
             if (dist <= worst) top.push(Hit{dist, i, arg});
           };
-          // The k codes with the smallest bounds are scored first (a tight k-th best early), then every other
-          // code that can still enter, in slot order: a code whose bound exceeds the k-th best cannot enter the
+          // The k + kExtraSeeds codes with the smallest bounds are scored first (a tight k-th best early), then every
+          // other code that can still enter, in slot order: a code whose bound exceeds the k-th best cannot enter the
           // heap, and at equality only an earlier slot could. (Scoring the rest in ascending bound order was
           // measured slower: on real shorts codes it scored 28 % of the codes instead of 21 %, and the sort cost
           // more than it saved on garment-like and random databases.)
@@ -330,18 +336,18 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
           };
           sc.seeds.resize(len);
           std::iota(sc.seeds.begin(), sc.seeds.end(), first);
-          const std::size_t nseed = std::min(kk, len);
+          const std::size_t nseed = std::min(kk + kExtraSeeds, len);
           std::partial_sort(sc.seeds.begin(), sc.seeds.begin() + static_cast<std::ptrdiff_t>(nseed), sc.seeds.end(),
                             before);
           sc.seeded.assign(len, 0);
           for (std::size_t t = 0; t < nseed; ++t) {
-            score(sc.seeds[t]);
+            score(sc.seeds[t], t >= kk);
             sc.seeded[static_cast<std::size_t>(sc.seeds[t] - first)] = 1;
           }
           for (std::int64_t i = first; i < end; ++i) {
             const std::size_t c = static_cast<std::size_t>(i - first);
             const float lb = bound[c], worst = top.worst();
-            if (!sc.seeded[c] && !(lb > worst || (lb == worst && i > top.worst_slot()))) score(i);
+            if (!sc.seeded[c] && !(lb > worst || (lb == worst && i > top.worst_slot()))) score(i, false);
           }
         }
         const std::size_t o = (qi * static_cast<std::size_t>(blocks) + static_cast<std::size_t>(b)) * kk;
