@@ -414,14 +414,30 @@ TEST(GarmentHamming, MixedBoundsNeverExceedTheShiftDistance) {
     for (std::size_t i = 0; i < codes.size(); ++i)
       sector_count_profile(codes[i].data(), l, profiles.data() + i * static_cast<std::size_t>(np));
     for (auto& v : wq) v = static_cast<std::uint8_t>(rng() % 128);
-    std::vector<int> plain(codes.size()), weighted(codes.size());
-    profile_lower_bounds(profiles.data(), profiles.data(), static_cast<int>(codes.size()), np, plain.data());
+    std::vector<int> weighted(codes.size());
     weighted_profile_lower_bounds(profiles.data(), profiles.data(), static_cast<int>(codes.size()), wq.data(), np,
                                   weighted.data());
     for (std::size_t q = 0; q < codes.size(); ++q) {
       const std::uint8_t* pq = profiles.data() + q * static_cast<std::size_t>(np);
-      EXPECT_EQ(plain[q], profile_lower_bound(profiles.data(), pq, np));
       EXPECT_EQ(weighted[q], weighted_profile_lower_bound(profiles.data(), pq, wq.data(), np));
+    }
+    // The plain ones for a run of codes against several queries (and one query alone: its own kernel path), written
+    // with a row stride.
+    const std::size_t nc = codes.size(), stride = nc + 3;
+    for (const int nq : {1, 3, static_cast<int>(nc)}) {
+      std::vector<float> plain(static_cast<std::size_t>(nq) * stride, -1.0f);
+      profile_lower_bounds(profiles.data(), nc, profiles.data(), nq, np, plain.data(), stride);
+      for (int q = 0; q < nq; ++q)
+        for (std::size_t c = 0; c < stride; ++c) {
+          const float got = plain[static_cast<std::size_t>(q) * stride + c];
+          if (c >= nc) {
+            EXPECT_EQ(got, -1.0f);  // past the run: untouched
+            continue;
+          }
+          const std::uint8_t* pq = profiles.data() + static_cast<std::size_t>(q) * static_cast<std::size_t>(np);
+          EXPECT_EQ(
+              got, static_cast<float>(profile_lower_bound(profiles.data() + c * static_cast<std::size_t>(np), pq, np)));
+        }
     }
   }
 }

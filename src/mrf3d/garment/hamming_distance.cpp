@@ -340,7 +340,8 @@ __attribute__((target("avx2,popcnt"))) void shifts_avx2(const std::uint64_t* a, 
 
 using GroupProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, int, int, int*);
 using MixedBoundKernel = void (*)(const std::uint8_t*, const int*, const std::uint8_t*, int, int, int*, int*);
-using ManyProfilesKernel = void (*)(const std::uint8_t*, const std::uint8_t*, int, int, int*);
+using ManyProfilesKernel = void (*)(const std::uint8_t*, std::size_t, const std::uint8_t*, int, int, float*,
+                                    std::size_t);
 using ManyWeightedProfilesKernel = void (*)(const std::uint8_t*, const std::uint8_t*, int, const std::uint8_t*, int,
                                             int*);
 
@@ -542,8 +543,12 @@ void mixed_bounds_portable(const std::uint8_t* ca, const int* pg, const std::uin
   }
 }
 
-void many_profiles_portable(const std::uint8_t* pa, const std::uint8_t* pq, int nq, int n, int* out) {
-  for (int q = 0; q < nq; ++q) out[q] = profile_l1_portable(pa, pq + static_cast<std::ptrdiff_t>(q) * n, n);
+void many_profiles_portable(const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq, int n,
+                            float* out, std::size_t stride) {
+  for (std::size_t c = 0; c < ncodes; ++c)
+    for (int q = 0; q < nq; ++q)
+      out[static_cast<std::size_t>(q) * stride + c] = static_cast<float>(
+          profile_l1_portable(pa + c * static_cast<std::size_t>(n), pq + static_cast<std::ptrdiff_t>(q) * n, n));
 }
 
 #if defined(__x86_64__)
@@ -638,27 +643,45 @@ __attribute__((target("avx2"))) void many_weighted_profiles_avx2(const std::uint
 }
 
 // One code's 256-entry profile in eight registers against every query's.
-__attribute__((target("avx2"))) void many_profiles_avx2(const std::uint8_t* pa, const std::uint8_t* pq, int nq, int n,
-                                                        int* out) {
+// The sum of |a − b| over 256 profile entries (a in 8 registers).
+__attribute__((target("avx2"), always_inline)) inline int profile256_avx2(const __m256i* a, const std::uint8_t* pb) {
+  const __m256i* b = reinterpret_cast<const __m256i*>(pb);
+  const __m256i s01 =
+      _mm256_add_epi64(_mm256_sad_epu8(a[0], _mm256_loadu_si256(b)), _mm256_sad_epu8(a[1], _mm256_loadu_si256(b + 1)));
+  const __m256i s23 = _mm256_add_epi64(_mm256_sad_epu8(a[2], _mm256_loadu_si256(b + 2)),
+                                       _mm256_sad_epu8(a[3], _mm256_loadu_si256(b + 3)));
+  const __m256i s45 = _mm256_add_epi64(_mm256_sad_epu8(a[4], _mm256_loadu_si256(b + 4)),
+                                       _mm256_sad_epu8(a[5], _mm256_loadu_si256(b + 5)));
+  const __m256i s67 = _mm256_add_epi64(_mm256_sad_epu8(a[6], _mm256_loadu_si256(b + 6)),
+                                       _mm256_sad_epu8(a[7], _mm256_loadu_si256(b + 7)));
+  return lane_sum_avx2(_mm256_add_epi64(_mm256_add_epi64(s01, s23), _mm256_add_epi64(s45, s67)));
+}
+
+// Each code's profile is loaded once into 8 registers for all the queries; one query alone stays in the registers
+// instead, and the codes stream past it.
+__attribute__((target("avx2"))) void many_profiles_avx2(const std::uint8_t* pa, std::size_t ncodes,
+                                                        const std::uint8_t* pq, int nq, int n, float* out,
+                                                        std::size_t stride) {
   if (n != 256) {
-    for (int q = 0; q < nq; ++q) out[q] = profile_l1_avx2(pa, pq + static_cast<std::ptrdiff_t>(q) * n, n);
+    for (std::size_t c = 0; c < ncodes; ++c)
+      for (int q = 0; q < nq; ++q)
+        out[static_cast<std::size_t>(q) * stride + c] = static_cast<float>(
+            profile_l1_avx2(pa + c * static_cast<std::size_t>(n), pq + static_cast<std::ptrdiff_t>(q) * n, n));
     return;
   }
-  const __m256i* a = reinterpret_cast<const __m256i*>(pa);
-  const __m256i a0 = _mm256_loadu_si256(a), a1 = _mm256_loadu_si256(a + 1), a2 = _mm256_loadu_si256(a + 2),
-                a3 = _mm256_loadu_si256(a + 3), a4 = _mm256_loadu_si256(a + 4), a5 = _mm256_loadu_si256(a + 5),
-                a6 = _mm256_loadu_si256(a + 6), a7 = _mm256_loadu_si256(a + 7);
-  for (int q = 0; q < nq; ++q) {
-    const __m256i* b = reinterpret_cast<const __m256i*>(pq + static_cast<std::ptrdiff_t>(q) * 256);
-    const __m256i s01 =
-        _mm256_add_epi64(_mm256_sad_epu8(a0, _mm256_loadu_si256(b)), _mm256_sad_epu8(a1, _mm256_loadu_si256(b + 1)));
-    const __m256i s23 = _mm256_add_epi64(_mm256_sad_epu8(a2, _mm256_loadu_si256(b + 2)),
-                                         _mm256_sad_epu8(a3, _mm256_loadu_si256(b + 3)));
-    const __m256i s45 = _mm256_add_epi64(_mm256_sad_epu8(a4, _mm256_loadu_si256(b + 4)),
-                                         _mm256_sad_epu8(a5, _mm256_loadu_si256(b + 5)));
-    const __m256i s67 = _mm256_add_epi64(_mm256_sad_epu8(a6, _mm256_loadu_si256(b + 6)),
-                                         _mm256_sad_epu8(a7, _mm256_loadu_si256(b + 7)));
-    out[q] = lane_sum_avx2(_mm256_add_epi64(_mm256_add_epi64(s01, s23), _mm256_add_epi64(s45, s67)));
+  __m256i r[8];
+  if (nq == 1) {
+#pragma GCC unroll 8
+    for (int k = 0; k < 8; ++k) r[k] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pq) + k);
+    for (std::size_t c = 0; c < ncodes; ++c) out[c] = static_cast<float>(profile256_avx2(r, pa + 256 * c));
+    return;
+  }
+  for (std::size_t c = 0; c < ncodes; ++c) {
+#pragma GCC unroll 8
+    for (int k = 0; k < 8; ++k) r[k] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pa + 256 * c) + k);
+    for (int q = 0; q < nq; ++q)
+      out[static_cast<std::size_t>(q) * stride + c] =
+          static_cast<float>(profile256_avx2(r, pq + static_cast<std::ptrdiff_t>(q) * 256));
   }
 }
 #endif
@@ -1084,8 +1107,9 @@ int staged_min_shift_distance(const std::uint64_t* a_gm, const std::uint64_t* b_
   return dispatch().staged(a_gm, b_gm2, pa, pb, order, lim, shift, d);
 }
 
-void profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, int n, int* out) {
-  dispatch().many_profiles(pa, pq, nq, n, out);
+void profile_lower_bounds(const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq, int n, float* out,
+                          std::size_t stride) {
+  dispatch().many_profiles(pa, ncodes, pq, nq, n, out, stride);
 }
 
 void weighted_profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, const std::uint8_t* wq,

@@ -136,9 +136,11 @@ int bounded_min_shift_distance(const std::uint64_t* a, const std::uint64_t* b2, 
                                const int* lb, const int* lbg, int lim, int max_singles, int* shift,
                                std::int64_t* computed);
 
-// out[q] = profile_lower_bound(pa, pq + q·n, n) for q = 0 … nq−1: one stored code's profile against several
-// queries' (a batched search loads each code's profile once).
-void profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, int n, int* out);
+// out[q·stride + c] = profile_lower_bound(pa + c·n, pq + q·n, n) for c = 0 … ncodes−1 and q = 0 … nq−1: a run of
+// stored codes' profiles against several queries' (each code's profile loaded once for all of them; one query is
+// held in registers instead), one call for a database block. The sums are whole numbers, exact as floats.
+void profile_lower_bounds(const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq, int n, float* out,
+                          std::size_t stride);
 // The same with weights: out[q] = weighted_profile_lower_bound(pa, pq + q·n, wq, n).
 void weighted_profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, const std::uint8_t* wq,
                                    int n, int* out);

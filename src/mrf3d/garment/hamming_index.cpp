@@ -89,10 +89,9 @@ struct QueryForms {
 
 // Per-task buffers of one database block.
 struct BlockScratch {
-  std::vector<float> bounds;  // kQueryBlock × block: profile bounds, code-major
+  std::vector<float> bounds;  // kQueryBlock × block: profile bounds, a row per query
   std::vector<int> tile;      // kQueryBlock: one code's bounds against the query block
   std::vector<std::int64_t> seeds;
-  std::vector<char> seeded;
   std::vector<int> d, mixed;      // per shift: distances, mixed bounds
   std::vector<int> mixed_groups;  // per shift × word group: the mixed bound's terms
   std::vector<int> groups;        // per word group: profile bounds
@@ -241,19 +240,19 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         sc.bounds.resize(kQueryBlock * len);
         sc.tile.resize(kQueryBlock);
         const std::uint8_t* qp = forms->profiles.data() + (qb)*np;
-        for (std::int64_t i = first; i < end; ++i) {
-          const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * np;
-          const std::size_t c = static_cast<std::size_t>(i - first);
-          if (weighted) {
+        if (weighted) {
+          for (std::int64_t i = first; i < end; ++i) {
+            const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * np;
+            const std::size_t c = static_cast<std::size_t>(i - first);
             weighted_profile_lower_bounds(pa, qp, static_cast<int>(nb), quantised_min_weights_.data(),
                                           static_cast<int>(np), sc.tile.data());
             for (std::size_t j = 0; j < nb; ++j)
               sc.bounds[j * len + c] = weight_bound_scale_ * static_cast<float>(sc.tile[j]) *
                                        (1.0f - 1e-5f);  // margin for float rounding against the exact sum
-          } else {
-            profile_lower_bounds(pa, qp, static_cast<int>(nb), static_cast<int>(np), sc.tile.data());
-            for (std::size_t j = 0; j < nb; ++j) sc.bounds[j * len + c] = static_cast<float>(sc.tile[j]);
           }
+        } else {
+          profile_lower_bounds(profiles_.data() + static_cast<std::size_t>(first) * np, len, qp, static_cast<int>(nb),
+                               static_cast<int>(np), sc.bounds.data(), len);
         }
       }
       for (std::size_t j = 0; j < nb; ++j) {
@@ -263,7 +262,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         const std::uint8_t* qp = forms->profiles.data() + qi * np;
         const std::uint8_t* qc = forms->counts.data() + qi * ncounts;
         const std::uint64_t* qgm = staged ? forms->group_major.data() + qi * 2 * w : nullptr;
-        const float* bound = prune ? sc.bounds.data() + j * len : nullptr;
+        float* bound = prune ? sc.bounds.data() + j * len : nullptr;  // this query's row (seeds: NaN once scored)
         TopK top(sc.heap, k);
         if (!prune) {  // the plain full scan (the reference the pruned search must equal)
           for (std::int64_t i = first; i < end; ++i) {
@@ -339,15 +338,19 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
           const std::size_t nseed = std::min(kk + kExtraSeeds, len);
           std::partial_sort(sc.seeds.begin(), sc.seeds.begin() + static_cast<std::ptrdiff_t>(nseed), sc.seeds.end(),
                             before);
-          sc.seeded.assign(len, 0);
-          for (std::size_t t = 0; t < nseed; ++t) {
-            score(sc.seeds[t], t >= kk);
-            sc.seeded[static_cast<std::size_t>(sc.seeds[t] - first)] = 1;
-          }
+          for (std::size_t t = 0; t < nseed; ++t) score(sc.seeds[t], t >= kk);
+          // The seeds are done: their bounds become NaN, which fails every comparison below (also the heap's +inf
+          // while it is not full), so the pass skips them without a flag; the k-th best is re-read only after a code
+          // was scored (it only shrinks).
+          for (std::size_t t = 0; t < nseed; ++t)
+            bound[static_cast<std::size_t>(sc.seeds[t] - first)] = std::numeric_limits<float>::quiet_NaN();
+          float worst = top.worst();
           for (std::int64_t i = first; i < end; ++i) {
-            const std::size_t c = static_cast<std::size_t>(i - first);
-            const float lb = bound[c], worst = top.worst();
-            if (!sc.seeded[c] && !(lb > worst || (lb == worst && i > top.worst_slot()))) score(i, false);
+            const float lb = bound[static_cast<std::size_t>(i - first)];
+            if (lb < worst || (lb == worst && i < top.worst_slot())) {
+              score(i, false);
+              worst = top.worst();
+            }
           }
         }
         const std::size_t o = (qi * static_cast<std::size_t>(blocks) + static_cast<std::size_t>(b)) * kk;
