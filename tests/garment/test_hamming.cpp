@@ -414,29 +414,27 @@ TEST(GarmentHamming, MixedBoundsNeverExceedTheShiftDistance) {
     for (std::size_t i = 0; i < codes.size(); ++i)
       sector_count_profile(codes[i].data(), l, profiles.data() + i * static_cast<std::size_t>(np));
     for (auto& v : wq) v = static_cast<std::uint8_t>(rng() % 128);
-    std::vector<int> weighted(codes.size());
-    weighted_profile_lower_bounds(profiles.data(), profiles.data(), static_cast<int>(codes.size()), wq.data(), np,
-                                  weighted.data());
-    for (std::size_t q = 0; q < codes.size(); ++q) {
-      const std::uint8_t* pq = profiles.data() + q * static_cast<std::size_t>(np);
-      EXPECT_EQ(weighted[q], weighted_profile_lower_bound(profiles.data(), pq, wq.data(), np));
-    }
-    // The plain ones for a run of codes against several queries (and one query alone: its own kernel path), written
-    // with a row stride.
+    // A run of codes against several queries (one query alone, and fewer than 4 or than 4k queries, take their own
+    // kernel paths), written with a row stride; weighted: times the scale.
     const std::size_t nc = codes.size(), stride = nc + 3;
-    for (const int nq : {1, 3, static_cast<int>(nc)}) {
-      std::vector<float> plain(static_cast<std::size_t>(nq) * stride, -1.0f);
+    const float scale = 0.375f;
+    for (const int nq : {1, 3, 6, static_cast<int>(nc)}) {
+      std::vector<float> plain(static_cast<std::size_t>(nq) * stride, -1.0f), weighted = plain;
       profile_lower_bounds(profiles.data(), nc, profiles.data(), nq, np, plain.data(), stride);
+      weighted_profile_lower_bounds(profiles.data(), nc, profiles.data(), nq, wq.data(), np, scale, weighted.data(),
+                                    stride);
       for (int q = 0; q < nq; ++q)
         for (std::size_t c = 0; c < stride; ++c) {
-          const float got = plain[static_cast<std::size_t>(q) * stride + c];
-          if (c >= nc) {
-            EXPECT_EQ(got, -1.0f);  // past the run: untouched
+          const std::size_t o = static_cast<std::size_t>(q) * stride + c;
+          if (c >= nc) {  // past the run: untouched
+            EXPECT_EQ(plain[o], -1.0f);
+            EXPECT_EQ(weighted[o], -1.0f);
             continue;
           }
+          const std::uint8_t* pa = profiles.data() + c * static_cast<std::size_t>(np);
           const std::uint8_t* pq = profiles.data() + static_cast<std::size_t>(q) * static_cast<std::size_t>(np);
-          EXPECT_EQ(
-              got, static_cast<float>(profile_lower_bound(profiles.data() + c * static_cast<std::size_t>(np), pq, np)));
+          EXPECT_EQ(plain[o], static_cast<float>(profile_lower_bound(pa, pq, np)));
+          EXPECT_EQ(weighted[o], scale * static_cast<float>(weighted_profile_lower_bound(pa, pq, wq.data(), np)));
         }
     }
   }

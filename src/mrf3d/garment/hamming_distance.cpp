@@ -342,12 +342,16 @@ using GroupProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, int
 using MixedBoundKernel = void (*)(const std::uint8_t*, const int*, const std::uint8_t*, int, int, int*, int*);
 using ManyProfilesKernel = void (*)(const std::uint8_t*, std::size_t, const std::uint8_t*, int, int, float*,
                                     std::size_t);
-using ManyWeightedProfilesKernel = void (*)(const std::uint8_t*, const std::uint8_t*, int, const std::uint8_t*, int,
-                                            int*);
+using ManyWeightedProfilesKernel = void (*)(const std::uint8_t*, std::size_t, const std::uint8_t*, int,
+                                            const std::uint8_t*, int, float, float*, std::size_t);
 
-void many_weighted_profiles_portable(const std::uint8_t* pa, const std::uint8_t* pq, int nq, const std::uint8_t* wq,
-                                     int n, int* out) {
-  for (int q = 0; q < nq; ++q) out[q] = weighted_profile_portable(pa, pq + static_cast<std::ptrdiff_t>(q) * n, wq, n);
+void many_weighted_profiles_portable(const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq,
+                                     const std::uint8_t* wq, int n, float scale, float* out, std::size_t stride) {
+  for (std::size_t c = 0; c < ncodes; ++c)
+    for (int q = 0; q < nq; ++q)
+      out[static_cast<std::size_t>(q) * stride + c] =
+          scale * static_cast<float>(weighted_profile_portable(pa + c * static_cast<std::size_t>(n),
+                                                               pq + static_cast<std::ptrdiff_t>(q) * n, wq, n));
 }
 using GroupCountsKernel = void (*)(const std::uint64_t*, int, int, std::uint8_t*);
 
@@ -619,30 +623,36 @@ __attribute__((target("avx2"))) inline int lane_sum32_avx2(__m256i acc) {
   return _mm_cvtsi128_si32(_mm_add_epi32(h, _mm_shuffle_epi32(h, 0xB1)));
 }
 
-__attribute__((target("avx2"))) void many_weighted_profiles_avx2(const std::uint8_t* pa, const std::uint8_t* pq, int nq,
-                                                                 const std::uint8_t* wq, int n, int* out) {
-  int q = 0;
-  if (n == 256)
-    for (; q + 4 <= nq; q += 4) {
-      const __m256i* b0 = reinterpret_cast<const __m256i*>(pq + static_cast<std::ptrdiff_t>(q) * 256);
-      __m256i acc0 = _mm256_setzero_si256(), acc1 = acc0, acc2 = acc0, acc3 = acc0;
-      for (int j = 0; j < 8; ++j) {
-        const __m256i aj = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pa) + j);
-        const __m256i wj = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(wq) + j);
-        acc0 = _mm256_add_epi32(acc0, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + j), wj));
-        acc1 = _mm256_add_epi32(acc1, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + 8 + j), wj));
-        acc2 = _mm256_add_epi32(acc2, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + 16 + j), wj));
-        acc3 = _mm256_add_epi32(acc3, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + 24 + j), wj));
+// Per code, four queries at a time share its profile's and the weights' loads.
+__attribute__((target("avx2"))) void many_weighted_profiles_avx2(const std::uint8_t* pa, std::size_t ncodes,
+                                                                 const std::uint8_t* pq, int nq, const std::uint8_t* wq,
+                                                                 int n, float scale, float* out, std::size_t stride) {
+  for (std::size_t c = 0; c < ncodes; ++c, pa += n) {
+    int q = 0;
+    if (n == 256)
+      for (; q + 4 <= nq; q += 4) {
+        const __m256i* b0 = reinterpret_cast<const __m256i*>(pq + static_cast<std::ptrdiff_t>(q) * 256);
+        __m256i acc0 = _mm256_setzero_si256(), acc1 = acc0, acc2 = acc0, acc3 = acc0;
+        for (int j = 0; j < 8; ++j) {
+          const __m256i aj = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pa) + j);
+          const __m256i wj = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(wq) + j);
+          acc0 = _mm256_add_epi32(acc0, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + j), wj));
+          acc1 = _mm256_add_epi32(acc1, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + 8 + j), wj));
+          acc2 = _mm256_add_epi32(acc2, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + 16 + j), wj));
+          acc3 = _mm256_add_epi32(acc3, weighted_term_avx2(aj, _mm256_loadu_si256(b0 + 24 + j), wj));
+        }
+        float* o = out + static_cast<std::size_t>(q) * stride + c;
+        o[0] = scale * static_cast<float>(lane_sum32_avx2(acc0));
+        o[stride] = scale * static_cast<float>(lane_sum32_avx2(acc1));
+        o[2 * stride] = scale * static_cast<float>(lane_sum32_avx2(acc2));
+        o[3 * stride] = scale * static_cast<float>(lane_sum32_avx2(acc3));
       }
-      out[q] = lane_sum32_avx2(acc0);
-      out[q + 1] = lane_sum32_avx2(acc1);
-      out[q + 2] = lane_sum32_avx2(acc2);
-      out[q + 3] = lane_sum32_avx2(acc3);
-    }
-  for (; q < nq; ++q) out[q] = weighted_profile_avx2(pa, pq + static_cast<std::ptrdiff_t>(q) * n, wq, n);
+    for (; q < nq; ++q)
+      out[static_cast<std::size_t>(q) * stride + c] =
+          scale * static_cast<float>(weighted_profile_avx2(pa, pq + static_cast<std::ptrdiff_t>(q) * n, wq, n));
+  }
 }
 
-// One code's 256-entry profile in eight registers against every query's.
 // The sum of |a − b| over 256 profile entries (a in 8 registers).
 __attribute__((target("avx2"), always_inline)) inline int profile256_avx2(const __m256i* a, const std::uint8_t* pb) {
   const __m256i* b = reinterpret_cast<const __m256i*>(pb);
@@ -1112,9 +1122,9 @@ void profile_lower_bounds(const std::uint8_t* pa, std::size_t ncodes, const std:
   dispatch().many_profiles(pa, ncodes, pq, nq, n, out, stride);
 }
 
-void weighted_profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, const std::uint8_t* wq,
-                                   int n, int* out) {
-  dispatch().many_weighted(pa, pq, nq, wq, n, out);
+void weighted_profile_lower_bounds(const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq,
+                                   const std::uint8_t* wq, int n, float scale, float* out, std::size_t stride) {
+  dispatch().many_weighted(pa, ncodes, pq, nq, wq, n, scale, out, stride);
 }
 
 int weighted_profile_lower_bound(const std::uint8_t* pa, const std::uint8_t* pb, const std::uint8_t* wq, int n) {

@@ -141,9 +141,9 @@ int bounded_min_shift_distance(const std::uint64_t* a, const std::uint64_t* b2, 
 // held in registers instead), one call for a database block. The sums are whole numbers, exact as floats.
 void profile_lower_bounds(const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq, int n, float* out,
                           std::size_t stride);
-// The same with weights: out[q] = weighted_profile_lower_bound(pa, pq + q·n, wq, n).
-void weighted_profile_lower_bounds(const std::uint8_t* pa, const std::uint8_t* pq, int nq, const std::uint8_t* wq,
-                                   int n, int* out);
+// The same with weights: out[q·stride + c] = scale · weighted_profile_lower_bound(pa + c·n, pq + q·n, wq, n).
+void weighted_profile_lower_bounds(const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq,
+                                   const std::uint8_t* wq, int n, float scale, float* out, std::size_t stride);
 
 // Which kernel hamming_all_shifts uses on this CPU: "avx512-vpopcntdq", "avx2-pshufb", "popcnt" or "portable".
 const char* hamming_kernel_name();

@@ -90,7 +90,6 @@ struct QueryForms {
 // Per-task buffers of one database block.
 struct BlockScratch {
   std::vector<float> bounds;  // kQueryBlock × block: profile bounds, a row per query
-  std::vector<int> tile;      // kQueryBlock: one code's bounds against the query block
   std::vector<std::int64_t> seeds;
   std::vector<int> d, mixed;      // per shift: distances, mixed bounds
   std::vector<int> mixed_groups;  // per shift × word group: the mixed bound's terms
@@ -238,22 +237,14 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
       const std::size_t nb = std::min(kQueryBlock, nc - qb);
       if (prune) {
         sc.bounds.resize(kQueryBlock * len);
-        sc.tile.resize(kQueryBlock);
         const std::uint8_t* qp = forms->profiles.data() + (qb)*np;
-        if (weighted) {
-          for (std::int64_t i = first; i < end; ++i) {
-            const std::uint8_t* pa = profiles_.data() + static_cast<std::size_t>(i) * np;
-            const std::size_t c = static_cast<std::size_t>(i - first);
-            weighted_profile_lower_bounds(pa, qp, static_cast<int>(nb), quantised_min_weights_.data(),
-                                          static_cast<int>(np), sc.tile.data());
-            for (std::size_t j = 0; j < nb; ++j)
-              sc.bounds[j * len + c] = weight_bound_scale_ * static_cast<float>(sc.tile[j]) *
-                                       (1.0f - 1e-5f);  // margin for float rounding against the exact sum
-          }
-        } else {
+        if (weighted)  // (a margin for float rounding against the exact sum)
+          weighted_profile_lower_bounds(profiles_.data() + static_cast<std::size_t>(first) * np, len, qp,
+                                        static_cast<int>(nb), quantised_min_weights_.data(), static_cast<int>(np),
+                                        weight_bound_scale_ * (1.0f - 1e-5f), sc.bounds.data(), len);
+        else
           profile_lower_bounds(profiles_.data() + static_cast<std::size_t>(first) * np, len, qp, static_cast<int>(nb),
                                static_cast<int>(np), sc.bounds.data(), len);
-        }
       }
       for (std::size_t j = 0; j < nb; ++j) {
         const std::size_t qi = qb + j;  // within the chunk
