@@ -414,8 +414,8 @@ TEST(GarmentHamming, MixedBoundsNeverExceedTheShiftDistance) {
     for (std::size_t i = 0; i < codes.size(); ++i)
       sector_count_profile(codes[i].data(), l, profiles.data() + i * static_cast<std::size_t>(np));
     for (auto& v : wq) v = static_cast<std::uint8_t>(rng() % 128);
-    // A run of codes against several queries (one query alone, and fewer than 4 or than 4k queries, take their own
-    // kernel paths), written with a row stride; weighted: times the scale.
+    // The bounds of a run of codes against 1, 3, 6 and all the queries (one query alone, and queries left over from
+    // groups of four, take their own kernel paths), written with a row stride; weighted: times the scale.
     const std::size_t nc = codes.size(), stride = nc + 3;
     const float scale = 0.375f;
     for (const int nq : {1, 3, 6, static_cast<int>(nc)}) {
