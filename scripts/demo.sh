@@ -63,4 +63,20 @@ for name, v in m["methods"].items():
     print(f"  {name:<20}: {v['psnr']:.2f} dB, SSIM {v['ssim']:.3f}, {v['seconds']:.2f} s{extra}")
 PY
 echo
+echo "== 6. garment pose (seed ch. 4): a procedural flat T-shirt hung by each of its grasp points in Bullet, then held"
+echo "   test poses (another material, the held point moved, Kinect noise) turned and fused, and recognised"
+python3 scripts/make_demo_garment.py "$OUT/tshirt.obj"
+rm -rf "$OUT/garment"
+"$MRF3D" eval garment --mesh "$OUT/tshirt.obj" --scale 1 --category tshirt --out "$OUT/garment" --test-poses 8 \
+  --calibration-poses 2 --frames 24 --voxels-per-metre 64 --materials soft --settle-speed 0.05 --known-rotation \
+  --views 12 --seed 7 --json > "$OUT/garment.json"
+python3 - "$OUT/garment.json" <<'PY' 2>/dev/null || cat "$OUT/garment.json"
+import json, sys
+r = json.load(open(sys.argv[1]))
+print(f"  database            : {r['database_entries']} simulated poses ({r['grasp_points']} grasp points)")
+for m in r["methods"]:
+    print(f"  {m['method']:<20}: mean / median geodesic error {m['mean_error_m']*100:.1f} / "
+          f"{m['median_error_m']*100:.1f} cm over {r['test_captures']} test captures, {m['mean_seconds']*1000:.1f} ms each")
+PY
+echo
 echo "Outputs are in $OUT/ (PLY meshes open in MeshLab or Open3D)."
