@@ -184,7 +184,6 @@ __attribute__((target("avx512f,avx512bw,avx512vpopcntdq"))) int staged_avx512(co
 #endif
 
 using ProfileKernel = int (*)(const std::uint8_t*, const std::uint8_t*, int);
-using StagedKernel = StagedShiftKernel;
 
 int profile_l1_portable(const std::uint8_t* pa, const std::uint8_t* pb, int n) {
   int sum = 0;  // GCC turns this loop into PSADBW at -O2 and above
@@ -345,13 +344,23 @@ using ManyProfilesKernel = void (*)(const std::uint8_t*, std::size_t, const std:
 using ManyWeightedProfilesKernel = void (*)(const std::uint8_t*, std::size_t, const std::uint8_t*, int,
                                             const std::uint8_t*, int, float, float*, std::size_t);
 
-void many_weighted_profiles_portable(const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq,
-                                     const std::uint8_t* wq, int n, float scale, float* out, std::size_t stride) {
+// out[q·stride + c] = scale · pair(profile of code c, profile of query q): the bounds of a run of codes one pair at a
+// time (the portable kernels).
+template <class Pair>
+void bounds_pair_by_pair(const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq, int n, float scale,
+                         float* out, std::size_t stride, Pair pair) {
   for (std::size_t c = 0; c < ncodes; ++c)
     for (int q = 0; q < nq; ++q)
       out[static_cast<std::size_t>(q) * stride + c] =
-          scale * static_cast<float>(weighted_profile_portable(pa + c * static_cast<std::size_t>(n),
-                                                               pq + static_cast<std::ptrdiff_t>(q) * n, wq, n));
+          scale *
+          static_cast<float>(pair(pa + c * static_cast<std::size_t>(n), pq + static_cast<std::ptrdiff_t>(q) * n));
+}
+
+void many_weighted_profiles_portable(const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq,
+                                     const std::uint8_t* wq, int n, float scale, float* out, std::size_t stride) {
+  bounds_pair_by_pair(pa, ncodes, pq, nq, n, scale, out, stride, [&](const std::uint8_t* a, const std::uint8_t* b) {
+    return weighted_profile_portable(a, b, wq, n);
+  });
 }
 using GroupCountsKernel = void (*)(const std::uint64_t*, int, int, std::uint8_t*);
 
@@ -549,10 +558,8 @@ void mixed_bounds_portable(const std::uint8_t* ca, const int* pg, const std::uin
 
 void many_profiles_portable(const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq, int n,
                             float* out, std::size_t stride) {
-  for (std::size_t c = 0; c < ncodes; ++c)
-    for (int q = 0; q < nq; ++q)
-      out[static_cast<std::size_t>(q) * stride + c] = static_cast<float>(
-          profile_l1_portable(pa + c * static_cast<std::size_t>(n), pq + static_cast<std::ptrdiff_t>(q) * n, n));
+  bounds_pair_by_pair(pa, ncodes, pq, nq, n, 1.0f, out, stride,
+                      [n](const std::uint8_t* a, const std::uint8_t* b) { return profile_l1_portable(a, b, n); });
 }
 
 #if defined(__x86_64__)
@@ -672,7 +679,7 @@ __attribute__((target("avx2"), always_inline)) inline int profile256_avx2(const 
 __attribute__((target("avx2"))) void many_profiles_avx2(const std::uint8_t* pa, std::size_t ncodes,
                                                         const std::uint8_t* pq, int nq, int n, float* out,
                                                         std::size_t stride) {
-  if (n != 256) {
+  if (n != 256) {  // (its own loop: through bounds_pair_by_pair the weighted search measured 5 % slower: layout)
     for (std::size_t c = 0; c < ncodes; ++c)
       for (int q = 0; q < nq; ++q)
         out[static_cast<std::size_t>(q) * stride + c] = static_cast<float>(
@@ -967,7 +974,7 @@ struct Dispatch {
   ManyWeightedProfilesKernel many_weighted = many_weighted_profiles_portable;  // and weighted
   LadderKernel ladder = ladder_portable;                                       // bounded_min_shift_distance
   GroupCountsKernel group_counts = group_counts_portable;                      // group_word_popcounts
-  StagedKernel staged = staged_portable;                                       // staged_min_shift_distance
+  StagedShiftKernel staged = staged_portable;                                  // staged_min_shift_distance
   bool staged_fast = false;       // staged has a vector kernel (the index then prefers it to the shift ladder)
   const char* name = "portable";  // the shift kernel's name
   Dispatch() {
