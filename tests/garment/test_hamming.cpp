@@ -15,6 +15,7 @@
 
 #include "mrf3d/garment/hamming_distance.h"
 #include "mrf3d/garment/hamming_index.h"
+#include "mrf3d/garment/staged_weighted_distance.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/random.h"
 #include "test_data.h"
@@ -695,6 +696,86 @@ TEST(GarmentHamming, StagedDistanceEqualsAllShiftsAndRejectsOnlyBeyondTheLimit) 
   EXPECT_FALSE(staged_shift_distance_layout(other));
   EXPECT_EQ(staged_shift_kernel(other), nullptr);
   EXPECT_THROW(staged_min_shift_distance(x.data(), x.data(), other, p.data(), p.data(), order, 0, &shift, d.data()),
+               Error);
+}
+
+TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheBestShiftIsWithinTheLimit) {
+  // Against references built from other functions: the plain distances of hamming_all_shifts, ŝ their first
+  // minimum, and Q(ŝ) = Σ_j wq[j]·c_j(ŝ) with c_j from column_mismatch_counts. Accepted exactly when Q(ŝ) ≤ lim,
+  // whatever the early outs did; then the distances, ŝ and Q(ŝ) are the references'.
+  const GarmentCodeLayout l;
+  Rng rng(23);
+  std::uniform_real_distribution<float> uw(0.05f, 3.0f);
+  const int order[4] = {2, 1, 3, 0};
+  for (int trial = 0; trial < 60; ++trial) {
+    GarmentCode a = random_code(l, rng, trial % 3 == 0 ? 0.2 : 0.5), b = random_code(l, rng);
+    if (trial % 2) {  // near codes: b a turned copy of a with a few flips
+      b = rotate_sectors(a, l, trial % 16);
+      for (int f = 0; f < trial; ++f) b[rng() % b.size()] ^= std::uint64_t{1} << (rng() % 64);
+    }
+    std::vector<float> w(256);
+    for (float& v : w) v = uw(rng);
+    if (trial % 5 == 0) w[static_cast<std::size_t>(trial)] = 0;  // a zero weight
+    std::vector<std::int16_t> wq(256);
+    const double scale = quantise_column_weights(w, wq.data());
+    ASSERT_GT(scale, 0);
+    for (std::size_t j = 0; j < 256; ++j) {
+      ASSERT_GE(wq[j], 0);
+      ASSERT_LE(static_cast<double>(wq[j]) * scale, static_cast<double>(w[j]));
+      ASSERT_GT((static_cast<double>(wq[j]) + 1) * scale, static_cast<double>(w[j]) * (1 - 1e-9));
+    }
+    const GarmentCode b2 = double_code(b);
+    std::vector<int> want(16);
+    hamming_all_shifts(a.data(), b2.data(), l, want.data());
+    const int best = static_cast<int>(std::min_element(want.begin(), want.end()) - want.begin());
+    std::vector<int> counts(256);
+    column_mismatch_counts(a.data(), b.data(), l, best, counts.data());
+    long long qbest = 0;
+    for (std::size_t j = 0; j < 256; ++j) qbest += static_cast<long long>(wq[j]) * counts[j];
+    // The bound the index relies on: scale·Q(ŝ) ≤ the float sum at ŝ (up to its rounding).
+    const float exact = column_weighted_hamming_at_shift(a.data(), b.data(), l, best, w.data());
+    EXPECT_LE(scale * static_cast<double>(qbest), static_cast<double>(exact) * (1 + 1e-5)) << trial;
+    std::vector<std::uint16_t> acm(256);
+    std::vector<std::uint32_t> brot(2048);
+    to_column_major(a.data(), l, acm.data());
+    to_column_major_rotations(b.data(), l, brot.data());
+    std::vector<std::uint8_t> pa(256), pb(256);
+    sector_count_profile(a.data(), l, pa.data());
+    sector_count_profile(b.data(), l, pb.data());
+    const int qb = static_cast<int>(qbest);
+    for (const int lim : {0, qb / 2, qb - 1, qb, qb + 1, qb + 50000, 1 << 30}) {
+      std::vector<int> d(16, -7);
+      int shift = -2, q = -3;
+      const int got = staged_weighted_min_shift(acm.data(), brot.data(), l, pa.data(), pb.data(), wq.data(), order, lim,
+                                                &shift, &q, d.data());
+      if (lim < qb) {
+        EXPECT_EQ(got, -1) << trial << " lim " << lim;
+        EXPECT_EQ(shift, -1) << trial << " lim " << lim;
+        continue;
+      }
+      ASSERT_EQ(shift, best) << "trial " << trial << " lim " << lim;
+      EXPECT_EQ(got, want[static_cast<std::size_t>(best)]) << trial;
+      EXPECT_EQ(q, qb) << trial;
+      EXPECT_EQ(d, want) << trial;
+    }
+  }
+  // All weights zero: scale 0. Another layout is refused.
+  std::vector<float> zero(256, 0.0f);
+  std::vector<std::int16_t> wq(256, 5);
+  EXPECT_EQ(quantise_column_weights(zero, wq.data()), 0.0);
+  EXPECT_EQ(*std::max_element(wq.begin(), wq.end()), 0);
+  GarmentCodeLayout other;
+  other.layers = 8;
+  EXPECT_EQ(staged_weighted_kernel(other), nullptr);
+  std::vector<std::uint64_t> code(static_cast<std::size_t>(other.words()));
+  std::vector<std::uint32_t> rot(2048);
+  EXPECT_THROW(to_column_major_rotations(code.data(), other, rot.data()), Error);
+  std::vector<std::uint16_t> acm(256);
+  std::vector<std::uint8_t> p(256);
+  std::vector<int> d(16);
+  int shift = 0, q = 0;
+  EXPECT_THROW(staged_weighted_min_shift(acm.data(), rot.data(), other, p.data(), p.data(), wq.data(), order, 0, &shift,
+                                         &q, d.data()),
                Error);
 }
 

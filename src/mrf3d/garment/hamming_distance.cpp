@@ -951,7 +951,7 @@ int staged_portable(const std::uint64_t* a_gm, const std::uint64_t* b_gm2, const
 
 // The highest instruction-set level the kernels may use: 0 portable, 1 popcnt, 2 avx2, 3 avx512 (no cap; also for
 // any other name).
-int isa_cap(const char* name) {
+int isa_cap_of(const char* name) {
   if (!name || !*name) return 3;
   const std::string n(name);
   if (n == "portable") return 0;
@@ -982,7 +982,7 @@ struct Dispatch {
     __builtin_cpu_init();
     // MRF3D_HAMMING_ISA (portable, popcnt, avx2) caps the instruction sets, so that an AVX-512 host also tests the
     // AVX2 and portable kernels (tests/CMakeLists.txt); unset, the best the CPU has.
-    const int cap = isa_cap(std::getenv("MRF3D_HAMMING_ISA"));
+    const int cap = hamming_isa_cap();
 #define MRF3D_HAS(level, feature) (cap >= (level) && __builtin_cpu_supports(feature))
     if (MRF3D_HAS(2, "avx2")) {
       profile = profile_l1_avx2;
@@ -1046,6 +1046,8 @@ void hamming_all_shifts(const std::uint64_t* a, const std::uint64_t* b2, const G
 }
 
 const char* hamming_kernel_name() { return dispatch().name; }
+
+int hamming_isa_cap() { return isa_cap_of(std::getenv("MRF3D_HAMMING_ISA")); }
 
 void sector_count_profile(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint8_t* out) {
   dispatch().sector_counts(code, layout, out);

@@ -148,4 +148,8 @@ void weighted_profile_lower_bounds(const std::uint8_t* pa, std::size_t ncodes, c
 // Which kernel hamming_all_shifts uses on this CPU: "avx512-vpopcntdq", "avx2-pshufb", "popcnt" or "portable".
 const char* hamming_kernel_name();
 
+// The highest instruction-set level the garment kernels may use, from MRF3D_HAMMING_ISA (portable 0, popcnt 1,
+// avx2 2; unset or anything else 3 = the best the CPU has), so that an AVX-512 host also tests the lower kernels.
+int hamming_isa_cap();
+
 }  // namespace mrf3d

@@ -12,6 +12,7 @@
 #include <string>
 
 #include "mrf3d/garment/hamming_distance.h"
+#include "mrf3d/garment/staged_weighted_distance.h"
 #include "mrf3d/util/binary_file.h"
 #include "mrf3d/util/error.h"
 
@@ -81,6 +82,7 @@ struct QueryForms {
   std::vector<std::uint64_t> group_major;  // per query: to_group_major_doubled (the staged kernel)
   std::vector<std::uint8_t> profiles;      // per query: sector_count_profile
   std::vector<std::uint8_t> counts;        // per query: shifted_group_word_popcounts (mixed bounds)
+  std::vector<std::uint32_t> rotations;    // per query: to_column_major_rotations (the staged weighted kernel)
   std::vector<Hit> hits;                   // per query × block: the block's k best (count in `found`)
   std::vector<int> found;
   std::vector<Hit> merged;  // one query's hits of every block
@@ -154,6 +156,12 @@ void HammingIndex::append_profiles(std::size_t added) {
     for (std::size_t i = first; i < ids_.size(); ++i)
       group_word_popcounts(codes_.data() + i * w, layout_, group_counts_.data() + i * w);
   }
+  // The weighted search's staged kernel reads the codes column-major (512 bytes more per code).
+  if (staged_weighted_kernel(layout_)) {
+    codes_column_major_.resize(ids_.size() * p);
+    for (std::size_t i = first; i < ids_.size(); ++i)
+      to_column_major(codes_.data() + i * w, layout_, codes_column_major_.data() + i * p);
+  }
 }
 
 void HammingIndex::set_weights(std::vector<float> weights) {
@@ -166,6 +174,8 @@ void HammingIndex::set_weights(std::vector<float> weights) {
   }
   weights_ = std::move(weights);
   column_weights_ = tied_column_weights(weights_, layout_);
+  column_wq_.assign(column_weights_.size(), 0);
+  column_wq_scale_ = column_weights_.empty() ? 0 : quantise_column_weights(column_weights_, column_wq_.data());
   // Per cell column j, the smallest weight over the sectors, quantised down to 7 bits: scale·Σ_j wq_j·|pa_j − pb_j|
   // ≤ Σ_j min_φ w_φj · |pa_j − pb_j| ≤ eq. 4.4 at any shift.
   quantised_min_weights_.clear();
@@ -209,6 +219,11 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   // Plain pruned search on a machine with the staged kernel: it replaces the shift ladder.
   const StagedShiftKernel staged_kernel = prune && !weighted ? staged_shift_kernel(layout_) : nullptr;
   const bool staged = staged_kernel != nullptr;
+  // Weighted pruned search with tied weights on a machine with the staged weighted kernel: it decides, column group
+  // by column group, whether a candidate can still reach the k-th best before ŝ and the float sum are computed.
+  const StagedWeightedKernel wstaged_kernel =
+      prune && weighted && column_wq_scale_ > 0 ? staged_weighted_kernel(layout_) : nullptr;
+  const bool wstaged = wstaged_kernel != nullptr;
   // Eq. 4.4 at shift s: the column kernel when the weights are tied over the sectors (every distance of a search,
   // pruned or not, through the same kernel), else the per-bit sum, abandoned past `cutoff`.
   auto weighted_at_shift = [&](const std::uint64_t* a, const std::uint64_t* query, int s, float cutoff) {
@@ -253,6 +268,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         const std::uint8_t* qp = forms->profiles.data() + qi * np;
         const std::uint8_t* qc = forms->counts.data() + qi * ncounts;
         const std::uint64_t* qgm = staged ? forms->group_major.data() + qi * 2 * w : nullptr;
+        const std::uint32_t* qrot = wstaged ? forms->rotations.data() + qi * 8 * np : nullptr;
         float* bound = prune ? sc.bounds.data() + j * len : nullptr;  // this query's row (seeds: NaN once scored)
         TopK top(sc.heap, k);
         if (!prune) {  // the plain full scan (the reference the pruned search must equal)
@@ -284,6 +300,23 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
             // The largest plain distance that still admits the code into the heap (the heap changes only after
             // scoring; plain distances are whole numbers, exact as floats).
             const float worst = top.worst();
+            if (wstaged && std::isfinite(worst)) {
+              // Q(ŝ) > lim ⇒ scale·Q(ŝ)·(1 − 1e-4) > worst ⇒ the float sum at ŝ (≥ scale·Q(ŝ) less its rounding,
+              // relative < 1e-5) > worst: the code cannot enter.
+              const double lim_q = std::floor(static_cast<double>(worst) / (column_wq_scale_ * (1 - 1e-4)));
+              const int lim = static_cast<int>(std::min(lim_q, 1e9));
+              int q = 0;
+              ++laddered;
+              wstaged_kernel(codes_column_major_.data() + static_cast<std::size_t>(i) * np, qrot,
+                             profiles_.data() + static_cast<std::size_t>(i) * np, qp, column_wq_.data(), kStageOrder,
+                             lim, &arg, &q, sc.d.data());
+              shifts_computed += sectors;
+              if (arg < 0) return;
+              ++computed;
+              const float dist = weighted_at_shift(a, query, arg, worst);
+              if (dist <= worst) top.push(Hit{dist, i, arg});
+              return;
+            }
             if (weighted || !std::isfinite(worst) ||
                 (!extra_seed && bound[static_cast<std::size_t>(i - first)] < kProfileRatio * worst)) {
               // Weighted: ŝ must be exact whatever the cutoff, and on real codes the ladder without a cutoff cost
@@ -361,6 +394,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
     const std::size_t nc = std::min(chunk, nq - q0);
     forms->doubled.resize(nc * 2 * w);
     if (staged) forms->group_major.resize(nc * 2 * w);
+    if (wstaged) forms->rotations.resize(nc * 8 * np);
     forms->profiles.resize(nc * np);
     forms->counts.resize(nc * ncounts);
     forms->hits.resize(nc * static_cast<std::size_t>(blocks) * kk);
@@ -376,6 +410,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
           shifted_group_word_popcounts(query, layout_, forms->counts.data() + qi * ncounts);
       }
       if (staged) to_group_major_doubled(query, layout_, forms->group_major.data() + qi * 2 * w);
+      if (wstaged) to_column_major_rotations(query, layout_, forms->rotations.data() + qi * 8 * np);
     }
     if (blocks == 1)
       run_block(q0, nc, 0);  // small databases: no task overhead
@@ -418,6 +453,7 @@ void HammingIndex::reset() {
   profiles_.clear();
   group_counts_.clear();
   codes_group_major_.clear();
+  codes_column_major_.clear();
 }
 
 void HammingIndex::save(const std::filesystem::path& path) const {
