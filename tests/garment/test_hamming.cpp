@@ -706,7 +706,7 @@ TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheB
   const GarmentCodeLayout l;
   Rng rng(23);
   std::uniform_real_distribution<float> uw(0.05f, 3.0f);
-  const int order[4] = {2, 1, 3, 0};
+  const int order[8] = {4, 5, 2, 3, 6, 7, 0, 1};
   for (int trial = 0; trial < 60; ++trial) {
     GarmentCode a = random_code(l, rng, trial % 3 == 0 ? 0.2 : 0.5), b = random_code(l, rng);
     if (trial % 2) {  // near codes: b a turned copy of a with a few flips

@@ -660,6 +660,46 @@ __attribute__((target("avx2"))) void many_weighted_profiles_avx2(const std::uint
   }
 }
 
+// AVX-512 VNNI: |a − b| (unsigned bytes) times the 7-bit weights (signed bytes) summed four bytes at a time into
+// int32 lanes by one VPDPBUSD, against VPMADDUBSW + VPMADDWD on half the width in AVX2 (the same sums: the AVX2
+// pair sums, ≤ 2 · 16 · 127, never saturate). 256 entries: the weights and one side in 4 registers each.
+__attribute__((target("avx512f,avx512bw,avx512vnni,avx2"), always_inline)) inline int weighted256_avx512(
+    const __m512i* a, const std::uint8_t* pb, const __m512i* w) {
+  __m512i acc = _mm512_setzero_si512();
+#pragma GCC unroll 4
+  for (int k = 0; k < 4; ++k) {
+    const __m512i b = _mm512_loadu_si512(pb + 64 * k);
+    acc = _mm512_dpbusd_epi32(acc, _mm512_sub_epi8(_mm512_max_epu8(a[k], b), _mm512_min_epu8(a[k], b)), w[k]);
+  }
+  // (maskz extracts: GCC 12 warns on the undefined pass-through operand of the plain forms.)
+  const __m256i h =
+      _mm256_add_epi32(_mm512_maskz_extracti64x4_epi64(0xff, acc, 0), _mm512_maskz_extracti64x4_epi64(0xff, acc, 1));
+  return lane_sum32_avx2(h);
+}
+
+__attribute__((target("avx512f,avx512bw,avx512vnni,avx2"))) void many_weighted_profiles_avx512(
+    const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq, const std::uint8_t* wq, int n,
+    float scale, float* out, std::size_t stride) {
+  if (n != 256) return many_weighted_profiles_avx2(pa, ncodes, pq, nq, wq, n, scale, out, stride);
+  __m512i w[4], r[4];
+#pragma GCC unroll 4
+  for (int k = 0; k < 4; ++k) w[k] = _mm512_loadu_si512(wq + 64 * k);
+  if (nq == 1) {  // the query in registers, the codes stream past it
+#pragma GCC unroll 4
+    for (int k = 0; k < 4; ++k) r[k] = _mm512_loadu_si512(pq + 64 * k);
+    for (std::size_t c = 0; c < ncodes; ++c)
+      out[c] = scale * static_cast<float>(weighted256_avx512(r, pa + 256 * c, w));
+    return;
+  }
+  for (std::size_t c = 0; c < ncodes; ++c) {
+#pragma GCC unroll 4
+    for (int k = 0; k < 4; ++k) r[k] = _mm512_loadu_si512(pa + 256 * c + 64 * k);
+    for (int q = 0; q < nq; ++q)
+      out[static_cast<std::size_t>(q) * stride + c] =
+          scale * static_cast<float>(weighted256_avx512(r, pq + static_cast<std::ptrdiff_t>(q) * 256, w));
+  }
+}
+
 // The sum of |a − b| over 256 profile entries (a in 8 registers).
 __attribute__((target("avx2"), always_inline)) inline int profile256_avx2(const __m256i* a, const std::uint8_t* pb) {
   const __m256i* b = reinterpret_cast<const __m256i*>(pb);
@@ -1022,6 +1062,8 @@ struct Dispatch {
       mixed_bounds = mixed_bounds_avx2;
       many_profiles = many_profiles_avx2;
       many_weighted = many_weighted_profiles_avx2;
+      if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512bw") && MRF3D_HAS(3, "avx512vnni"))
+        many_weighted = many_weighted_profiles_avx512;
     }
 #undef MRF3D_HAS
 #endif

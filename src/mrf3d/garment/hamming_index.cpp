@@ -31,6 +31,9 @@ constexpr int kLadderSingles = 6;
 // (each 8th turned and searched among the others): 2, 1, 3, 0 needs 1.64–1.66 groups per code on average before its
 // outcome is known (1.51 for the best order of the sweater alone), 0, 1, 2, 3 1.86–2.17.
 constexpr int kStageOrder[4] = {2, 1, 3, 0};
+// The staged weighted kernel's half groups (32 cell columns: half group h holds layers 2h, 2h + 1), in the order
+// of kStageOrder.
+constexpr int kWeightedStageOrder[8] = {4, 5, 2, 3, 6, 7, 0, 1};
 // Codes scored before the slot-order pass besides the k with the smallest profile bounds: a tighter k-th best from
 // the start. Real codes, plain, batched: 0 → 3 took shorts 58 → 63, jeans 73 → 76, sweater 48–49 → 51–52 M codes/s
 // (1, 2, 4, 5 and 7 measured no better, 15 worse).
@@ -288,7 +291,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
           // then the weighted sum, stopped once it cannot reach the k-th best. An extra seed (plain) goes through the
           // early-out paths whatever its bound: on garment-like codes it rarely beats the first seed, and the
           // Φ-shift kernel there cost 4 % of the search.
-          auto score = [&](std::int64_t i, bool extra_seed) {
+          auto score = [&](std::int64_t i, bool extra_seed) __attribute__((always_inline)) {
             const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
             int best = std::numeric_limits<int>::max(), arg = -1;  // the code's minimum so far and its shift
             auto all_shifts = [&] {
@@ -308,8 +311,8 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
               int q = 0;
               ++laddered;
               wstaged_kernel(codes_column_major_.data() + static_cast<std::size_t>(i) * np, qrot,
-                             profiles_.data() + static_cast<std::size_t>(i) * np, qp, column_wq_.data(), kStageOrder,
-                             lim, &arg, &q, sc.d.data());
+                             profiles_.data() + static_cast<std::size_t>(i) * np, qp, column_wq_.data(),
+                             kWeightedStageOrder, lim, &arg, &q, sc.d.data());
               shifts_computed += sectors;
               if (arg < 0) return;
               ++computed;

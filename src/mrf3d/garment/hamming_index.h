@@ -114,11 +114,11 @@ class HammingIndex {
   std::vector<std::uint8_t> quantised_min_weights_;  // per cell column: min weight over the sectors / scale, ≤ 127
   float weight_bound_scale_ = 0;                     // the weight of one quantisation step
   std::vector<std::uint8_t> group_counts_;  // ntotal × words: group_word_popcounts (the ladder; no staged kernel)
-  std::vector<std::uint64_t> codes_group_major_;  // ntotal × words: to_group_major (with the staged kernel)
+  std::vector<std::uint64_t> codes_group_major_;   // ntotal × words: to_group_major (with the staged kernel)
   std::vector<std::uint16_t> codes_column_major_;  // ntotal × bits_per_sector: to_column_major (staged weighted)
   std::vector<std::int16_t> column_wq_;            // tied column weights quantised for the staged weighted kernel
   double column_wq_scale_ = 0;                     // their quantisation step (0: no tied weights)
-  bool pruning_ = true;                           // skip codes whose profile bound reaches the k-th best
+  bool pruning_ = true;                            // skip codes whose profile bound reaches the k-th best
 
   bool profiles_usable() const noexcept;    // Φ ≤ 255 (counts fit a byte)
   void append_profiles(std::size_t added);  // profiles of the last `added` codes

@@ -62,42 +62,63 @@ __attribute__((target("avx512f,avx2"), always_inline)) inline int lane_sum(__m51
   return _mm_cvtsi128_si32(x);
 }
 
+// One pair of columns against its 16 turned copies in b: the two columns' mismatch counts of every shift in the
+// 16-bit halves of lane s (VPOPCNTW).
+__attribute__((target("avx512f,avx512bw,avx512bitalg"), always_inline)) inline __m512i pair_counts(
+    const std::uint16_t* a, const std::uint32_t* b) {
+  std::uint32_t av;
+  std::memcpy(&av, a, sizeof av);
+  return _mm512_popcnt_epi16(_mm512_xor_si512(_mm512_set1_epi32(static_cast<int>(av)), _mm512_loadu_si512(b)));
+}
+
+// acc + the pair's counts times its two weights, added per lane (VPDPWSSD).
+__attribute__((target("avx512f,avx512vnni"), always_inline)) inline __m512i add_weighted(__m512i acc, __m512i c,
+                                                                                         const std::int16_t* w) {
+  std::uint32_t wv;
+  std::memcpy(&wv, w, sizeof wv);
+  return _mm512_dpwssd_epi32(acc, c, _mm512_set1_epi32(static_cast<int>(wv)));
+}
+
 // Lane s of every vector is shift s: a pair of columns of a broadcast against b's 16 turned copies of the pair, one
-// VPOPCNTW (the two columns' counts in the lane's 16-bit halves), one VPDPWSSD (times the pair's weights, added).
-// Four weighted and two plain accumulators break the dependency chains.
+// VPOPCNTW, one VPDPWSSD (times the pair's weights, added), four accumulators to break the dependency chain. Half a
+// word group (16 pairs) at a time, then the test; the plain counts (for ŝ) ride along in two more accumulators.
 __attribute__((target("avx512f,avx512bw,avx512bitalg,avx512vnni,avx2"))) int staged_weighted_avx512(
     const std::uint16_t* a_cm, const std::uint32_t* b_rot, const std::uint8_t* pa, const std::uint8_t* pb,
     const std::int16_t* wq, const int* order, int lim, int* arg, int* q, int* d) {
-  int pg[4];
+  // ph[h]: half group h's Σ_j wq[j]·|pa[j] − pb[j]| (32 columns: |Δ| bytes widened to int16).
+  int ph[8];
 #pragma GCC unroll 4
   for (int g = 0; g < 4; ++g) {
     const __m512i x = _mm512_loadu_si512(pa + 64 * g), y = _mm512_loadu_si512(pb + 64 * g);
     const __m512i delta = _mm512_or_si512(_mm512_subs_epu8(x, y), _mm512_subs_epu8(y, x));
     const __m512i lo = _mm512_cvtepu8_epi16(_mm512_maskz_extracti64x4_epi64(0xff, delta, 0));
     const __m512i hi = _mm512_cvtepu8_epi16(_mm512_maskz_extracti64x4_epi64(0xff, delta, 1));
-    __m512i m = _mm512_dpwssd_epi32(_mm512_setzero_si512(), lo, _mm512_loadu_si512(wq + 64 * g));
-    m = _mm512_dpwssd_epi32(m, hi, _mm512_loadu_si512(wq + 64 * g + 32));
-    pg[g] = lane_sum(m);
+    ph[2 * g] = lane_sum(_mm512_dpwssd_epi32(_mm512_setzero_si512(), lo, _mm512_loadu_si512(wq + 64 * g)));
+    ph[2 * g + 1] = lane_sum(_mm512_dpwssd_epi32(_mm512_setzero_si512(), hi, _mm512_loadu_si512(wq + 64 * g + 32)));
   }
-  int rest = pg[0] + pg[1] + pg[2] + pg[3];
-  __m512i acc[4] = {_mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512()};
-  __m512i plain[2] = {_mm512_setzero_si512(), _mm512_setzero_si512()};
-  for (int k = 0; k < 4; ++k) {
-    const int g = order[k];
-    rest -= pg[g];
-#pragma GCC unroll 32
-    for (int t = 0; t < 32; ++t) {
-      const int p = 32 * g + t;
-      std::uint32_t av, wv;
-      std::memcpy(&av, a_cm + 2 * p, sizeof av);
-      std::memcpy(&wv, wq + 2 * p, sizeof wv);
-      const __m512i c = _mm512_popcnt_epi16(
-          _mm512_xor_si512(_mm512_set1_epi32(static_cast<int>(av)), _mm512_loadu_si512(b_rot + kShifts * p)));
-      acc[t & 3] = _mm512_dpwssd_epi32(acc[t & 3], c, _mm512_set1_epi32(static_cast<int>(wv)));
-      plain[t & 1] = _mm512_add_epi16(plain[t & 1], c);
+  int rest = ph[0] + ph[1] + ph[2] + ph[3] + ph[4] + ph[5] + ph[6] + ph[7];
+  __m512i acc0 = _mm512_setzero_si512(), acc1 = acc0, acc2 = acc0, acc3 = acc0, plain0 = acc0, plain1 = acc0;
+  for (int k = 0; k < 8; ++k) {
+    const int h = order[k];  // half group: pairs 16h … 16h + 15
+    rest -= ph[h];
+    const std::uint16_t* a = a_cm + 32 * h;
+    const std::uint32_t* b = b_rot + 16 * kShifts * h;
+    const std::int16_t* w = wq + 32 * h;
+#pragma GCC unroll 4
+    for (int t = 0; t < 16; t += 4) {
+      const __m512i c0 = pair_counts(a + 2 * t, b + kShifts * t);
+      const __m512i c1 = pair_counts(a + 2 * t + 2, b + kShifts * (t + 1));
+      const __m512i c2 = pair_counts(a + 2 * t + 4, b + kShifts * (t + 2));
+      const __m512i c3 = pair_counts(a + 2 * t + 6, b + kShifts * (t + 3));
+      acc0 = add_weighted(acc0, c0, w + 2 * t);
+      acc1 = add_weighted(acc1, c1, w + 2 * t + 2);
+      acc2 = add_weighted(acc2, c2, w + 2 * t + 4);
+      acc3 = add_weighted(acc3, c3, w + 2 * t + 6);
+      plain0 = _mm512_add_epi16(plain0, _mm512_add_epi16(c0, c1));
+      plain1 = _mm512_add_epi16(plain1, _mm512_add_epi16(c2, c3));
     }
-    if (k < 3) {
-      const __m512i total = _mm512_add_epi32(_mm512_add_epi32(acc[0], acc[1]), _mm512_add_epi32(acc[2], acc[3]));
+    if (k < 7) {
+      const __m512i total = _mm512_add_epi32(_mm512_add_epi32(acc0, acc1), _mm512_add_epi32(acc2, acc3));
       if (_mm512_cmple_epi32_mask(total, _mm512_set1_epi32(lim - rest)) == 0) {
         *arg = -1;
         return -1;
@@ -105,8 +126,8 @@ __attribute__((target("avx512f,avx512bw,avx512bitalg,avx512vnni,avx2"))) int sta
     }
   }
   alignas(64) int weighted[kShifts];
-  _mm512_store_si512(weighted, _mm512_add_epi32(_mm512_add_epi32(acc[0], acc[1]), _mm512_add_epi32(acc[2], acc[3])));
-  _mm512_storeu_si512(d, _mm512_madd_epi16(_mm512_add_epi16(plain[0], plain[1]), _mm512_set1_epi16(1)));
+  _mm512_store_si512(weighted, _mm512_add_epi32(_mm512_add_epi32(acc0, acc1), _mm512_add_epi32(acc2, acc3)));
+  _mm512_storeu_si512(d, _mm512_madd_epi16(_mm512_add_epi16(plain0, plain1), _mm512_set1_epi16(1)));
   const int best = static_cast<int>(std::min_element(d, d + kShifts) - d);
   if (weighted[best] > lim) {
     *arg = -1;

@@ -19,12 +19,13 @@
 //     and wq[j]·scale ≤ w[j] exactly; returns scale (0 when every weight is 0). Then scale · Q(s) ≤ Σ_j w_j c_j(s)
 //     with Q(s) = Σ_j wq[j] · c_j(s).
 // staged_weighted_min_shift: a (column-major), b (rotations), their sector_count_profiles pa, pb, the quantised
-//   weights wq and a limit lim ≥ 0. Counts the columns four layers (64 columns) at a time in `order` (a permutation
-//   of 0 … 3, as for staged_min_shift_distance); after each group but the last, every shift's Q so far plus the
-//   groups still to count' Σ_j wq[j]·|pa[j] − pb[j]| bounds its Q(s) from below, and once no shift's bound is ≤ lim
-//   the code is rejected. Output: the code is accepted exactly when Q(ŝ) ≤ lim (ŝ: the smallest shift minimising the
-//   plain distance, eq. 4.3); then it returns D(a, b), *shift = ŝ, *q = Q(ŝ) and d[s] = the plain distance of every
-//   shift (as hamming_all_shifts); otherwise it returns −1 with *shift = −1. Throws mrf3d::Error for another layout.
+//   weights wq and a limit lim ≥ 0. Counts the columns two layers (32 columns, a half group h: columns 32h … 32h +
+//   31) at a time in `order` (a permutation of 0 … 7); after each half group but the last, every shift's Q so far
+//   plus the half groups still to count' Σ_j wq[j]·|pa[j] − pb[j]| bounds its Q(s) from below, and once no shift's
+//   bound is ≤ lim the code is rejected. Output: the code is accepted exactly when Q(ŝ) ≤ lim (ŝ: the smallest shift
+//   minimising the plain distance, eq. 4.3); then it returns D(a, b), *shift = ŝ, *q = Q(ŝ) and d[s] = the plain
+//   distance of every shift (as hamming_all_shifts); otherwise it returns −1 with *shift = −1. Throws mrf3d::Error for
+//   another layout.
 // staged_weighted_kernel: the vector kernel behind it (AVX-512 BW + BITALG + VNNI; the same arguments without the
 //   layout, no checks), or nullptr where the CPU has none or MRF3D_HAMMING_ISA caps it (the index then keeps the
 //   Φ-shift kernel and the column sum for every candidate).
