@@ -701,11 +701,11 @@ TEST(GarmentHamming, StagedDistanceEqualsAllShiftsAndRejectsOnlyBeyondTheLimit) 
 
 TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheBestShiftIsWithinTheLimit) {
   // Against references built from other functions: the plain distances of hamming_all_shifts, ŝ their first
-  // minimum, and Q(ŝ) = Σ_j wq[j]·c_j(ŝ) with c_j from column_mismatch_counts. Accepted exactly when Q(ŝ) ≤ lim,
-  // whatever the early outs did; then the distances, ŝ and Q(ŝ) are the references'.
+  // minimum, Q(ŝ) = Σ_j wq[j]·c_j(ŝ) with c_j from column_mismatch_counts and the total from
+  // weighted_profile_lower_bound. Accepted exactly when Q(ŝ) ≤ lim, whatever the early outs did; then the distances,
+  // ŝ and Q(ŝ) are the references'.
   const GarmentCodeLayout l;
   Rng rng(23);
-  std::uniform_real_distribution<float> uw(0.05f, 3.0f);
   const int order[8] = {4, 5, 2, 3, 6, 7, 0, 1};
   for (int trial = 0; trial < 60; ++trial) {
     GarmentCode a = random_code(l, rng, trial % 3 == 0 ? 0.2 : 0.5), b = random_code(l, rng);
@@ -713,28 +713,18 @@ TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheB
       b = rotate_sectors(a, l, trial % 16);
       for (int f = 0; f < trial; ++f) b[rng() % b.size()] ^= std::uint64_t{1} << (rng() % 64);
     }
-    std::vector<float> w(256);
-    for (float& v : w) v = uw(rng);
-    if (trial % 5 == 0) w[static_cast<std::size_t>(trial)] = 0;  // a zero weight
-    std::vector<std::int16_t> wq(256);
-    const double scale = quantise_column_weights(w, wq.data());
-    ASSERT_GT(scale, 0);
-    for (std::size_t j = 0; j < 256; ++j) {
-      ASSERT_GE(wq[j], 0);
-      ASSERT_LE(static_cast<double>(wq[j]) * scale, static_cast<double>(w[j]));
-      ASSERT_GT((static_cast<double>(wq[j]) + 1) * scale, static_cast<double>(w[j]) * (1 - 1e-9));
-    }
+    std::vector<std::uint8_t> wq8(256);
+    for (std::uint8_t& v : wq8) v = static_cast<std::uint8_t>(rng() % 128);
+    if (trial % 5 == 0) wq8[static_cast<std::size_t>(trial)] = 127;  // the largest weight
+    const std::vector<std::int16_t> wq(wq8.begin(), wq8.end());
     const GarmentCode b2 = double_code(b);
     std::vector<int> want(16);
     hamming_all_shifts(a.data(), b2.data(), l, want.data());
     const int best = static_cast<int>(std::min_element(want.begin(), want.end()) - want.begin());
     std::vector<int> counts(256);
     column_mismatch_counts(a.data(), b.data(), l, best, counts.data());
-    long long qbest = 0;
-    for (std::size_t j = 0; j < 256; ++j) qbest += static_cast<long long>(wq[j]) * counts[j];
-    // The bound the index relies on: scale·Q(ŝ) ≤ the float sum at ŝ (up to its rounding).
-    const float exact = column_weighted_hamming_at_shift(a.data(), b.data(), l, best, w.data());
-    EXPECT_LE(scale * static_cast<double>(qbest), static_cast<double>(exact) * (1 + 1e-5)) << trial;
+    int qb = 0;
+    for (std::size_t j = 0; j < 256; ++j) qb += wq[j] * counts[j];
     std::vector<std::uint16_t> acm(256);
     std::vector<std::uint32_t> brot(2048);
     to_column_major(a.data(), l, acm.data());
@@ -742,12 +732,13 @@ TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheB
     std::vector<std::uint8_t> pa(256), pb(256);
     sector_count_profile(a.data(), l, pa.data());
     sector_count_profile(b.data(), l, pb.data());
-    const int qb = static_cast<int>(qbest);
-    for (const int lim : {0, qb / 2, qb - 1, qb, qb + 1, qb + 50000, 1 << 30}) {
+    const int total = weighted_profile_lower_bound(pa.data(), pb.data(), wq8.data(), 256);
+    ASSERT_LE(total, qb);
+    for (const int lim : {0, total, qb / 2, qb - 1, qb, qb + 1, qb + 50000, 1 << 29}) {
       std::vector<int> d(16, -7);
       int shift = -2, q = -3;
-      const int got = staged_weighted_min_shift(acm.data(), brot.data(), l, pa.data(), pb.data(), wq.data(), order, lim,
-                                                &shift, &q, d.data());
+      const int got = staged_weighted_min_shift(acm.data(), brot.data(), l, pa.data(), pb.data(), wq.data(),
+                                                wq8.data(), total, order, lim, &shift, &q, d.data());
       if (lim < qb) {
         EXPECT_EQ(got, -1) << trial << " lim " << lim;
         EXPECT_EQ(shift, -1) << trial << " lim " << lim;
@@ -759,23 +750,32 @@ TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheB
       EXPECT_EQ(d, want) << trial;
     }
   }
-  // All weights zero: scale 0. Another layout is refused.
-  std::vector<float> zero(256, 0.0f);
-  std::vector<std::int16_t> wq(256, 5);
-  EXPECT_EQ(quantise_column_weights(zero, wq.data()), 0.0);
-  EXPECT_EQ(*std::max_element(wq.begin(), wq.end()), 0);
+  // The rotations against a bit-by-bit reference: column j of b turned by s, bit ψ = cell (j, sector ψ + s).
+  const GarmentCode c = random_code(l, rng);
+  std::vector<std::uint32_t> rot(2048);
+  to_column_major_rotations(c.data(), l, rot.data());
+  for (int p = 0; p < 128; ++p)
+    for (int s = 0; s < 16; ++s)
+      for (int half = 0; half < 2; ++half) {
+        const int j = 2 * p + half;
+        std::uint32_t want = 0;
+        for (int psi = 0; psi < 16; ++psi)
+          want |= static_cast<std::uint32_t>(code_bit(c, l, j / 16, j % 16, (psi + s) % 16)) << psi;
+        ASSERT_EQ((rot[static_cast<std::size_t>(p * 16 + s)] >> (16 * half)) & 0xffffu, want) << p << " " << s;
+      }
+  // Another layout is refused.
   GarmentCodeLayout other;
   other.layers = 8;
   EXPECT_EQ(staged_weighted_kernel(other), nullptr);
   std::vector<std::uint64_t> code(static_cast<std::size_t>(other.words()));
-  std::vector<std::uint32_t> rot(2048);
   EXPECT_THROW(to_column_major_rotations(code.data(), other, rot.data()), Error);
   std::vector<std::uint16_t> acm(256);
   std::vector<std::uint8_t> p(256);
+  std::vector<std::int16_t> wq(256);
   std::vector<int> d(16);
   int shift = 0, q = 0;
-  EXPECT_THROW(staged_weighted_min_shift(acm.data(), rot.data(), other, p.data(), p.data(), wq.data(), order, 0, &shift,
-                                         &q, d.data()),
+  EXPECT_THROW(staged_weighted_min_shift(acm.data(), rot.data(), other, p.data(), p.data(), wq.data(), p.data(), 0,
+                                         order, 0, &shift, &q, d.data()),
                Error);
 }
 

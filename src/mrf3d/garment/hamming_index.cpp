@@ -177,8 +177,6 @@ void HammingIndex::set_weights(std::vector<float> weights) {
   }
   weights_ = std::move(weights);
   column_weights_ = tied_column_weights(weights_, layout_);
-  column_wq_.assign(column_weights_.size(), 0);
-  column_wq_scale_ = column_weights_.empty() ? 0 : quantise_column_weights(column_weights_, column_wq_.data());
   // Per cell column j, the smallest weight over the sectors, quantised down to 7 bits: scale·Σ_j wq_j·|pa_j − pb_j|
   // ≤ Σ_j min_φ w_φj · |pa_j − pb_j| ≤ eq. 4.4 at any shift.
   quantised_min_weights_.clear();
@@ -200,6 +198,10 @@ void HammingIndex::set_weights(std::vector<float> weights) {
             std::clamp(std::floor(wmin[static_cast<std::size_t>(j)] / weight_bound_scale_), 0.0f, 127.0f));
     }
   }
+  // Tied weights: the same 7-bit weights are the staged weighted kernel's (its bound is then the bound pass's sum).
+  column_wq_.clear();
+  if (!column_weights_.empty() && weight_bound_scale_ > 0)
+    column_wq_.assign(quantised_min_weights_.begin(), quantised_min_weights_.end());
 }
 
 void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::span<float> distances,
@@ -219,13 +221,17 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   const int sectors = layout_.sectors;
   const bool prune = pruning_ && profiles_usable();
   const bool weighted = metric == HammingMetric::weighted;
+  // The bound rows hold whole-number sums (weighted: in steps of the 7-bit weights, the form the staged weighted
+  // kernel takes them in); times this they bound the distances (weighted: with a margin for float rounding against
+  // the exact sum).
+  const float bound_scale = weighted ? weight_bound_scale_ * (1.0f - 1e-5f) : 1.0f;
   // Plain pruned search on a machine with the staged kernel: it replaces the shift ladder.
   const StagedShiftKernel staged_kernel = prune && !weighted ? staged_shift_kernel(layout_) : nullptr;
   const bool staged = staged_kernel != nullptr;
   // Weighted pruned search with tied weights on a machine with the staged weighted kernel: it decides, column group
   // by column group, whether a candidate can still reach the k-th best before ŝ and the float sum are computed.
   const StagedWeightedKernel wstaged_kernel =
-      prune && weighted && column_wq_scale_ > 0 ? staged_weighted_kernel(layout_) : nullptr;
+      prune && weighted && !column_wq_.empty() ? staged_weighted_kernel(layout_) : nullptr;
   const bool wstaged = wstaged_kernel != nullptr;
   // Eq. 4.4 at shift s: the column kernel when the weights are tied over the sectors (every distance of a search,
   // pruned or not, through the same kernel), else the per-bit sum, abandoned past `cutoff`.
@@ -256,10 +262,10 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
       if (prune) {
         sc.bounds.resize(kQueryBlock * len);
         const std::uint8_t* qp = forms->profiles.data() + (qb)*np;
-        if (weighted)  // (a margin for float rounding against the exact sum)
+        if (weighted)
           weighted_profile_lower_bounds(profiles_.data() + static_cast<std::size_t>(first) * np, len, qp,
                                         static_cast<int>(nb), quantised_min_weights_.data(), static_cast<int>(np),
-                                        weight_bound_scale_ * (1.0f - 1e-5f), sc.bounds.data(), len);
+                                        1.0f, sc.bounds.data(), len);
         else
           profile_lower_bounds(profiles_.data() + static_cast<std::size_t>(first) * np, len, qp, static_cast<int>(nb),
                                static_cast<int>(np), sc.bounds.data(), len);
@@ -306,12 +312,13 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
             if (wstaged && std::isfinite(worst)) {
               // Q(ŝ) > lim ⇒ scale·Q(ŝ)·(1 − 1e-4) > worst ⇒ the float sum at ŝ (≥ scale·Q(ŝ) less its rounding,
               // relative < 1e-5) > worst: the code cannot enter.
-              const double lim_q = std::floor(static_cast<double>(worst) / (column_wq_scale_ * (1 - 1e-4)));
+              const double lim_q = std::floor(static_cast<double>(worst) / (weight_bound_scale_ * (1 - 1e-4)));
               const int lim = static_cast<int>(std::min(lim_q, 1e9));
               int q = 0;
               ++laddered;
               wstaged_kernel(codes_column_major_.data() + static_cast<std::size_t>(i) * np, qrot,
                              profiles_.data() + static_cast<std::size_t>(i) * np, qp, column_wq_.data(),
+                             quantised_min_weights_.data(), static_cast<int>(bound[static_cast<std::size_t>(i - first)]),
                              kWeightedStageOrder, lim, &arg, &q, sc.d.data());
               shifts_computed += sectors;
               if (arg < 0) return;
@@ -373,7 +380,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
             bound[static_cast<std::size_t>(sc.seeds[t] - first)] = std::numeric_limits<float>::quiet_NaN();
           float worst = top.worst();
           for (std::int64_t i = first; i < end; ++i) {
-            const float lb = bound[static_cast<std::size_t>(i - first)];
+            const float lb = bound[static_cast<std::size_t>(i - first)] * bound_scale;
             if (lb < worst || (lb == worst && i < top.worst_slot())) {
               score(i, false);
               worst = top.worst();

@@ -27,8 +27,8 @@ std::uint32_t rotr16(std::uint32_t x, int s) { return s == 0 ? x : ((x >> s) | (
 
 // The reference: every column of every shift, then the decision (no early out: the result is the same).
 int staged_weighted_portable(const std::uint16_t* a_cm, const std::uint32_t* b_rot, const std::uint8_t*,
-                             const std::uint8_t*, const std::int16_t* wq, const int*, int lim, int* arg, int* q,
-                             int* d) {
+                             const std::uint8_t*, const std::int16_t* wq, const std::uint8_t*, int, const int*, int lim,
+                             int* arg, int* q, int* d) {
   int plain[kShifts] = {}, weighted[kShifts] = {};
   for (int p = 0; p < kColumns / 2; ++p)
     for (int s = 0; s < kShifts; ++s) {
@@ -51,12 +51,8 @@ int staged_weighted_portable(const std::uint16_t* a_cm, const std::uint32_t* b_r
 }
 
 #if defined(__x86_64__)
-__attribute__((target("avx512f,avx2"), always_inline)) inline int lane_sum(__m512i v) {
-  // (maskz extracts: GCC 12 warns on the undefined pass-through operand of _mm512_reduce_add_epi32 and of
-  // _mm512_castsi512_si256.)
-  const __m256i h =
-      _mm256_add_epi32(_mm512_maskz_extracti64x4_epi64(0xff, v, 0), _mm512_maskz_extracti64x4_epi64(0xff, v, 1));
-  __m128i x = _mm_add_epi32(_mm256_castsi256_si128(h), _mm256_extracti128_si256(h, 1));
+__attribute__((target("avx2"), always_inline)) inline int lane_sum256(__m256i v) {
+  __m128i x = _mm_add_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
   x = _mm_add_epi32(x, _mm_shuffle_epi32(x, 0x4e));
   x = _mm_add_epi32(x, _mm_shuffle_epi32(x, 0xb1));
   return _mm_cvtsi128_si32(x);
@@ -81,26 +77,17 @@ __attribute__((target("avx512f,avx512vnni"), always_inline)) inline __m512i add_
 
 // Lane s of every vector is shift s: a pair of columns of a broadcast against b's 16 turned copies of the pair, one
 // VPOPCNTW, one VPDPWSSD (times the pair's weights, added), four accumulators to break the dependency chain. Half a
-// word group (16 pairs) at a time, then the test; the plain counts (for ŝ) ride along in two more accumulators.
-__attribute__((target("avx512f,avx512bw,avx512bitalg,avx512vnni,avx2"))) int staged_weighted_avx512(
+// word group (16 pairs) at a time, then the test: a shift stays open while its Q so far ≤ lim − (total − the
+// profile bound of the half groups done), the latter summed per half (VPDPBUSD on its 32 |Δ| bytes) and reduced
+// only at the test (a code out after one half pays one small lane sum). The plain counts (ŝ) ride along.
+__attribute__((target("avx512f,avx512bw,avx512vl,avx512bitalg,avx512vnni,avx2"))) int staged_weighted_avx512(
     const std::uint16_t* a_cm, const std::uint32_t* b_rot, const std::uint8_t* pa, const std::uint8_t* pb,
-    const std::int16_t* wq, const int* order, int lim, int* arg, int* q, int* d) {
-  // ph[h]: half group h's Σ_j wq[j]·|pa[j] − pb[j]| (32 columns: |Δ| bytes widened to int16).
-  int ph[8];
-#pragma GCC unroll 4
-  for (int g = 0; g < 4; ++g) {
-    const __m512i x = _mm512_loadu_si512(pa + 64 * g), y = _mm512_loadu_si512(pb + 64 * g);
-    const __m512i delta = _mm512_or_si512(_mm512_subs_epu8(x, y), _mm512_subs_epu8(y, x));
-    const __m512i lo = _mm512_cvtepu8_epi16(_mm512_maskz_extracti64x4_epi64(0xff, delta, 0));
-    const __m512i hi = _mm512_cvtepu8_epi16(_mm512_maskz_extracti64x4_epi64(0xff, delta, 1));
-    ph[2 * g] = lane_sum(_mm512_dpwssd_epi32(_mm512_setzero_si512(), lo, _mm512_loadu_si512(wq + 64 * g)));
-    ph[2 * g + 1] = lane_sum(_mm512_dpwssd_epi32(_mm512_setzero_si512(), hi, _mm512_loadu_si512(wq + 64 * g + 32)));
-  }
-  int rest = ph[0] + ph[1] + ph[2] + ph[3] + ph[4] + ph[5] + ph[6] + ph[7];
+    const std::int16_t* wq, const std::uint8_t* wq8, int total, const int* order, int lim, int* arg, int* q, int* d) {
   __m512i acc0 = _mm512_setzero_si512(), acc1 = acc0, acc2 = acc0, acc3 = acc0, plain0 = acc0, plain1 = acc0;
+  __m256i done = _mm256_setzero_si256();
+  const int open_base = lim - total;
   for (int k = 0; k < 8; ++k) {
     const int h = order[k];  // half group: pairs 16h … 16h + 15
-    rest -= ph[h];
     const std::uint16_t* a = a_cm + 32 * h;
     const std::uint32_t* b = b_rot + 16 * kShifts * h;
     const std::int16_t* w = wq + 32 * h;
@@ -118,8 +105,12 @@ __attribute__((target("avx512f,avx512bw,avx512bitalg,avx512vnni,avx2"))) int sta
       plain1 = _mm512_add_epi16(plain1, _mm512_add_epi16(c2, c3));
     }
     if (k < 7) {
-      const __m512i total = _mm512_add_epi32(_mm512_add_epi32(acc0, acc1), _mm512_add_epi32(acc2, acc3));
-      if (_mm512_cmple_epi32_mask(total, _mm512_set1_epi32(lim - rest)) == 0) {
+      const __m256i x = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pa + 32 * h));
+      const __m256i y = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pb + 32 * h));
+      done = _mm256_dpbusd_epi32(done, _mm256_or_si256(_mm256_subs_epu8(x, y), _mm256_subs_epu8(y, x)),
+                                 _mm256_loadu_si256(reinterpret_cast<const __m256i*>(wq8 + 32 * h)));
+      const __m512i sum = _mm512_add_epi32(_mm512_add_epi32(acc0, acc1), _mm512_add_epi32(acc2, acc3));
+      if (_mm512_cmple_epi32_mask(sum, _mm512_set1_epi32(open_base + lane_sum256(done))) == 0) {
         *arg = -1;
         return -1;
       }
@@ -175,7 +166,7 @@ StagedWeightedKernel pick_kernel() {
 #if defined(__x86_64__)
   __builtin_cpu_init();
   if (hamming_isa_cap() >= 3 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-      __builtin_cpu_supports("avx512bitalg") && __builtin_cpu_supports("avx512vnni"))
+      __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bitalg") && __builtin_cpu_supports("avx512vnni"))
     return staged_weighted_avx512;
 #endif
   return nullptr;
@@ -224,34 +215,19 @@ void to_column_major_rotations(const std::uint64_t* code, const GarmentCodeLayou
   rotate_column_pairs(columns, out);
 }
 
-double quantise_column_weights(std::span<const float> column_weights, std::int16_t* wq) {
-  double top = 0;
-  for (const float w : column_weights) top = std::max(top, static_cast<double>(w));
-  if (!(top > 0)) {
-    std::fill(wq, wq + column_weights.size(), std::int16_t{0});
-    return 0;
-  }
-  const double scale = top / 32767.0;
-  for (std::size_t j = 0; j < column_weights.size(); ++j) {
-    double v = std::clamp(std::floor(static_cast<double>(column_weights[j]) / scale), 0.0, 32767.0);
-    while (v > 0 && v * scale > static_cast<double>(column_weights[j])) v -= 1;  // (rounding in the division)
-    wq[j] = static_cast<std::int16_t>(v);
-  }
-  return scale;
-}
-
 StagedWeightedKernel staged_weighted_kernel(const GarmentCodeLayout& layout) {
   return takes_layout(layout) ? vector_kernel() : nullptr;
 }
 
 int staged_weighted_min_shift(const std::uint16_t* a_cm, const std::uint32_t* b_rot, const GarmentCodeLayout& layout,
-                              const std::uint8_t* pa, const std::uint8_t* pb, const std::int16_t* wq, const int* order,
-                              int lim, int* shift, int* q, int* d) {
+                              const std::uint8_t* pa, const std::uint8_t* pb, const std::int16_t* wq,
+                              const std::uint8_t* wq8, int total, const int* order, int lim, int* shift, int* q,
+                              int* d) {
   if (!takes_layout(layout))
     throw Error("staged_weighted_min_shift: needs 16 sectors of 256 cells, the layout has " +
                 std::to_string(layout.sectors) + " of " + std::to_string(layout.bits_per_sector()));
   const StagedWeightedKernel k = vector_kernel();
-  return (k ? k : staged_weighted_portable)(a_cm, b_rot, pa, pb, wq, order, lim, shift, q, d);
+  return (k ? k : staged_weighted_portable)(a_cm, b_rot, pa, pb, wq, wq8, total, order, lim, shift, q, d);
 }
 
 }  // namespace mrf3d

@@ -5,7 +5,7 @@
 //
 // Why a column-major form: with one weight per cell column j (layer·R + ring), wᵀ(R_s a ⊕ b) = Σ_j w_j c_j(s), where
 // c_j(s) counts the sectors whose bit j differs. Holding the 16 sector bits of a column in one 16-bit word turns
-// c_j(s) into one popcount, and with 16-bit integer weights the 16 shifts' weighted sums of two columns become one
+// c_j(s) into one popcount, and with integer weights the 16 shifts' weighted sums of two columns become one
 // VPOPCNTW and one VPDPWSSD on a vector whose lane s is shift s: no lane tree, and a bound test after every group of
 // columns. The exact float sum at ŝ stays column_weighted_hamming_at_shift's (the index calls it for codes that pass).
 //
@@ -15,22 +15,21 @@
 //   to_column_major_rotations: the query b at every shift, out[p·16 + s] = columns 2p (low 16 bits) and 2p + 1 (high)
 //     of b turned by s, rotr16(B_j, s) (bit ψ = bit j of sector ψ + s), so that popcount(A_j ⊕ rotr16(B_j, s)) =
 //     c_j(s) of R_s a ⊕ b; bits_per_sector() / 2 · 16 32-bit words (8 KB).
-//   quantise_column_weights: integer weights wq[j] = ⌊w[j] / scale⌋ ∈ [0, 32767] with scale = max_j w[j] / 32767
-//     and wq[j]·scale ≤ w[j] exactly; returns scale (0 when every weight is 0). Then scale · Q(s) ≤ Σ_j w_j c_j(s)
-//     with Q(s) = Σ_j wq[j] · c_j(s).
-// staged_weighted_min_shift: a (column-major), b (rotations), their sector_count_profiles pa, pb, the quantised
-//   weights wq and a limit lim ≥ 0. Counts the columns two layers (32 columns, a half group h: columns 32h … 32h +
-//   31) at a time in `order` (a permutation of 0 … 7); after each half group but the last, every shift's Q so far
-//   plus the half groups still to count' Σ_j wq[j]·|pa[j] − pb[j]| bounds its Q(s) from below, and once no shift's
-//   bound is ≤ lim the code is rejected. Output: the code is accepted exactly when Q(ŝ) ≤ lim (ŝ: the smallest shift
-//   minimising the plain distance, eq. 4.3); then it returns D(a, b), *shift = ŝ, *q = Q(ŝ) and d[s] = the plain
-//   distance of every shift (as hamming_all_shifts); otherwise it returns −1 with *shift = −1. Throws mrf3d::Error for
-//   another layout.
+// staged_weighted_min_shift: a (column-major), b (rotations), their sector_count_profiles pa, pb, integer column
+//   weights wq[j] ∈ [0, 127] (int16, and the same as bytes in wq8: the index's 7-bit weights of its profile bound),
+//   total = Σ_j wq[j]·|pa[j] − pb[j]| (weighted_profile_lower_bound of the same weights, which the index has from its
+//   bound pass) and a limit lim ≥ 0. With Q(s) = Σ_j wq[j]·c_j(s), where c_j(s) counts the sectors whose bit j
+//   differs in R_s a ⊕ b, it counts the columns two layers (32 columns, half group h: columns 32h … 32h + 31) at a
+//   time in `order` (a permutation of 0 … 7); after each half group but the last, every shift's Q so far plus the
+//   half groups still to count' Σ_j wq[j]·|pa[j] − pb[j]| bounds its Q(s) from below (c_j(s) ≥ |pa[j] − pb[j]|),
+//   and once no shift's bound is ≤ lim the code is rejected. Output: the code is accepted exactly when Q(ŝ) ≤ lim
+//   (ŝ: the smallest shift minimising the plain distance, eq. 4.3); then it returns D(a, b), *shift = ŝ, *q = Q(ŝ)
+//   and d[s] = the plain distance of every shift (as hamming_all_shifts); otherwise it returns −1 with *shift = −1.
+//   Throws mrf3d::Error for another layout. With weights w and wq[j]·scale ≤ w[j], scale·Q(s) ≤ wᵀ(R_s a ⊕ b).
 // staged_weighted_kernel: the vector kernel behind it (AVX-512 BW + BITALG + VNNI; the same arguments without the
 //   layout, no checks), or nullptr where the CPU has none or MRF3D_HAMMING_ISA caps it (the index then keeps the
 //   Φ-shift kernel and the column sum for every candidate).
 #include <cstdint>
-#include <span>
 
 #include "mrf3d/garment/garment_code.h"
 
@@ -38,14 +37,14 @@ namespace mrf3d {
 
 void to_column_major(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint16_t* out);
 void to_column_major_rotations(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint32_t* out);
-double quantise_column_weights(std::span<const float> column_weights, std::int16_t* wq);
 
 using StagedWeightedKernel = int (*)(const std::uint16_t* a_cm, const std::uint32_t* b_rot, const std::uint8_t* pa,
-                                     const std::uint8_t* pb, const std::int16_t* wq, const int* order, int lim,
-                                     int* shift, int* q, int* d);
+                                     const std::uint8_t* pb, const std::int16_t* wq, const std::uint8_t* wq8,
+                                     int total, const int* order, int lim, int* shift, int* q, int* d);
 StagedWeightedKernel staged_weighted_kernel(const GarmentCodeLayout& layout);
 int staged_weighted_min_shift(const std::uint16_t* a_cm, const std::uint32_t* b_rot, const GarmentCodeLayout& layout,
-                              const std::uint8_t* pa, const std::uint8_t* pb, const std::int16_t* wq, const int* order,
-                              int lim, int* shift, int* q, int* d);
+                              const std::uint8_t* pa, const std::uint8_t* pb, const std::int16_t* wq,
+                              const std::uint8_t* wq8, int total, const int* order, int lim, int* shift, int* q,
+                              int* d);
 
 }  // namespace mrf3d
