@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <memory>
 #include <random>
 #include <span>
 #include <string>
@@ -30,6 +31,23 @@ GarmentCode random_code(const GarmentCodeLayout& l, Rng& rng, double p = 0.5) {
     for (int layer = 0; layer < l.layers; ++layer)
       for (int ring = 0; ring < l.rings; ++ring)
         if (bit(rng)) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
+  return c;
+}
+
+// A garment-like code: per layer a radius (rings inside it set), wobbling around the axis, so that inner columns
+// are full, outer ones empty and only those the boundary crosses are mixed.
+GarmentCode star_like_code(const GarmentCodeLayout& l, Rng& rng) {
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  GarmentCode c(static_cast<std::size_t>(l.words()), 0);
+  const float phase = 6.2831853f * u(rng), amp = 0.1f + 0.3f * u(rng);
+  for (int layer = 0; layer < l.layers; ++layer) {
+    const float radius = 2.0f + u(rng) * static_cast<float>(l.rings - 4);
+    for (int s = 0; s < l.sectors; ++s) {
+      const float r = radius * (1.0f + amp * std::cos(6.2831853f * static_cast<float>(s) / l.sectors + phase));
+      for (int ring = 0; ring < l.rings; ++ring)
+        if (static_cast<float>(ring) + 0.5f < r) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
+    }
+  }
   return c;
 }
 
@@ -706,17 +724,19 @@ TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheB
   // ŝ and Q(ŝ) are the references'.
   const GarmentCodeLayout l;
   Rng rng(23);
-  const int order[8] = {4, 5, 2, 3, 6, 7, 0, 1};
-  for (int trial = 0; trial < 60; ++trial) {
-    GarmentCode a = random_code(l, rng, trial % 3 == 0 ? 0.2 : 0.5), b = random_code(l, rng);
+  auto form = std::make_unique<StagedWeightedQuery>();
+  for (int trial = 0; trial < 80; ++trial) {
+    // Garment-like codes (empty outer rings, full inner ones: the kernel skips those columns) and random ones.
+    GarmentCode a = trial % 4 == 3 ? random_code(l, rng) : star_like_code(l, rng), b;
     if (trial % 2) {  // near codes: b a turned copy of a with a few flips
       b = rotate_sectors(a, l, trial % 16);
       for (int f = 0; f < trial; ++f) b[rng() % b.size()] ^= std::uint64_t{1} << (rng() % 64);
+    } else {
+      b = trial % 4 == 2 ? random_code(l, rng) : star_like_code(l, rng);
     }
     std::vector<std::uint8_t> wq8(256);
     for (std::uint8_t& v : wq8) v = static_cast<std::uint8_t>(rng() % 128);
     if (trial % 5 == 0) wq8[static_cast<std::size_t>(trial)] = 127;  // the largest weight
-    const std::vector<std::int16_t> wq(wq8.begin(), wq8.end());
     const GarmentCode b2 = double_code(b);
     std::vector<int> want(16);
     hamming_all_shifts(a.data(), b2.data(), l, want.data());
@@ -724,21 +744,41 @@ TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheB
     std::vector<int> counts(256);
     column_mismatch_counts(a.data(), b.data(), l, best, counts.data());
     int qb = 0;
-    for (std::size_t j = 0; j < 256; ++j) qb += wq[j] * counts[j];
+    for (std::size_t j = 0; j < 256; ++j) qb += wq8[j] * counts[j];
     std::vector<std::uint16_t> acm(256);
-    std::vector<std::uint32_t> brot(2048);
     to_column_major(a.data(), l, acm.data());
-    to_column_major_rotations(b.data(), l, brot.data());
     std::vector<std::uint8_t> pa(256), pb(256);
     sector_count_profile(a.data(), l, pa.data());
     sector_count_profile(b.data(), l, pb.data());
+    prepare_staged_weighted_query(b.data(), l, pb.data(), wq8.data(), form.get());
+    // The form: every pair with a weighted column that is neither empty nor full in b, once, by descending
+    // potential (in steps of 32), then padding.
+    ASSERT_EQ(form->pairs % 16, 0);
+    auto potential = [&](int p) {
+      return wq8[2 * p] * std::min<int>(pb[2 * p], 16 - pb[2 * p]) +
+             wq8[2 * p + 1] * std::min<int>(pb[2 * p + 1], 16 - pb[2 * p + 1]);
+    };
+    std::vector<int> seen(128, 0);
+    int active = 0, last_level = 1 << 20;
+    for (int p = 0; p < 128; ++p) active += potential(p) > 0;
+    ASSERT_GE(form->pairs, active);
+    ASSERT_LT(form->pairs, active + 16);
+    for (int i = 0; i < active; ++i) {
+      const int p = form->pair[i];
+      ++seen[static_cast<std::size_t>(p)];
+      ASSERT_GT(potential(p), 0) << p;
+      ASSERT_LE(std::min(63, potential(p) / 32), last_level) << i;
+      last_level = std::min(63, potential(p) / 32);
+    }
+    for (int i = active; i < form->pairs; ++i) EXPECT_EQ(form->weights[i], 0u);
+    EXPECT_EQ(*std::max_element(seen.begin(), seen.end()), active > 0 ? 1 : 0);
     const int total = weighted_profile_lower_bound(pa.data(), pb.data(), wq8.data(), 256);
     ASSERT_LE(total, qb);
     for (const int lim : {0, total, qb / 2, qb - 1, qb, qb + 1, qb + 50000, 1 << 29}) {
       std::vector<int> d(16, -7);
       int shift = -2, q = -3;
-      const int got = staged_weighted_min_shift(acm.data(), brot.data(), l, pa.data(), pb.data(), wq.data(),
-                                                wq8.data(), total, order, lim, &shift, &q, d.data());
+      const int got = staged_weighted_min_shift(acm.data(), a.data(), b2.data(), l, pa.data(), *form, total, lim,
+                                                &shift, &q, d.data());
       if (lim < qb) {
         EXPECT_EQ(got, -1) << trial << " lim " << lim;
         EXPECT_EQ(shift, -1) << trial << " lim " << lim;
@@ -767,15 +807,15 @@ TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheB
   GarmentCodeLayout other;
   other.layers = 8;
   EXPECT_EQ(staged_weighted_kernel(other), nullptr);
-  std::vector<std::uint64_t> code(static_cast<std::size_t>(other.words()));
-  EXPECT_THROW(to_column_major_rotations(code.data(), other, rot.data()), Error);
-  std::vector<std::uint16_t> acm(256);
+  std::vector<std::uint64_t> code(static_cast<std::size_t>(2 * other.words()));
   std::vector<std::uint8_t> p(256);
-  std::vector<std::int16_t> wq(256);
+  EXPECT_THROW(to_column_major_rotations(code.data(), other, rot.data()), Error);
+  EXPECT_THROW(prepare_staged_weighted_query(code.data(), other, p.data(), p.data(), form.get()), Error);
+  std::vector<std::uint16_t> acm(256);
   std::vector<int> d(16);
   int shift = 0, q = 0;
-  EXPECT_THROW(staged_weighted_min_shift(acm.data(), rot.data(), other, p.data(), p.data(), wq.data(), p.data(), 0,
-                                         order, 0, &shift, &q, d.data()),
+  EXPECT_THROW(staged_weighted_min_shift(acm.data(), code.data(), code.data(), other, p.data(), *form, 0, 0, &shift, &q,
+                                         d.data()),
                Error);
 }
 

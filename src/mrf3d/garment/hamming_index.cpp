@@ -31,9 +31,6 @@ constexpr int kLadderSingles = 6;
 // (each 8th turned and searched among the others): 2, 1, 3, 0 needs 1.64–1.66 groups per code on average before its
 // outcome is known (1.51 for the best order of the sweater alone), 0, 1, 2, 3 1.86–2.17.
 constexpr int kStageOrder[4] = {2, 1, 3, 0};
-// The staged weighted kernel's half groups (32 cell columns: half group h holds layers 2h, 2h + 1), in the order
-// of kStageOrder.
-constexpr int kWeightedStageOrder[8] = {4, 5, 2, 3, 6, 7, 0, 1};
 // Codes scored before the slot-order pass besides the k with the smallest profile bounds: a tighter k-th best from
 // the start. Real codes, plain, batched: 0 → 3 took shorts 58 → 63, jeans 73 → 76, sweater 48–49 → 51–52 M codes/s
 // (1, 2, 4, 5 and 7 measured no better, 15 worse).
@@ -81,12 +78,12 @@ class TopK {
 
 // What the bounds need of a chunk of queries (computed once per query, reused by every database block).
 struct QueryForms {
-  std::vector<std::uint64_t> doubled;      // per query: the code twice (hamming_all_shifts, single shifts)
-  std::vector<std::uint64_t> group_major;  // per query: to_group_major_doubled (the staged kernel)
-  std::vector<std::uint8_t> profiles;      // per query: sector_count_profile
-  std::vector<std::uint8_t> counts;        // per query: shifted_group_word_popcounts (mixed bounds)
-  std::vector<std::uint32_t> rotations;    // per query: to_column_major_rotations (the staged weighted kernel)
-  std::vector<Hit> hits;                   // per query × block: the block's k best (count in `found`)
+  std::vector<std::uint64_t> doubled;         // per query: the code twice (hamming_all_shifts, single shifts)
+  std::vector<std::uint64_t> group_major;     // per query: to_group_major_doubled (the staged kernel)
+  std::vector<std::uint8_t> profiles;         // per query: sector_count_profile
+  std::vector<std::uint8_t> counts;           // per query: shifted_group_word_popcounts (mixed bounds)
+  std::vector<StagedWeightedQuery> weighted;  // per query: the staged weighted kernel's form
+  std::vector<Hit> hits;                      // per query × block: the block's k best (count in `found`)
   std::vector<int> found;
   std::vector<Hit> merged;  // one query's hits of every block
   bool busy = false;        // in use by a search on this thread (a nested search gets its own)
@@ -198,10 +195,6 @@ void HammingIndex::set_weights(std::vector<float> weights) {
             std::clamp(std::floor(wmin[static_cast<std::size_t>(j)] / weight_bound_scale_), 0.0f, 127.0f));
     }
   }
-  // Tied weights: the same 7-bit weights are the staged weighted kernel's (its bound is then the bound pass's sum).
-  column_wq_.clear();
-  if (!column_weights_.empty() && weight_bound_scale_ > 0)
-    column_wq_.assign(quantised_min_weights_.begin(), quantised_min_weights_.end());
 }
 
 void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::span<float> distances,
@@ -225,13 +218,15 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   // kernel takes them in); times this they bound the distances (weighted: with a margin for float rounding against
   // the exact sum).
   const float bound_scale = weighted ? weight_bound_scale_ * (1.0f - 1e-5f) : 1.0f;
+  const double lim_factor = weight_bound_scale_ > 0 ? (1 + 1e-9) / (weight_bound_scale_ * (1 - 1e-4)) : 0;
   // Plain pruned search on a machine with the staged kernel: it replaces the shift ladder.
   const StagedShiftKernel staged_kernel = prune && !weighted ? staged_shift_kernel(layout_) : nullptr;
   const bool staged = staged_kernel != nullptr;
   // Weighted pruned search with tied weights on a machine with the staged weighted kernel: it decides, column group
   // by column group, whether a candidate can still reach the k-th best before ŝ and the float sum are computed.
-  const StagedWeightedKernel wstaged_kernel =
-      prune && weighted && !column_wq_.empty() ? staged_weighted_kernel(layout_) : nullptr;
+  const StagedWeightedKernel wstaged_kernel = prune && weighted && !column_weights_.empty() && weight_bound_scale_ > 0
+                                                  ? staged_weighted_kernel(layout_)
+                                                  : nullptr;
   const bool wstaged = wstaged_kernel != nullptr;
   // Eq. 4.4 at shift s: the column kernel when the weights are tied over the sectors (every distance of a search,
   // pruned or not, through the same kernel), else the per-bit sum, abandoned past `cutoff`.
@@ -264,8 +259,8 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         const std::uint8_t* qp = forms->profiles.data() + (qb)*np;
         if (weighted)
           weighted_profile_lower_bounds(profiles_.data() + static_cast<std::size_t>(first) * np, len, qp,
-                                        static_cast<int>(nb), quantised_min_weights_.data(), static_cast<int>(np),
-                                        1.0f, sc.bounds.data(), len);
+                                        static_cast<int>(nb), quantised_min_weights_.data(), static_cast<int>(np), 1.0f,
+                                        sc.bounds.data(), len);
         else
           profile_lower_bounds(profiles_.data() + static_cast<std::size_t>(first) * np, len, qp, static_cast<int>(nb),
                                static_cast<int>(np), sc.bounds.data(), len);
@@ -277,9 +272,11 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         const std::uint8_t* qp = forms->profiles.data() + qi * np;
         const std::uint8_t* qc = forms->counts.data() + qi * ncounts;
         const std::uint64_t* qgm = staged ? forms->group_major.data() + qi * 2 * w : nullptr;
-        const std::uint32_t* qrot = wstaged ? forms->rotations.data() + qi * 8 * np : nullptr;
+        const StagedWeightedQuery* qw = wstaged ? &forms->weighted[qi] : nullptr;
         float* bound = prune ? sc.bounds.data() + j * len : nullptr;  // this query's row (seeds: NaN once scored)
         TopK top(sc.heap, k);
+        float lim_worst = std::numeric_limits<float>::quiet_NaN();  // the k-th best that `lim` is for
+        int lim = 0;                                                // the staged weighted kernel's limit
         if (!prune) {  // the plain full scan (the reference the pruned search must equal)
           for (std::int64_t i = first; i < end; ++i) {
             const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
@@ -311,15 +308,17 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
             const float worst = top.worst();
             if (wstaged && std::isfinite(worst)) {
               // Q(ŝ) > lim ⇒ scale·Q(ŝ)·(1 − 1e-4) > worst ⇒ the float sum at ŝ (≥ scale·Q(ŝ) less its rounding,
-              // relative < 1e-5) > worst: the code cannot enter.
-              const double lim_q = std::floor(static_cast<double>(worst) / (weight_bound_scale_ * (1 - 1e-4)));
-              const int lim = static_cast<int>(std::min(lim_q, 1e9));
+              // relative < 1e-5) > worst: the code cannot enter. (Recomputed only when the k-th best moved; a larger
+              // lim is only less pruning, so the product by a reciprocal rounded up will do.)
+              if (worst != lim_worst) {
+                lim_worst = worst;
+                lim = static_cast<int>(std::min(std::floor(static_cast<double>(worst) * lim_factor), 1e9));
+              }
               int q = 0;
               ++laddered;
-              wstaged_kernel(codes_column_major_.data() + static_cast<std::size_t>(i) * np, qrot,
-                             profiles_.data() + static_cast<std::size_t>(i) * np, qp, column_wq_.data(),
-                             quantised_min_weights_.data(), static_cast<int>(bound[static_cast<std::size_t>(i - first)]),
-                             kWeightedStageOrder, lim, &arg, &q, sc.d.data());
+              wstaged_kernel(codes_column_major_.data() + static_cast<std::size_t>(i) * np, a, q2,
+                             profiles_.data() + static_cast<std::size_t>(i) * np, qw,
+                             static_cast<int>(bound[static_cast<std::size_t>(i - first)]), lim, &arg, &q, sc.d.data());
               shifts_computed += sectors;
               if (arg < 0) return;
               ++computed;
@@ -404,7 +403,7 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
     const std::size_t nc = std::min(chunk, nq - q0);
     forms->doubled.resize(nc * 2 * w);
     if (staged) forms->group_major.resize(nc * 2 * w);
-    if (wstaged) forms->rotations.resize(nc * 8 * np);
+    if (wstaged) forms->weighted.resize(nc);
     forms->profiles.resize(nc * np);
     forms->counts.resize(nc * ncounts);
     forms->hits.resize(nc * static_cast<std::size_t>(blocks) * kk);
@@ -420,7 +419,9 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
           shifted_group_word_popcounts(query, layout_, forms->counts.data() + qi * ncounts);
       }
       if (staged) to_group_major_doubled(query, layout_, forms->group_major.data() + qi * 2 * w);
-      if (wstaged) to_column_major_rotations(query, layout_, forms->rotations.data() + qi * 8 * np);
+      if (wstaged)
+        prepare_staged_weighted_query(query, layout_, forms->profiles.data() + qi * np, quantised_min_weights_.data(),
+                                      &forms->weighted[qi]);
     }
     if (blocks == 1)
       run_block(q0, nc, 0);  // small databases: no task overhead

@@ -116,7 +116,6 @@ class HammingIndex {
   std::vector<std::uint8_t> group_counts_;  // ntotal × words: group_word_popcounts (the ladder; no staged kernel)
   std::vector<std::uint64_t> codes_group_major_;   // ntotal × words: to_group_major (with the staged kernel)
   std::vector<std::uint16_t> codes_column_major_;  // ntotal × bits_per_sector: to_column_major (staged weighted)
-  std::vector<std::int16_t> column_wq_;  // tied weights: quantised_min_weights_ as int16 (staged weighted kernel)
   bool pruning_ = true;                            // skip codes whose profile bound reaches the k-th best
 
   bool profiles_usable() const noexcept;    // Φ ≤ 255 (counts fit a byte)

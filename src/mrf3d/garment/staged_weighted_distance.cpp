@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <bit>
-#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <string>
@@ -19,35 +18,54 @@ namespace mrf3d {
 namespace {
 
 constexpr int kColumns = 256;  // cell columns of the 16 × 16 × 16 layout
+constexpr int kPairs = kColumns / 2;
 constexpr int kShifts = 16;
+constexpr int kChunk = 16;  // active pairs between two bound tests
 
 bool takes_layout(const GarmentCodeLayout& l) { return l.sectors == 16 && l.bits_per_sector() == kColumns; }
 
 std::uint32_t rotr16(std::uint32_t x, int s) { return s == 0 ? x : ((x >> s) | (x << (16 - s))) & 0xffffu; }
 
-// The reference: every column of every shift, then the decision (no early out: the result is the same).
-int staged_weighted_portable(const std::uint16_t* a_cm, const std::uint32_t* b_rot, const std::uint8_t*,
-                             const std::uint8_t*, const std::int16_t* wq, const std::uint8_t*, int, const int*, int lim,
-                             int* arg, int* q, int* d) {
-  int plain[kShifts] = {}, weighted[kShifts] = {};
-  for (int p = 0; p < kColumns / 2; ++p)
-    for (int s = 0; s < kShifts; ++s) {
-      const std::uint32_t x =
-          (static_cast<std::uint32_t>(a_cm[2 * p]) | (static_cast<std::uint32_t>(a_cm[2 * p + 1]) << 16)) ^
-          b_rot[p * kShifts + s];
-      const int c0 = std::popcount(x & 0xffffu), c1 = std::popcount(x >> 16);
-      plain[s] += c0 + c1;
-      weighted[s] += wq[2 * p] * c0 + wq[2 * p + 1] * c1;
-    }
-  const int best = static_cast<int>(std::min_element(plain, plain + kShifts) - plain);
-  if (weighted[best] > lim) {
+std::uint32_t load_pair(const std::uint16_t* a_cm, int p) {
+  std::uint32_t v;
+  std::memcpy(&v, a_cm + 2 * p, sizeof v);
+  return v;
+}
+
+// The end of both kernels once every chunk is counted: ŝ from the plain distances, Q(ŝ) = the active pairs' Q(ŝ)
+// plus the other columns' exact share (total less the active pairs' bound).
+int finish(const std::uint64_t* a, const std::uint64_t* b2, const int* q_active, int bound_active, int total, int lim,
+           int* arg, int* q, int* d) {
+  hamming_all_shifts(a, b2, GarmentCodeLayout{}, d);
+  const int best = static_cast<int>(std::min_element(d, d + kShifts) - d);
+  const int qbest = q_active[best] + total - bound_active;
+  if (qbest > lim) {
     *arg = -1;
     return -1;
   }
-  std::copy(plain, plain + kShifts, d);
   *arg = best;
-  *q = weighted[best];
-  return plain[best];
+  *q = qbest;
+  return d[best];
+}
+
+// The reference: every active pair of every shift, then the decision (no early out: the result is the same).
+int staged_weighted_portable(const std::uint16_t* a_cm, const std::uint64_t* a, const std::uint64_t* b2,
+                             const std::uint8_t* pa, const StagedWeightedQuery* qf, int total, int lim, int* arg,
+                             int* q, int* d) {
+  int q_active[kShifts] = {}, bound_active = 0;
+  for (int i = 0; i < qf->pairs; ++i) {
+    const int p = qf->pair[i], k = i / kChunk, t = i % kChunk;
+    const std::uint32_t av = load_pair(a_cm, p), w = qf->weights[i];
+    for (int s = 0; s < kShifts; ++s) {
+      const std::uint32_t x = av ^ qf->rotations[i * kShifts + s];
+      q_active[s] += static_cast<int>(w & 0xffffu) * std::popcount(x & 0xffffu) +
+                     static_cast<int>(w >> 16) * std::popcount(x >> 16);
+    }
+    for (int h = 0; h < 2; ++h)
+      bound_active += qf->weight_bytes[k][2 * t + h] *
+                      std::abs(static_cast<int>(pa[2 * p + h]) - static_cast<int>(qf->profile[k][2 * t + h]));
+  }
+  return finish(a, b2, q_active, bound_active, total, lim, arg, q, d);
 }
 
 #if defined(__x86_64__)
@@ -58,57 +76,45 @@ __attribute__((target("avx2"), always_inline)) inline int lane_sum256(__m256i v)
   return _mm_cvtsi128_si32(x);
 }
 
-// One pair of columns against its 16 turned copies in b: the two columns' mismatch counts of every shift in the
-// 16-bit halves of lane s (VPOPCNTW).
-__attribute__((target("avx512f,avx512bw,avx512bitalg"), always_inline)) inline __m512i pair_counts(
-    const std::uint16_t* a, const std::uint32_t* b) {
-  std::uint32_t av;
-  std::memcpy(&av, a, sizeof av);
-  return _mm512_popcnt_epi16(_mm512_xor_si512(_mm512_set1_epi32(static_cast<int>(av)), _mm512_loadu_si512(b)));
+// One pair of columns of a against its 16 turned copies in b: the two columns' mismatch counts of every shift in the
+// 16-bit halves of lane s (VPOPCNTW), times the pair's weights and added to acc (VPDPWSSD).
+__attribute__((target("avx512f,avx512bw,avx512bitalg,avx512vnni"), always_inline)) inline __m512i add_pair(
+    __m512i acc, std::uint32_t av, const std::uint32_t* b, std::uint32_t w) {
+  const __m512i c =
+      _mm512_popcnt_epi16(_mm512_xor_si512(_mm512_set1_epi32(static_cast<int>(av)), _mm512_loadu_si512(b)));
+  return _mm512_dpwssd_epi32(acc, c, _mm512_set1_epi32(static_cast<int>(w)));
 }
 
-// acc + the pair's counts times its two weights, added per lane (VPDPWSSD).
-__attribute__((target("avx512f,avx512vnni"), always_inline)) inline __m512i add_weighted(__m512i acc, __m512i c,
-                                                                                         const std::int16_t* w) {
-  std::uint32_t wv;
-  std::memcpy(&wv, w, sizeof wv);
-  return _mm512_dpwssd_epi32(acc, c, _mm512_set1_epi32(static_cast<int>(wv)));
-}
-
-// Lane s of every vector is shift s: a pair of columns of a broadcast against b's 16 turned copies of the pair, one
-// VPOPCNTW, one VPDPWSSD (times the pair's weights, added), four accumulators to break the dependency chain. Half a
-// word group (16 pairs) at a time, then the test: a shift stays open while its Q so far ≤ lim − (total − the
-// profile bound of the half groups done), the latter summed per half (VPDPBUSD on its 32 |Δ| bytes) and reduced
-// only at the test (a code out after one half pays one small lane sum). The plain counts (ŝ) ride along.
+// Lane s of every vector is shift s; four accumulators break the dependency chain. After each chunk its pairs'
+// profile bound is added to `done` (a's profile pair-words gathered by two VPERMT2W and a blend, |Δ| bytes times the
+// weights by VPDPBUSD) and reduced only at the test, so a code out after one chunk pays one small lane sum.
 __attribute__((target("avx512f,avx512bw,avx512vl,avx512bitalg,avx512vnni,avx2"))) int staged_weighted_avx512(
-    const std::uint16_t* a_cm, const std::uint32_t* b_rot, const std::uint8_t* pa, const std::uint8_t* pb,
-    const std::int16_t* wq, const std::uint8_t* wq8, int total, const int* order, int lim, int* arg, int* q, int* d) {
-  __m512i acc0 = _mm512_setzero_si512(), acc1 = acc0, acc2 = acc0, acc3 = acc0, plain0 = acc0, plain1 = acc0;
+    const std::uint16_t* a_cm, const std::uint64_t* a, const std::uint64_t* b2, const std::uint8_t* pa,
+    const StagedWeightedQuery* qf, int total, int lim, int* arg, int* q, int* d) {
+  const __m512i pw0 = _mm512_loadu_si512(pa), pw1 = _mm512_loadu_si512(pa + 64);
+  const __m512i pw2 = _mm512_loadu_si512(pa + 128), pw3 = _mm512_loadu_si512(pa + 192);
+  __m512i acc0 = _mm512_setzero_si512(), acc1 = acc0, acc2 = acc0, acc3 = acc0;
   __m256i done = _mm256_setzero_si256();
-  const int open_base = lim - total;
-  for (int k = 0; k < 8; ++k) {
-    const int h = order[k];  // half group: pairs 16h … 16h + 15
-    const std::uint16_t* a = a_cm + 32 * h;
-    const std::uint32_t* b = b_rot + 16 * kShifts * h;
-    const std::int16_t* w = wq + 32 * h;
+  const int open_base = lim - total, chunks = qf->pairs / kChunk;
+  for (int k = 0; k < chunks; ++k) {
+    const std::uint8_t* pi = qf->pair + kChunk * k;
+    const std::uint32_t* rot = qf->rotations + kChunk * kShifts * k;
+    const std::uint32_t* w = qf->weights + kChunk * k;
 #pragma GCC unroll 4
-    for (int t = 0; t < 16; t += 4) {
-      const __m512i c0 = pair_counts(a + 2 * t, b + kShifts * t);
-      const __m512i c1 = pair_counts(a + 2 * t + 2, b + kShifts * (t + 1));
-      const __m512i c2 = pair_counts(a + 2 * t + 4, b + kShifts * (t + 2));
-      const __m512i c3 = pair_counts(a + 2 * t + 6, b + kShifts * (t + 3));
-      acc0 = add_weighted(acc0, c0, w + 2 * t);
-      acc1 = add_weighted(acc1, c1, w + 2 * t + 2);
-      acc2 = add_weighted(acc2, c2, w + 2 * t + 4);
-      acc3 = add_weighted(acc3, c3, w + 2 * t + 6);
-      plain0 = _mm512_add_epi16(plain0, _mm512_add_epi16(c0, c1));
-      plain1 = _mm512_add_epi16(plain1, _mm512_add_epi16(c2, c3));
+    for (int t = 0; t < kChunk; t += 4) {
+      acc0 = add_pair(acc0, load_pair(a_cm, pi[t]), rot + kShifts * t, w[t]);
+      acc1 = add_pair(acc1, load_pair(a_cm, pi[t + 1]), rot + kShifts * (t + 1), w[t + 1]);
+      acc2 = add_pair(acc2, load_pair(a_cm, pi[t + 2]), rot + kShifts * (t + 2), w[t + 2]);
+      acc3 = add_pair(acc3, load_pair(a_cm, pi[t + 3]), rot + kShifts * (t + 3), w[t + 3]);
     }
-    if (k < 7) {
-      const __m256i x = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pa + 32 * h));
-      const __m256i y = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pb + 32 * h));
-      done = _mm256_dpbusd_epi32(done, _mm256_or_si256(_mm256_subs_epu8(x, y), _mm256_subs_epu8(y, x)),
-                                 _mm256_loadu_si256(reinterpret_cast<const __m256i*>(wq8 + 32 * h)));
+    const __m512i idx = _mm512_load_si512(qf->gather[k]);
+    const __m512i words = _mm512_mask_blend_epi16(qf->high[k], _mm512_permutex2var_epi16(pw0, idx, pw1),
+                                                  _mm512_permutex2var_epi16(pw2, idx, pw3));
+    const __m256i x = _mm512_maskz_extracti64x4_epi64(0xff, words, 0);
+    const __m256i y = _mm256_load_si256(reinterpret_cast<const __m256i*>(qf->profile[k]));
+    done = _mm256_dpbusd_epi32(done, _mm256_or_si256(_mm256_subs_epu8(x, y), _mm256_subs_epu8(y, x)),
+                               _mm256_load_si256(reinterpret_cast<const __m256i*>(qf->weight_bytes[k])));
+    if (k + 1 < chunks) {
       const __m512i sum = _mm512_add_epi32(_mm512_add_epi32(acc0, acc1), _mm512_add_epi32(acc2, acc3));
       if (_mm512_cmple_epi32_mask(sum, _mm512_set1_epi32(open_base + lane_sum256(done))) == 0) {
         *arg = -1;
@@ -116,57 +122,166 @@ __attribute__((target("avx512f,avx512bw,avx512vl,avx512bitalg,avx512vnni,avx2"))
       }
     }
   }
-  alignas(64) int weighted[kShifts];
-  _mm512_store_si512(weighted, _mm512_add_epi32(_mm512_add_epi32(acc0, acc1), _mm512_add_epi32(acc2, acc3)));
-  _mm512_storeu_si512(d, _mm512_madd_epi16(_mm512_add_epi16(plain0, plain1), _mm512_set1_epi16(1)));
-  const int best = static_cast<int>(std::min_element(d, d + kShifts) - d);
-  if (weighted[best] > lim) {
-    *arg = -1;
-    return -1;
-  }
-  *arg = best;
-  *q = weighted[best];
-  return d[best];
+  alignas(64) int q_active[kShifts];
+  _mm512_store_si512(q_active, _mm512_add_epi32(_mm512_add_epi32(acc0, acc1), _mm512_add_epi32(acc2, acc3)));
+  return finish(a, b2, q_active, lane_sum256(done), total, lim, arg, q, d);
 }
 #endif
 
 // out[p·16 + s] = rotr16 of columns 2p and 2p + 1 by s (low, high 16 bits).
-void rotate_pairs_portable(const std::uint16_t* columns, std::uint32_t* out) {
-  for (int p = 0; p < kColumns / 2; ++p)
+// out[i·16 + s] = rotr16 of columns 2p and 2p + 1 by s (low, high 16 bits), p = list[i], for i < n.
+void rotate_pairs_portable(const std::uint16_t* columns, const std::uint8_t* list, int n, std::uint32_t* out) {
+  for (int i = 0; i < n; ++i)
     for (int s = 0; s < kShifts; ++s)
-      out[p * kShifts + s] = rotr16(columns[2 * p], s) | (rotr16(columns[2 * p + 1], s) << 16);
+      out[i * kShifts + s] = rotr16(columns[2 * list[i]], s) | (rotr16(columns[2 * list[i] + 1], s) << 16);
 }
 
 #if defined(__x86_64__)
 // The 16 rotations of a pair in one vector: 16-bit variable shifts right by s and left by 16 − s (VPSRLVW, VPSLLVW;
 // a count of 16 gives 0).
-__attribute__((target("avx512f,avx512bw"))) void rotate_pairs_avx512(const std::uint16_t* columns, std::uint32_t* out) {
+__attribute__((target("avx512f,avx512bw"))) void rotate_pairs_avx512(const std::uint16_t* columns,
+                                                                     const std::uint8_t* list, int n,
+                                                                     std::uint32_t* out) {
   const __m512i right = _mm512_set_epi16(15, 15, 14, 14, 13, 13, 12, 12, 11, 11, 10, 10, 9, 9, 8, 8, 7, 7, 6, 6, 5, 5,
                                          4, 4, 3, 3, 2, 2, 1, 1, 0, 0);
   const __m512i left = _mm512_sub_epi16(_mm512_set1_epi16(16), right);
-  for (int p = 0; p < kColumns / 2; ++p) {
+  for (int i = 0; i < n; ++i) {
     std::uint32_t pair;
-    std::memcpy(&pair, columns + 2 * p, sizeof pair);
+    std::memcpy(&pair, columns + 2 * list[i], sizeof pair);
     const __m512i v = _mm512_set1_epi32(static_cast<int>(pair));
-    _mm512_storeu_si512(out + kShifts * p, _mm512_or_si512(_mm512_srlv_epi16(v, right), _mm512_sllv_epi16(v, left)));
+    _mm512_storeu_si512(out + kShifts * i, _mm512_or_si512(_mm512_srlv_epi16(v, right), _mm512_sllv_epi16(v, left)));
   }
 }
 #endif
 
-void rotate_column_pairs(const std::uint16_t* columns, std::uint32_t* out) {
+// The AVX-512 BW forms (rotations, buckets, chunk tables) where the CPU has them and MRF3D_HAMMING_ISA allows.
+bool vector_forms() {
 #if defined(__x86_64__)
   static const bool vector = (__builtin_cpu_init(), hamming_isa_cap() >= 3 && __builtin_cpu_supports("avx512f") &&
                                                         __builtin_cpu_supports("avx512bw"));
-  if (vector) return rotate_pairs_avx512(columns, out);
+  return vector;
+#else
+  return false;
 #endif
-  rotate_pairs_portable(columns, out);
+}
+
+void rotate_pairs(const std::uint16_t* columns, const std::uint8_t* list, int n, std::uint32_t* out) {
+#if defined(__x86_64__)
+  if (vector_forms()) return rotate_pairs_avx512(columns, list, n, out);
+#endif
+  rotate_pairs_portable(columns, list, n, out);
+}
+
+// 0, 1, …, 127: every pair.
+struct AllPairs {
+  std::uint8_t p[kPairs];
+  constexpr AllPairs() : p() {
+    for (int i = 0; i < kPairs; ++i) p[i] = static_cast<std::uint8_t>(i);
+  }
+};
+constexpr AllPairs kAllPairs;
+
+constexpr int kBuckets = 64;  // potential levels of the active pairs' order
+
+// bucket[p] = kBuckets − 1 − min(kBuckets − 1, potential / 32) with potential = Σ_{j = 2p, 2p + 1} wq[j]·min(pb[j],
+// 16 − pb[j]) (≤ 2·127·8), or kBuckets when it is 0: then neither column can exceed its bound (b's column empty or
+// full) or has weight.
+void pair_buckets_portable(const std::uint8_t* pb, const std::uint8_t* wq, std::uint8_t* bucket) {
+  for (int p = 0; p < kPairs; ++p) {
+    const int j = 2 * p;
+    const int potential =
+        wq[j] * std::min<int>(pb[j], 16 - pb[j]) + wq[j + 1] * std::min<int>(pb[j + 1], 16 - pb[j + 1]);
+    bucket[p] =
+        static_cast<std::uint8_t>(potential == 0 ? kBuckets : kBuckets - 1 - std::min(kBuckets - 1, potential / 32));
+  }
+}
+
+// The per-chunk tables of a StagedWeightedQuery whose pair list is set (active real pairs, then padding).
+void chunk_tables_portable(const std::uint8_t* pb, const std::uint8_t* wq, int active, StagedWeightedQuery* out) {
+  std::memset(out->high, 0, sizeof out->high);
+  std::memset(out->gather, 0, sizeof out->gather);  // (lanes 16 … 31 are read by the permute, then dropped)
+  for (int i = 0; i < out->pairs; ++i) {
+    const int p = out->pair[i], k = i / kChunk, t = i % kChunk;
+    const bool real = i < active;
+    const std::uint8_t w0 = real ? wq[2 * p] : 0, w1 = real ? wq[2 * p + 1] : 0;
+    out->weights[i] = w0 | (static_cast<std::uint32_t>(w1) << 16);
+    out->gather[k][t] = static_cast<std::uint16_t>(p & 63);
+    out->high[k] |= static_cast<std::uint32_t>(p >= 64) << t;
+    out->profile[k][2 * t] = pb[2 * p];
+    out->profile[k][2 * t + 1] = pb[2 * p + 1];
+    out->weight_bytes[k][2 * t] = w0;
+    out->weight_bytes[k][2 * t + 1] = w1;
+  }
+}
+
+#if defined(__x86_64__)
+// The same with AVX-512 BW: the potentials by VPMADDUBSW (adjacent byte pairs), the tables by gathering pair-words
+// with two VPERMT2W and a blend per chunk (the scalar loops took 15 % of a small database's weighted search).
+__attribute__((target("avx512f,avx512bw"))) void pair_buckets_avx512(const std::uint8_t* pb, const std::uint8_t* wq,
+                                                                     std::uint8_t* bucket) {
+  for (int g = 0; g < 4; ++g) {
+    const __m512i x = _mm512_loadu_si512(pb + 64 * g);
+    const __m512i m = _mm512_min_epu8(x, _mm512_sub_epi8(_mm512_set1_epi8(16), x));
+    const __m512i potential = _mm512_maddubs_epi16(m, _mm512_loadu_si512(wq + 64 * g));  // ≤ 2032: no saturation
+    const __m512i level =
+        _mm512_sub_epi16(_mm512_set1_epi16(kBuckets - 1),
+                         _mm512_min_epu16(_mm512_srli_epi16(potential, 5), _mm512_set1_epi16(kBuckets - 1)));
+    const __m512i b = _mm512_mask_blend_epi16(_mm512_cmpeq_epi16_mask(potential, _mm512_setzero_si512()), level,
+                                              _mm512_set1_epi16(kBuckets));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(bucket + 32 * g), _mm512_maskz_cvtepi16_epi8(0xffffffffu, b));
+  }
+}
+
+__attribute__((target("avx512f,avx512bw,avx2"))) void chunk_tables_avx512(const std::uint8_t* pb,
+                                                                          const std::uint8_t* wq, int active,
+                                                                          StagedWeightedQuery* out) {
+  const __m512i b0 = _mm512_loadu_si512(pb), b1 = _mm512_loadu_si512(pb + 64), b2 = _mm512_loadu_si512(pb + 128),
+                b3 = _mm512_loadu_si512(pb + 192);
+  const __m512i w0 = _mm512_loadu_si512(wq), w1 = _mm512_loadu_si512(wq + 64), w2 = _mm512_loadu_si512(wq + 128),
+                w3 = _mm512_loadu_si512(wq + 192);
+  for (int k = 0; k < out->pairs / kChunk; ++k) {
+    const __m512i idx = _mm512_cvtepu8_epi16(
+        _mm256_zextsi128_si256(_mm_loadu_si128(reinterpret_cast<const __m128i*>(out->pair + kChunk * k))));
+    const __mmask32 high = _mm512_cmpge_epu16_mask(idx, _mm512_set1_epi16(64));
+    const __m512i low6 = _mm512_and_si512(idx, _mm512_set1_epi16(63));
+    const int real = std::clamp(active - kChunk * k, 0, kChunk);  // pairs of this chunk that are not padding
+    const __mmask32 keep = static_cast<__mmask32>((std::uint64_t{1} << (2 * real)) - 1);  // their two bytes each
+    const __m512i pw =
+        _mm512_mask_blend_epi16(high, _mm512_permutex2var_epi16(b0, low6, b1), _mm512_permutex2var_epi16(b2, low6, b3));
+    const __m512i ww = _mm512_maskz_mov_epi8(static_cast<__mmask64>(keep),
+                                             _mm512_mask_blend_epi16(high, _mm512_permutex2var_epi16(w0, low6, w1),
+                                                                     _mm512_permutex2var_epi16(w2, low6, w3)));
+    const __m256i pw256 = _mm512_maskz_extracti64x4_epi64(0xff, pw, 0),
+                  ww256 = _mm512_maskz_extracti64x4_epi64(0xff, ww, 0);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(out->profile[k]), pw256);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(out->weight_bytes[k]), ww256);
+    _mm512_store_si512(out->gather[k], _mm512_maskz_mov_epi16(0xffff, low6));
+    out->high[k] = high & 0xffffu;
+    _mm512_storeu_si512(out->weights + kChunk * k, _mm512_cvtepu8_epi16(ww256));
+  }
+}
+#endif
+
+void pair_buckets(const std::uint8_t* pb, const std::uint8_t* wq, std::uint8_t* bucket) {
+#if defined(__x86_64__)
+  if (vector_forms()) return pair_buckets_avx512(pb, wq, bucket);
+#endif
+  pair_buckets_portable(pb, wq, bucket);
+}
+
+void chunk_tables(const std::uint8_t* pb, const std::uint8_t* wq, int active, StagedWeightedQuery* out) {
+#if defined(__x86_64__)
+  if (vector_forms()) return chunk_tables_avx512(pb, wq, active, out);
+#endif
+  chunk_tables_portable(pb, wq, active, out);
 }
 
 StagedWeightedKernel pick_kernel() {
 #if defined(__x86_64__)
   __builtin_cpu_init();
   if (hamming_isa_cap() >= 3 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-      __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bitalg") && __builtin_cpu_supports("avx512vnni"))
+      __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bitalg") &&
+      __builtin_cpu_supports("avx512vnni"))
     return staged_weighted_avx512;
 #endif
   return nullptr;
@@ -212,22 +327,42 @@ void to_column_major_rotations(const std::uint64_t* code, const GarmentCodeLayou
     throw Error("to_column_major_rotations: needs 16 sectors of 256 cells, the layout has " +
                 std::to_string(layout.sectors) + " of " + std::to_string(layout.bits_per_sector()));
   to_column_major(code, layout, columns);
-  rotate_column_pairs(columns, out);
+  rotate_pairs(columns, kAllPairs.p, kPairs, out);
+}
+
+void prepare_staged_weighted_query(const std::uint64_t* code, const GarmentCodeLayout& layout, const std::uint8_t* pb,
+                                   const std::uint8_t* wq, StagedWeightedQuery* out) {
+  if (!takes_layout(layout))
+    throw Error("prepare_staged_weighted_query: needs 16 sectors of 256 cells, the layout has " +
+                std::to_string(layout.sectors) + " of " + std::to_string(layout.bits_per_sector()));
+  std::uint8_t bucket[kPairs];
+  pair_buckets(pb, wq, bucket);
+  // A counting sort by bucket (stable: ties in pair order; no branches), the inactive pairs (bucket kBuckets) last.
+  int count[kBuckets + 2] = {};
+  for (int p = 0; p < kPairs; ++p) ++count[bucket[p] + 1];
+  for (int b = 0; b <= kBuckets; ++b) count[b + 1] += count[b];
+  const int active = count[kBuckets];
+  for (int p = 0; p < kPairs; ++p) out->pair[count[bucket[p]]++] = static_cast<std::uint8_t>(p);
+  out->pairs = (active + kChunk - 1) / kChunk * kChunk;
+  for (int i = active; i < out->pairs; ++i) out->pair[i] = 0;  // padding: weight 0
+  std::uint16_t columns[kColumns];
+  to_column_major(code, layout, columns);
+  rotate_pairs(columns, out->pair, out->pairs, out->rotations);
+  chunk_tables(pb, wq, active, out);
 }
 
 StagedWeightedKernel staged_weighted_kernel(const GarmentCodeLayout& layout) {
   return takes_layout(layout) ? vector_kernel() : nullptr;
 }
 
-int staged_weighted_min_shift(const std::uint16_t* a_cm, const std::uint32_t* b_rot, const GarmentCodeLayout& layout,
-                              const std::uint8_t* pa, const std::uint8_t* pb, const std::int16_t* wq,
-                              const std::uint8_t* wq8, int total, const int* order, int lim, int* shift, int* q,
-                              int* d) {
+int staged_weighted_min_shift(const std::uint16_t* a_cm, const std::uint64_t* a, const std::uint64_t* b2,
+                              const GarmentCodeLayout& layout, const std::uint8_t* pa, const StagedWeightedQuery& query,
+                              int total, int lim, int* shift, int* q, int* d) {
   if (!takes_layout(layout))
     throw Error("staged_weighted_min_shift: needs 16 sectors of 256 cells, the layout has " +
                 std::to_string(layout.sectors) + " of " + std::to_string(layout.bits_per_sector()));
   const StagedWeightedKernel k = vector_kernel();
-  return (k ? k : staged_weighted_portable)(a_cm, b_rot, pa, pb, wq, wq8, total, order, lim, shift, q, d);
+  return (k ? k : staged_weighted_portable)(a_cm, a, b2, pa, &query, total, lim, shift, q, d);
 }
 
 }  // namespace mrf3d
