@@ -752,7 +752,7 @@ TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheB
     sector_count_profile(b.data(), l, pb.data());
     prepare_staged_weighted_query(b.data(), l, pb.data(), wq8.data(), form.get());
     // The form: every pair with a weighted column that is neither empty nor full in b, once, by descending
-    // potential (in steps of 32), then padding.
+    // potential (in steps of 128), then padding.
     ASSERT_EQ(form->pairs % 16, 0);
     auto potential = [&](int p) {
       return wq8[2 * p] * std::min<int>(pb[2 * p], 16 - pb[2 * p]) +
@@ -767,8 +767,8 @@ TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheB
       const int p = form->pair[i];
       ++seen[static_cast<std::size_t>(p)];
       ASSERT_GT(potential(p), 0) << p;
-      ASSERT_LE(std::min(63, potential(p) / 32), last_level) << i;
-      last_level = std::min(63, potential(p) / 32);
+      ASSERT_LE(std::min(15, potential(p) / 128), last_level) << i;
+      last_level = std::min(15, potential(p) / 128);
     }
     for (int i = active; i < form->pairs; ++i) EXPECT_EQ(form->weights[i], 0u);
     EXPECT_EQ(*std::max_element(seen.begin(), seen.end()), active > 0 ? 1 : 0);

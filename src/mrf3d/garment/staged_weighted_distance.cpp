@@ -181,9 +181,9 @@ struct AllPairs {
 };
 constexpr AllPairs kAllPairs;
 
-constexpr int kBuckets = 64;  // potential levels of the active pairs' order
+constexpr int kBuckets = 16;  // potential levels of the active pairs' order (64 measured no better)
 
-// bucket[p] = kBuckets − 1 − min(kBuckets − 1, potential / 32) with potential = Σ_{j = 2p, 2p + 1} wq[j]·min(pb[j],
+// bucket[p] = kBuckets − 1 − min(kBuckets − 1, potential / 128) with potential = Σ_{j = 2p, 2p + 1} wq[j]·min(pb[j],
 // 16 − pb[j]) (≤ 2·127·8), or kBuckets when it is 0: then neither column can exceed its bound (b's column empty or
 // full) or has weight.
 void pair_buckets_portable(const std::uint8_t* pb, const std::uint8_t* wq, std::uint8_t* bucket) {
@@ -192,7 +192,7 @@ void pair_buckets_portable(const std::uint8_t* pb, const std::uint8_t* wq, std::
     const int potential =
         wq[j] * std::min<int>(pb[j], 16 - pb[j]) + wq[j + 1] * std::min<int>(pb[j + 1], 16 - pb[j + 1]);
     bucket[p] =
-        static_cast<std::uint8_t>(potential == 0 ? kBuckets : kBuckets - 1 - std::min(kBuckets - 1, potential / 32));
+        static_cast<std::uint8_t>(potential == 0 ? kBuckets : kBuckets - 1 - std::min(kBuckets - 1, potential / 128));
   }
 }
 
@@ -225,7 +225,7 @@ __attribute__((target("avx512f,avx512bw"))) void pair_buckets_avx512(const std::
     const __m512i potential = _mm512_maddubs_epi16(m, _mm512_loadu_si512(wq + 64 * g));  // ≤ 2032: no saturation
     const __m512i level =
         _mm512_sub_epi16(_mm512_set1_epi16(kBuckets - 1),
-                         _mm512_min_epu16(_mm512_srli_epi16(potential, 5), _mm512_set1_epi16(kBuckets - 1)));
+                         _mm512_min_epu16(_mm512_srli_epi16(potential, 7), _mm512_set1_epi16(kBuckets - 1)));
     const __m512i b = _mm512_mask_blend_epi16(_mm512_cmpeq_epi16_mask(potential, _mm512_setzero_si512()), level,
                                               _mm512_set1_epi16(kBuckets));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(bucket + 32 * g), _mm512_maskz_cvtepi16_epi8(0xffffffffu, b));
@@ -274,6 +274,47 @@ void chunk_tables(const std::uint8_t* pb, const std::uint8_t* wq, int active, St
   if (vector_forms()) return chunk_tables_avx512(pb, wq, active, out);
 #endif
   chunk_tables_portable(pb, wq, active, out);
+}
+
+// The active pairs by bucket (stable: ties in pair order) into pair[]; returns how many. Portable: a counting sort
+// without branches (the inactive pairs, bucket kBuckets, land after the active ones).
+int sort_pairs_portable(const std::uint8_t* bucket, std::uint8_t* pair) {
+  int count[kBuckets + 2] = {};
+  for (int p = 0; p < kPairs; ++p) ++count[bucket[p] + 1];
+  for (int b = 0; b <= kBuckets; ++b) count[b + 1] += count[b];
+  const int active = count[kBuckets];
+  for (int p = 0; p < kPairs; ++p) pair[count[bucket[p]]++] = static_cast<std::uint8_t>(p);
+  return active;
+}
+
+#if defined(__x86_64__)
+// AVX-512 VBMI2: per bucket, the pairs in it compressed out of 0 … 127 (VPCOMPRESSB); the scalar sort took ~10 % of
+// a small database's weighted search.
+__attribute__((target("avx512f,avx512bw,avx512vbmi2,popcnt"))) int sort_pairs_avx512(const std::uint8_t* bucket,
+                                                                                     std::uint8_t* pair) {
+  alignas(64) std::uint8_t iota[kPairs];
+  for (int p = 0; p < kPairs; ++p) iota[p] = static_cast<std::uint8_t>(p);
+  const __m512i b0 = _mm512_loadu_si512(bucket), b1 = _mm512_loadu_si512(bucket + 64);
+  const __m512i i0 = _mm512_load_si512(iota), i1 = _mm512_load_si512(iota + 64);
+  int n = 0;
+  for (int level = 0; level < kBuckets; ++level) {
+    const __m512i l = _mm512_set1_epi8(static_cast<char>(level));
+    const __mmask64 m0 = _mm512_cmpeq_epi8_mask(b0, l), m1 = _mm512_cmpeq_epi8_mask(b1, l);
+    _mm512_mask_compressstoreu_epi8(pair + n, m0, i0);
+    n += std::popcount(m0);
+    _mm512_mask_compressstoreu_epi8(pair + n, m1, i1);
+    n += std::popcount(m1);
+  }
+  return n;
+}
+#endif
+
+int sort_pairs(const std::uint8_t* bucket, std::uint8_t* pair) {
+#if defined(__x86_64__)
+  static const bool vbmi2 = vector_forms() && __builtin_cpu_supports("avx512vbmi2");
+  if (vbmi2) return sort_pairs_avx512(bucket, pair);
+#endif
+  return sort_pairs_portable(bucket, pair);
 }
 
 StagedWeightedKernel pick_kernel() {
@@ -337,12 +378,7 @@ void prepare_staged_weighted_query(const std::uint64_t* code, const GarmentCodeL
                 std::to_string(layout.sectors) + " of " + std::to_string(layout.bits_per_sector()));
   std::uint8_t bucket[kPairs];
   pair_buckets(pb, wq, bucket);
-  // A counting sort by bucket (stable: ties in pair order; no branches), the inactive pairs (bucket kBuckets) last.
-  int count[kBuckets + 2] = {};
-  for (int p = 0; p < kPairs; ++p) ++count[bucket[p] + 1];
-  for (int b = 0; b <= kBuckets; ++b) count[b + 1] += count[b];
-  const int active = count[kBuckets];
-  for (int p = 0; p < kPairs; ++p) out->pair[count[bucket[p]]++] = static_cast<std::uint8_t>(p);
+  const int active = sort_pairs(bucket, out->pair);
   out->pairs = (active + kChunk - 1) / kChunk * kChunk;
   for (int i = active; i < out->pairs; ++i) out->pair[i] = 0;  // padding: weight 0
   std::uint16_t columns[kColumns];
