@@ -20,8 +20,9 @@ namespace mrf3d {
 
 namespace {
 
-// The plain search's Φ-shift kernel replaces the shift ladder when a code's profile bound is below this share of
-// the cutoff (random-like codes: the ladder would reject few shifts); measured, 5 000 random codes.
+// The Φ-shift kernel replaces the shift ladder (plain) or the staged weighted kernel when a code's profile bound is
+// below this share of the cutoff (random-like codes: the early outs would reject few codes); measured, 5 000 random
+// codes (plain) and 20 000 (weighted: 0.35 measured 24 % slower there, real sweater codes the same).
 constexpr float kProfileRatio = 0.5f;
 // The ladder hands a code to the Φ-shift kernel when, after its first shift, more shifts than this still need an
 // exact distance (flat bounds: random-like codes; measured 6 better than 3 or 16 on real shorts codes).
@@ -306,7 +307,10 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
             // The largest plain distance that still admits the code into the heap (the heap changes only after
             // scoring; plain distances are whole numbers, exact as floats).
             const float worst = top.worst();
-            if (wstaged && std::isfinite(worst)) {
+            // (Bounds far below the cutoff: random-like codes, whose every column is open and which the staged
+            // kernel would rarely leave early; they take the Φ-shift kernel and the column sum at once.)
+            if (wstaged && std::isfinite(worst) &&
+                (extra_seed || bound[static_cast<std::size_t>(i - first)] * bound_scale >= kProfileRatio * worst)) {
               // Q(ŝ) > lim ⇒ scale·Q(ŝ)·(1 − 1e-4) > worst ⇒ the float sum at ŝ (≥ scale·Q(ŝ) less its rounding,
               // relative < 1e-5) > worst: the code cannot enter. (Recomputed only when the k-th best moved; a larger
               // lim is only less pruning, so the product by a reciprocal rounded up will do.)
