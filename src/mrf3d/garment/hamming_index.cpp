@@ -381,12 +381,15 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
           // was scored (it only shrinks).
           for (std::size_t t = 0; t < nseed; ++t)
             bound[static_cast<std::size_t>(sc.seeds[t] - first)] = std::numeric_limits<float>::quiet_NaN();
-          float worst = top.worst();
+          // Weighted, the rows are compared with the k-th best divided by their scale and rounded up a little (a
+          // code that is not skipped is only scored: a tie is settled by the heap), so that the pass has no product.
+          auto cut_of = [&](float worst) { return weighted ? worst / bound_scale * (1 + 1e-6f) : worst; };
+          float cut = cut_of(top.worst());
           for (std::int64_t i = first; i < end; ++i) {
-            const float lb = bound[static_cast<std::size_t>(i - first)] * bound_scale;
-            if (lb < worst || (lb == worst && i < top.worst_slot())) {
+            const float lb = bound[static_cast<std::size_t>(i - first)];
+            if (lb < cut || (lb == cut && i < top.worst_slot())) {
               score(i, false);
-              worst = top.worst();
+              cut = cut_of(top.worst());
             }
           }
         }

@@ -20,13 +20,19 @@
 // exact distance word group by group, abandoned once the groups done plus the others' bounds pass min(k-th best,
 // the code's minimum so far) (bounded_min_shift_distance; at equality only a smaller shift can matter). When the
 // profile bound is below half the cutoff, or more than 6 shifts stay open after the first (random-like codes), the
-// Φ-shift kernel is used instead. Weighted metric: ŝ must be exact whatever the cutoff, so a candidate gets the
-// Φ-shift kernel (the ladder without a cutoff was measured slower on real codes), then its weighted sum: with
-// weights tied over the sectors (as learn_hamming_weights makes them) the column kernel (per-column mismatch counts
-// times the column weights, column_weighted_hamming_at_shift), else the per-bit sum, stopped once it exceeds the
-// k-th best (bounded_weighted_hamming_at_shift). The results are those of the full scan (tested);
-// only the work changes, and how much depends on the data (near nothing on random codes, most of the database on
-// garment codes). Profiles and group popcounts are derived: not stored in the file (about 0.6 × the codes' memory).
+// Φ-shift kernel is used instead. Weighted metric with weights tied over the sectors (as learn_hamming_weights
+// makes them), on a CPU with AVX-512 BITALG + VNNI: a candidate goes through the staged weighted kernel
+// (staged_weighted_distance.h: the codes are kept a third time, column-major; per query only the column pairs its
+// profile leaves open, those that can lift the bound most first, 16 pairs at a time with every shift's 7-bit
+// weighted count in one vector, out once none can reach the k-th best), and a code it keeps gets ŝ from the Φ-shift
+// kernel and its exact weighted sum from the column kernel (per-column mismatch counts times the column weights,
+// column_weighted_hamming_at_shift). Otherwise (no such CPU, random-like codes whose bound is far below the cutoff,
+// or untied weights) ŝ must be exact whatever the cutoff, so a candidate gets the Φ-shift kernel (the ladder
+// without a cutoff was measured slower on real codes), then the column kernel for tied weights, else the per-bit
+// sum, stopped once it exceeds the k-th best (bounded_weighted_hamming_at_shift). The results are those of the full
+// scan (tested); only the work changes, and how much depends on the data (near nothing on random codes, most of the
+// database on garment codes). Profiles, group popcounts and the kernels' other orders of the codes are derived: not
+// stored in the file (with AVX-512, 2.5 × the codes' memory).
 // Evaluated on real shorts codes and dropped: a pivot (triangle-inequality) bound — nearest-neighbour distances
 // are ~450 bits against a median of ~800 between codes, so |d(q,p) − d(p,x)| leaves 45 of the profile bound's 53
 // candidates even with 32 pivots; per-shift weighted count bounds (per-word / per-byte smallest weight), which
@@ -52,7 +58,8 @@ struct HammingSearchStats {
   std::int64_t exact = 0;    // of which got their exact distance (the rest were pruned by a bound)
   std::int64_t shifts = 0;   // single-shift distances started, also those abandoned part-way (full scan: scanned × Φ)
   std::int64_t ladder = 0;   // pairs that went through the shift ladder (mixed bounds of every shift) or, where
-                             // it is used, the staged kernel (word group by word group, early out)
+                             // they are used, the staged kernels (plain: word group by word group; weighted: open
+                             // column pairs 16 at a time; early out)
 };
 
 enum class HammingMetric {
