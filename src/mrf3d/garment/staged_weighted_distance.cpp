@@ -333,10 +333,59 @@ StagedWeightedKernel vector_kernel() {
   return k;
 }
 
+#if defined(__x86_64__)
+// to_column_major with AVX-512 VBMI + GFNI, 32 columns (bytes 4m … 4m + 3 of every sector) per output vector m:
+// four VPERMT2B gather those 64 bytes, grouped as qwords of 8 sectors' byte k (sectors in reverse, for the next
+// step); GF2P8AFFINEQB against the bytes 1 << i turns each qword's 8 × 8 bit matrix (its byte i: bit i of the 8
+// sectors' byte, that is column 8k + i); a VPSHUFB interleaves the two 8-sector halves into 16-bit columns. (The
+// scalar byte transpose and PMOVMSKB took 0.15–0.4 µs a query, up to 16 % of a small database's weighted search.)
+struct TransposeTables {
+  alignas(64) std::uint8_t gather[8][4][64];  // per output m and code quarter u (sectors 4u … 4u + 3): byte indices
+  std::uint64_t lanes[4];                     // per quarter: the output bytes it fills
+  alignas(64) std::uint8_t interleave[64];    // output byte 16r + 2i + h ← 16r + 8h + i
+  TransposeTables() : gather(), lanes(), interleave() {
+    for (int m = 0; m < 8; ++m)
+      for (int o = 0; o < 64; ++o) {
+        const int r = o / 16, h = (o / 8) % 2, mm = o % 8, f = 8 * h + 7 - mm, k = 4 * m + r, u = f / 4;
+        gather[m][u][o] = static_cast<std::uint8_t>(32 * f + k - 128 * u);
+        if (m == 0) lanes[u] |= std::uint64_t{1} << o;
+      }
+    for (int o = 0; o < 64; ++o) {
+      const int i = (o % 16) / 2, h = o % 2;
+      interleave[o] = static_cast<std::uint8_t>(8 * h + i);  // (VPSHUFB indexes within the 16-byte lane)
+    }
+  }
+};
+
+__attribute__((target("avx512f,avx512bw,avx512vbmi,gfni"))) void transpose_gfni(const std::uint64_t* code,
+                                                                                std::uint16_t* out) {
+  static const TransposeTables t;
+  const auto* bytes = reinterpret_cast<const std::uint8_t*>(code);
+  __m512i z[8];
+  for (int i = 0; i < 8; ++i) z[i] = _mm512_loadu_si512(bytes + 64 * i);
+  const __m512i select = _mm512_set1_epi64(0x8040201008040201ll);  // byte i = 1 << i
+  const __m512i interleave = _mm512_load_si512(t.interleave);
+  for (int m = 0; m < 8; ++m) {
+    __m512i x = _mm512_setzero_si512();
+    for (int u = 0; u < 4; ++u)
+      x = _mm512_or_si512(x, _mm512_maskz_permutex2var_epi8(static_cast<__mmask64>(t.lanes[u]), z[2 * u],
+                                                            _mm512_load_si512(t.gather[m][u]), z[2 * u + 1]));
+    const __m512i bits = _mm512_gf2p8affine_epi64_epi8(select, x, 0);
+    _mm512_storeu_si512(out + 32 * m, _mm512_shuffle_epi8(bits, interleave));
+  }
+}
+
+bool transpose_gfni_available() {
+  static const bool yes = vector_forms() && __builtin_cpu_supports("avx512vbmi") && __builtin_cpu_supports("gfni");
+  return yes;
+}
+#endif
+
 }  // namespace
 
 void to_column_major(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint16_t* out) {
 #if defined(__x86_64__)
+  if (takes_layout(layout) && transpose_gfni_available()) return transpose_gfni(code, out);
   if (takes_layout(layout)) {
     // Byte k of every sector side by side (a 32 × 16 byte transpose), then bit t of those 16 bytes is column
     // 8k + t: one shift and one PMOVMSKB (SSE2) per column. (The bit loop below took ~4 µs a query.)
