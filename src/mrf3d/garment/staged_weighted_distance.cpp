@@ -128,7 +128,6 @@ __attribute__((target("avx512f,avx512bw,avx512vl,avx512bitalg,avx512vnni,avx2"))
 }
 #endif
 
-// out[p·16 + s] = rotr16 of columns 2p and 2p + 1 by s (low, high 16 bits).
 // out[i·16 + s] = rotr16 of columns 2p and 2p + 1 by s (low, high 16 bits), p = list[i], for i < n.
 void rotate_pairs_portable(const std::uint16_t* columns, const std::uint8_t* list, int n, std::uint32_t* out) {
   for (int i = 0; i < n; ++i)
