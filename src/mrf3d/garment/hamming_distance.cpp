@@ -741,6 +741,40 @@ __attribute__((target("avx2"))) void many_profiles_avx2(const std::uint8_t* pa, 
           static_cast<float>(profile256_avx2(r, pq + static_cast<std::ptrdiff_t>(q) * 256));
   }
 }
+
+// AVX-512 BW: VPSADBW on 64 entries at a time (the AVX2 pass above took ~10 % of the plain search on real codes).
+__attribute__((target("avx512f,avx512bw,avx2"), always_inline)) inline int profile256_avx512(const __m512i* a,
+                                                                                             const std::uint8_t* pb) {
+  const __m512i s = _mm512_add_epi64(_mm512_add_epi64(_mm512_sad_epu8(a[0], _mm512_loadu_si512(pb)),
+                                                      _mm512_sad_epu8(a[1], _mm512_loadu_si512(pb + 64))),
+                                     _mm512_add_epi64(_mm512_sad_epu8(a[2], _mm512_loadu_si512(pb + 128)),
+                                                      _mm512_sad_epu8(a[3], _mm512_loadu_si512(pb + 192))));
+  // (maskz extracts: GCC 12 warns on the undefined pass-through operand of the plain forms.)
+  const __m256i h =
+      _mm256_add_epi64(_mm512_maskz_extracti64x4_epi64(0xff, s, 0), _mm512_maskz_extracti64x4_epi64(0xff, s, 1));
+  return lane_sum_avx2(h);
+}
+
+__attribute__((target("avx512f,avx512bw,avx2"))) void many_profiles_avx512(const std::uint8_t* pa, std::size_t ncodes,
+                                                                           const std::uint8_t* pq, int nq, int n,
+                                                                           float* out, std::size_t stride) {
+  if (n != 256) return many_profiles_avx2(pa, ncodes, pq, nq, n, out, stride);
+  __m512i r[4];
+  if (nq == 1) {  // the query in registers, the codes stream past it
+#pragma GCC unroll 4
+    for (int k = 0; k < 4; ++k) r[k] = _mm512_loadu_si512(pq + 64 * k);
+    for (std::size_t c = 0; c < ncodes; ++c) out[c] = static_cast<float>(profile256_avx512(r, pa + 256 * c));
+    return;
+  }
+  for (std::size_t c = 0; c < ncodes; ++c) {
+#pragma GCC unroll 4
+    for (int k = 0; k < 4; ++k) r[k] = _mm512_loadu_si512(pa + 256 * c + 64 * k);
+    for (int q = 0; q < nq; ++q)
+      out[static_cast<std::size_t>(q) * stride + c] =
+          static_cast<float>(profile256_avx512(r, pq + static_cast<std::ptrdiff_t>(q) * 256));
+  }
+}
+
 #endif
 
 using WeightedShiftKernel = float (*)(const std::uint64_t*, const std::uint64_t*, int, int, const float*, float);
@@ -1062,6 +1096,7 @@ struct Dispatch {
       mixed_bounds = mixed_bounds_avx2;
       many_profiles = many_profiles_avx2;
       many_weighted = many_weighted_profiles_avx2;
+      if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512bw")) many_profiles = many_profiles_avx512;
       if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512bw") && MRF3D_HAS(3, "avx512vnni"))
         many_weighted = many_weighted_profiles_avx512;
     }
