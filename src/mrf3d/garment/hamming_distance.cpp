@@ -677,27 +677,46 @@ __attribute__((target("avx512f,avx512bw,avx512vnni,avx2"), always_inline)) inlin
   return lane_sum32_avx2(h);
 }
 
-__attribute__((target("avx512f,avx512bw,avx512vnni,avx2"))) void many_weighted_profiles_avx512(
-    const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq, const std::uint8_t* wq, int n,
-    float scale, float* out, std::size_t stride) {
-  if (n != 256) return many_weighted_profiles_avx2(pa, ncodes, pq, nq, wq, n, scale, out, stride);
-  __m512i w[4], r[4];
-#pragma GCC unroll 4
-  for (int k = 0; k < 4; ++k) w[k] = _mm512_loadu_si512(wq + 64 * k);
-  if (nq == 1) {  // the query in registers, the codes stream past it
+// A run of codes against nq queries, 256 profile entries each: one side in 4 registers (the query when it is alone,
+// the codes streaming past it; else each code in turn, loaded once for every query), `pair` the bound of the side
+// held against the other side's entries (|a − b| is symmetric).
+template <class Pair>
+__attribute__((target("avx512f,avx512bw,avx512vnni,avx2"), always_inline)) inline void bounds256_avx512(
+    const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq, float* out, std::size_t stride,
+    const Pair& pair) {
+  __m512i r[4];
+  if (nq == 1) {
 #pragma GCC unroll 4
     for (int k = 0; k < 4; ++k) r[k] = _mm512_loadu_si512(pq + 64 * k);
-    for (std::size_t c = 0; c < ncodes; ++c)
-      out[c] = scale * static_cast<float>(weighted256_avx512(r, pa + 256 * c, w));
+    for (std::size_t c = 0; c < ncodes; ++c) out[c] = pair(r, pa + 256 * c);
     return;
   }
   for (std::size_t c = 0; c < ncodes; ++c) {
 #pragma GCC unroll 4
     for (int k = 0; k < 4; ++k) r[k] = _mm512_loadu_si512(pa + 256 * c + 64 * k);
     for (int q = 0; q < nq; ++q)
-      out[static_cast<std::size_t>(q) * stride + c] =
-          scale * static_cast<float>(weighted256_avx512(r, pq + static_cast<std::ptrdiff_t>(q) * 256, w));
+      out[static_cast<std::size_t>(q) * stride + c] = pair(r, pq + static_cast<std::ptrdiff_t>(q) * 256);
   }
+}
+
+struct WeightedPair256 {
+  __m512i w[4];  // the 7-bit weights
+  float scale;   // the weight of one step
+  __attribute__((target("avx512f,avx512bw,avx512vnni,avx2"), always_inline)) float operator()(
+      const __m512i* a, const std::uint8_t* b) const {
+    return scale * static_cast<float>(weighted256_avx512(a, b, w));
+  }
+};
+
+__attribute__((target("avx512f,avx512bw,avx512vnni,avx2"))) void many_weighted_profiles_avx512(
+    const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq, const std::uint8_t* wq, int n,
+    float scale, float* out, std::size_t stride) {
+  if (n != 256) return many_weighted_profiles_avx2(pa, ncodes, pq, nq, wq, n, scale, out, stride);
+  WeightedPair256 pair;
+#pragma GCC unroll 4
+  for (int k = 0; k < 4; ++k) pair.w[k] = _mm512_loadu_si512(wq + 64 * k);
+  pair.scale = scale;
+  bounds256_avx512(pa, ncodes, pq, nq, out, stride, pair);
 }
 
 // The sum of |a − b| over 256 profile entries (a in 8 registers).
@@ -755,24 +774,18 @@ __attribute__((target("avx512f,avx512bw,avx2"), always_inline)) inline int profi
   return lane_sum_avx2(h);
 }
 
-__attribute__((target("avx512f,avx512bw,avx2"))) void many_profiles_avx512(const std::uint8_t* pa, std::size_t ncodes,
-                                                                           const std::uint8_t* pq, int nq, int n,
-                                                                           float* out, std::size_t stride) {
+struct PlainPair256 {
+  __attribute__((target("avx512f,avx512bw,avx2"), always_inline)) float operator()(const __m512i* a,
+                                                                                   const std::uint8_t* b) const {
+    return static_cast<float>(profile256_avx512(a, b));
+  }
+};
+
+// (Dispatched with the weighted one's VNNI test: the shared block loop is compiled for it.)
+__attribute__((target("avx512f,avx512bw,avx512vnni,avx2"))) void many_profiles_avx512(
+    const std::uint8_t* pa, std::size_t ncodes, const std::uint8_t* pq, int nq, int n, float* out, std::size_t stride) {
   if (n != 256) return many_profiles_avx2(pa, ncodes, pq, nq, n, out, stride);
-  __m512i r[4];
-  if (nq == 1) {  // the query in registers, the codes stream past it
-#pragma GCC unroll 4
-    for (int k = 0; k < 4; ++k) r[k] = _mm512_loadu_si512(pq + 64 * k);
-    for (std::size_t c = 0; c < ncodes; ++c) out[c] = static_cast<float>(profile256_avx512(r, pa + 256 * c));
-    return;
-  }
-  for (std::size_t c = 0; c < ncodes; ++c) {
-#pragma GCC unroll 4
-    for (int k = 0; k < 4; ++k) r[k] = _mm512_loadu_si512(pa + 256 * c + 64 * k);
-    for (int q = 0; q < nq; ++q)
-      out[static_cast<std::size_t>(q) * stride + c] =
-          static_cast<float>(profile256_avx512(r, pq + static_cast<std::ptrdiff_t>(q) * 256));
-  }
+  bounds256_avx512(pa, ncodes, pq, nq, out, stride, PlainPair256{});
 }
 
 #endif
@@ -1096,9 +1109,10 @@ struct Dispatch {
       mixed_bounds = mixed_bounds_avx2;
       many_profiles = many_profiles_avx2;
       many_weighted = many_weighted_profiles_avx2;
-      if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512bw")) many_profiles = many_profiles_avx512;
-      if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512bw") && MRF3D_HAS(3, "avx512vnni"))
+      if (MRF3D_HAS(3, "avx512f") && MRF3D_HAS(3, "avx512bw") && MRF3D_HAS(3, "avx512vnni")) {
         many_weighted = many_weighted_profiles_avx512;
+        many_profiles = many_profiles_avx512;
+      }
     }
 #undef MRF3D_HAS
 #endif
