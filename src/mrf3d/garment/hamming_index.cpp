@@ -223,8 +223,8 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
   // Plain pruned search on a machine with the staged kernel: it replaces the shift ladder.
   const StagedShiftKernel staged_kernel = prune && !weighted ? staged_shift_kernel(layout_) : nullptr;
   const bool staged = staged_kernel != nullptr;
-  // Weighted pruned search with tied weights on a machine with the staged weighted kernel: it decides, column group
-  // by column group, whether a candidate can still reach the k-th best before ŝ and the float sum are computed.
+  // Weighted pruned search with tied weights on a machine with the staged weighted kernel: it decides, 16 open column
+  // pairs at a time, whether a candidate can still reach the k-th best before ŝ and the float sum are computed.
   const StagedWeightedKernel wstaged_kernel = prune && weighted && !column_weights_.empty() && weight_bound_scale_ > 0
                                                   ? staged_weighted_kernel(layout_)
                                                   : nullptr;
