@@ -34,23 +34,6 @@ GarmentCode random_code(const GarmentCodeLayout& l, Rng& rng, double p = 0.5) {
   return c;
 }
 
-// A garment-like code: per layer a radius (rings inside it set), wobbling around the axis, so that inner columns
-// are full, outer ones empty and only those the boundary crosses are mixed.
-GarmentCode star_like_code(const GarmentCodeLayout& l, Rng& rng) {
-  std::uniform_real_distribution<float> u(0.0f, 1.0f);
-  GarmentCode c(static_cast<std::size_t>(l.words()), 0);
-  const float phase = 6.2831853f * u(rng), amp = 0.1f + 0.3f * u(rng);
-  for (int layer = 0; layer < l.layers; ++layer) {
-    const float radius = 2.0f + u(rng) * static_cast<float>(l.rings - 4);
-    for (int s = 0; s < l.sectors; ++s) {
-      const float r = radius * (1.0f + amp * std::cos(6.2831853f * static_cast<float>(s) / l.sectors + phase));
-      for (int ring = 0; ring < l.rings; ++ring)
-        if (static_cast<float>(ring) + 0.5f < r) c[l.word(layer, ring, s)] |= std::uint64_t{1} << l.bit(layer, ring);
-    }
-  }
-  return c;
-}
-
 // Bit-by-bit reference of ‖R_s a ⊕ b‖₁ through code_bit.
 int reference_distance(const GarmentCode& a, const GarmentCode& b, const GarmentCodeLayout& l, int s) {
   int d = 0;
@@ -727,12 +710,12 @@ TEST(GarmentHamming, StagedWeightedKernelAcceptsExactlyWhenTheQuantisedSumAtTheB
   auto form = std::make_unique<StagedWeightedQuery>();
   for (int trial = 0; trial < 80; ++trial) {
     // Garment-like codes (empty outer rings, full inner ones: the kernel skips those columns) and random ones.
-    GarmentCode a = trial % 4 == 3 ? random_code(l, rng) : star_like_code(l, rng), b;
+    GarmentCode a = trial % 4 == 3 ? random_code(l, rng) : star_codes(l, 1, rng)[0], b;
     if (trial % 2) {  // near codes: b a turned copy of a with a few flips
       b = rotate_sectors(a, l, trial % 16);
       for (int f = 0; f < trial; ++f) b[rng() % b.size()] ^= std::uint64_t{1} << (rng() % 64);
     } else {
-      b = trial % 4 == 2 ? random_code(l, rng) : star_like_code(l, rng);
+      b = trial % 4 == 2 ? random_code(l, rng) : star_codes(l, 1, rng)[0];
     }
     std::vector<std::uint8_t> wq8(256);
     for (std::uint8_t& v : wq8) v = static_cast<std::uint8_t>(rng() % 128);

@@ -276,8 +276,6 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
         const StagedWeightedQuery* qw = wstaged ? &forms->weighted[qi] : nullptr;
         float* bound = prune ? sc.bounds.data() + j * len : nullptr;  // this query's row (seeds: NaN once scored)
         TopK top(sc.heap, k);
-        float lim_worst = std::numeric_limits<float>::quiet_NaN();  // the k-th best that `lim` is for
-        int lim = 0;                                                // the staged weighted kernel's limit
         if (!prune) {  // the plain full scan (the reference the pruned search must equal)
           for (std::int64_t i = first; i < end; ++i) {
             const std::uint64_t* a = codes_.data() + static_cast<std::size_t>(i) * w;
@@ -312,12 +310,9 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
             if (wstaged && std::isfinite(worst) &&
                 (extra_seed || bound[static_cast<std::size_t>(i - first)] * bound_scale >= kProfileRatio * worst)) {
               // Q(ŝ) > lim ⇒ scale·Q(ŝ)·(1 − 1e-4) > worst ⇒ the float sum at ŝ (≥ scale·Q(ŝ) less its rounding,
-              // relative < 1e-5) > worst: the code cannot enter. (Recomputed only when the k-th best moved; a larger
-              // lim is only less pruning, so the product by a reciprocal rounded up will do.)
-              if (worst != lim_worst) {
-                lim_worst = worst;
-                lim = static_cast<int>(std::min(std::floor(static_cast<double>(worst) * lim_factor), 1e9));
-              }
+              // relative < 1e-5) > worst: the code cannot enter. (A larger lim is only less pruning, so the product
+              // by a reciprocal rounded up will do.)
+              const int lim = static_cast<int>(std::min(std::floor(static_cast<double>(worst) * lim_factor), 1e9));
               int q = 0;
               ++laddered;
               wstaged_kernel(codes_column_major_.data() + static_cast<std::size_t>(i) * np, a, q2,

@@ -153,20 +153,33 @@ __attribute__((target("avx512f,avx512bw"))) void rotate_pairs_avx512(const std::
 }
 #endif
 
-// The AVX-512 BW forms (rotations, buckets, chunk tables) where the CPU has them and MRF3D_HAMMING_ISA allows.
-bool vector_forms() {
+// What the CPU offers this file's kernels, read once; MRF3D_HAMMING_ISA caps it as it caps hamming_distance's.
+struct Features {
+  bool forms = false;      // AVX-512 F + BW: the query forms (rotations, buckets, chunk tables)
+  bool vbmi2 = false;      // and VBMI2: the pair order by VPCOMPRESSB
+  bool transpose = false;  // and VBMI + GFNI: to_column_major
+  bool kernel = false;     // and VL + BITALG + VNNI: the staged weighted kernel
+  Features() {
 #if defined(__x86_64__)
-  static const bool vector = (__builtin_cpu_init(), hamming_isa_cap() >= 3 && __builtin_cpu_supports("avx512f") &&
-                                                        __builtin_cpu_supports("avx512bw"));
-  return vector;
-#else
-  return false;
+    __builtin_cpu_init();
+    if (hamming_isa_cap() < 3) return;
+    forms = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw");
+    vbmi2 = forms && __builtin_cpu_supports("avx512vbmi2");
+    transpose = forms && __builtin_cpu_supports("avx512vbmi") && __builtin_cpu_supports("gfni");
+    kernel = forms && __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bitalg") &&
+             __builtin_cpu_supports("avx512vnni");
 #endif
+  }
+};
+
+const Features& features() {
+  static const Features f;
+  return f;
 }
 
 void rotate_pairs(const std::uint16_t* columns, const std::uint8_t* list, int n, std::uint32_t* out) {
 #if defined(__x86_64__)
-  if (vector_forms()) return rotate_pairs_avx512(columns, list, n, out);
+  if (features().forms) return rotate_pairs_avx512(columns, list, n, out);
 #endif
   rotate_pairs_portable(columns, list, n, out);
 }
@@ -263,14 +276,14 @@ __attribute__((target("avx512f,avx512bw,avx2"))) void chunk_tables_avx512(const 
 
 void pair_buckets(const std::uint8_t* pb, const std::uint8_t* wq, std::uint8_t* bucket) {
 #if defined(__x86_64__)
-  if (vector_forms()) return pair_buckets_avx512(pb, wq, bucket);
+  if (features().forms) return pair_buckets_avx512(pb, wq, bucket);
 #endif
   pair_buckets_portable(pb, wq, bucket);
 }
 
 void chunk_tables(const std::uint8_t* pb, const std::uint8_t* wq, int active, StagedWeightedQuery* out) {
 #if defined(__x86_64__)
-  if (vector_forms()) return chunk_tables_avx512(pb, wq, active, out);
+  if (features().forms) return chunk_tables_avx512(pb, wq, active, out);
 #endif
   chunk_tables_portable(pb, wq, active, out);
 }
@@ -310,26 +323,16 @@ __attribute__((target("avx512f,avx512bw,avx512vbmi2,popcnt"))) int sort_pairs_av
 
 int sort_pairs(const std::uint8_t* bucket, std::uint8_t* pair) {
 #if defined(__x86_64__)
-  static const bool vbmi2 = vector_forms() && __builtin_cpu_supports("avx512vbmi2");
-  if (vbmi2) return sort_pairs_avx512(bucket, pair);
+  if (features().vbmi2) return sort_pairs_avx512(bucket, pair);
 #endif
   return sort_pairs_portable(bucket, pair);
 }
 
-StagedWeightedKernel pick_kernel() {
+StagedWeightedKernel vector_kernel() {
 #if defined(__x86_64__)
-  __builtin_cpu_init();
-  if (hamming_isa_cap() >= 3 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-      __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bitalg") &&
-      __builtin_cpu_supports("avx512vnni"))
-    return staged_weighted_avx512;
+  if (features().kernel) return staged_weighted_avx512;
 #endif
   return nullptr;
-}
-
-StagedWeightedKernel vector_kernel() {
-  static const StagedWeightedKernel k = pick_kernel();
-  return k;
 }
 
 #if defined(__x86_64__)
@@ -373,18 +376,13 @@ __attribute__((target("avx512f,avx512bw,avx512vbmi,gfni"))) void transpose_gfni(
     _mm512_storeu_si512(out + 32 * m, _mm512_shuffle_epi8(bits, interleave));
   }
 }
-
-bool transpose_gfni_available() {
-  static const bool yes = vector_forms() && __builtin_cpu_supports("avx512vbmi") && __builtin_cpu_supports("gfni");
-  return yes;
-}
 #endif
 
 }  // namespace
 
 void to_column_major(const std::uint64_t* code, const GarmentCodeLayout& layout, std::uint16_t* out) {
 #if defined(__x86_64__)
-  if (takes_layout(layout) && transpose_gfni_available()) return transpose_gfni(code, out);
+  if (takes_layout(layout) && features().transpose) return transpose_gfni(code, out);
   if (takes_layout(layout)) {
     // Byte k of every sector side by side (a 32 × 16 byte transpose), then bit t of those 16 bytes is column
     // 8k + t: one shift and one PMOVMSKB (SSE2) per column. (The bit loop below took ~4 µs a query.)
