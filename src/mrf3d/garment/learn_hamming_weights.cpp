@@ -1,8 +1,8 @@
 #include "mrf3d/garment/learn_hamming_weights.h"
 
-#include <linear.h>
 #include <tbb/parallel_for.h>
 
+#include <Eigen/SparseCore>
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -11,14 +11,13 @@
 #include <numeric>
 #include <string>
 
+#include "mrf3d/core/train_rank_svm.h"
 #include "mrf3d/garment/hamming_distance.h"
 #include "mrf3d/util/error.h"
 
 namespace mrf3d {
 
 namespace {
-
-void quiet(const char*) {}
 
 // Bits of (R_s a ⊕ b) as a dense count vector of length dims: per bit (group empty), or summed per group of the
 // cell columns (group[layer·R + ring], the same for every sector; group2 a second group the bit also counts in,
@@ -72,10 +71,6 @@ WeightGroups weight_groups(const GarmentCodeLayout& l, WeightTying tying) {
   return g;
 }
 
-struct ModelDeleter {
-  void operator()(model* m) const { free_and_destroy_model(&m); }
-};
-
 double top1(const HammingIndex& db, std::span<const std::int64_t> db_labels, std::span<const std::uint64_t> queries,
             std::span<const std::int64_t> query_labels, HammingMetric metric) {
   const std::size_t nq = query_labels.size();
@@ -105,9 +100,8 @@ constexpr std::size_t kMaxFolds = 5;  // cross-validation folds for the choice o
 // Ranking-SVM weights (dims) from the pairs of the queries with use[j]; empty problem → unit weights.
 std::vector<double> train_weights(const std::vector<QueryFeatures>& qs, const std::vector<char>& use, std::size_t dims,
                                   const LearnWeightsOptions& o, double C, int* pairs) {
-  std::vector<std::vector<feature_node>> rows;
-  std::vector<double> y;
-  const int extra = o.toward_uniform ? 1 : 0;
+  std::vector<Eigen::Triplet<double>> entries;
+  Eigen::Index rows = 0;
   for (std::size_t j = 0; j < qs.size(); ++j) {
     if (!use[j]) continue;
     const QueryFeatures& q = qs[j];
@@ -123,72 +117,32 @@ std::vector<double> train_weights(const std::vector<QueryFeatures>& qs, const st
                      [&](std::size_t a, std::size_t b) { return q.plain[a] < q.plain[b]; });
     for (const std::size_t i : positives) {
       const float* fi = q.features.data() + i * dims;
-      std::vector<std::size_t> negatives;
+      std::size_t used = 0;
       for (const std::size_t k : all_negatives) {
         if (graded && !(q.dist[k] >= q.dist[i] + o.graded_margin)) continue;
-        if (o.max_negatives > 0 && negatives.size() >= static_cast<std::size_t>(o.max_negatives)) break;
-        negatives.push_back(k);
-      }
-      for (const std::size_t k : negatives) {
+        if (o.max_negatives > 0 && used >= static_cast<std::size_t>(o.max_negatives)) break;
+        ++used;
+        // The negative must be farther than the positive: d = (x̂_k ⊕ q) − (x̂_i ⊕ q), wᵀd > 0.
         const float* fk = q.features.data() + k * dims;
-        std::vector<feature_node> pos, neg;
-        double total = 0;
         for (std::size_t d = 0; d < dims; ++d) {
           const double v = static_cast<double>(fk[d]) - fi[d];
-          total += v;
-          if (v != 0) {
-            pos.push_back({static_cast<int>(d) + 1, v});
-            neg.push_back({static_cast<int>(d) + 1, -v});
-          }
+          if (v != 0) entries.emplace_back(rows, static_cast<Eigen::Index>(d), v);
         }
-        if (pos.empty()) continue;  // identical differences: no constraint
-        if (extra && total != 0) {
-          pos.push_back({static_cast<int>(dims) + 1, total * kUniformScale});
-          neg.push_back({static_cast<int>(dims) + 1, -total * kUniformScale});
-        }
-        pos.push_back({-1, 0});
-        neg.push_back({-1, 0});
-        rows.push_back(std::move(pos));
-        y.push_back(+1);
-        rows.push_back(std::move(neg));
-        y.push_back(-1);
+        ++rows;
       }
     }
   }
-  if (pairs) *pairs = static_cast<int>(rows.size() / 2);
-  std::vector<double> wd(dims, 1.0);
-  if (rows.empty()) return wd;
-  std::vector<feature_node*> x(rows.size());
-  for (std::size_t r = 0; r < rows.size(); ++r) x[r] = rows[r].data();
-  problem prob{};
-  prob.l = static_cast<int>(rows.size());
-  prob.n = static_cast<int>(dims) + extra;
-  prob.y = y.data();
-  prob.x = x.data();
-  prob.bias = -1;
-  parameter param{};
-  param.solver_type = L2R_L2LOSS_SVC;
-  param.eps = o.eps;
-  param.C = C;
-  param.nr_weight = 0;
-  param.p = 0.1;
-  // liblinear's print hook is one global: set once (thread-safe static initialisation), so that weights can be
-  // learned on several threads at once (eval garment's variants).
-  static const bool silenced = [] {
-    set_print_string_function(quiet);
-    return true;
-  }();
-  (void)silenced;
-  if (const char* problem_text = check_parameter(&prob, &param))
-    throw Error(std::string("learn weights: liblinear rejects the problem: ") + problem_text);
-  std::unique_ptr<model, ModelDeleter> m(train(&prob, &param));
-  if (!m) throw Error("learn weights: liblinear training failed");
-  int labels[2] = {0, 0};
-  get_labels(m.get(), labels);
-  const double sign = labels[0] == 1 ? 1.0 : -1.0;
-  const double alpha = extra ? sign * m->w[dims] * kUniformScale : 0.0;
-  for (std::size_t d = 0; d < dims; ++d) wd[d] = sign * m->w[d] + alpha;
-  return wd;
+  Eigen::SparseMatrix<double, Eigen::RowMajor> differences(rows, static_cast<Eigen::Index>(dims));
+  differences.setFromTriplets(entries.begin(), entries.end());
+  if (pairs) *pairs = 0;
+  if (entries.empty()) return std::vector<double>(dims, 1.0);
+  RankSvmOptions ro;
+  ro.C = C;
+  ro.eps = o.eps;
+  ro.uniform_scale = o.toward_uniform ? kUniformScale : 0.0;
+  RankSvmModel m = train_rank_svm(differences, ro);
+  if (pairs) *pairs = m.pairs;
+  return std::move(m.w);
 }
 
 // Rank (1 = first) of the best database code of the query's pose under weights wd, and the pose distance of the

@@ -3,8 +3,8 @@
 // symmetrised (an edge when either end is among the other's k nearest), each undirected edge once.
 #include <vector>
 
+#include "mrf3d/core/solve_quadratic_mrf.h"
 #include "mrf3d/geometry/eigen_types.h"
-#include "mrf3d/retrieval/solve_rtf_inference.h"
 
 namespace mrf3d {
 

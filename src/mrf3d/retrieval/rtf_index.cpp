@@ -396,9 +396,9 @@ std::vector<RetrievalHit> RtfIndex::search(const Eigen::Ref<const RowMatrixXf>& 
     const int C = options_.rerank_candidates > 0 ? std::min(N, options_.rerank_candidates) : N;
     const std::vector<GraphEdge> edges = build_knn_graph(positions, options_.neighbours);
     st.edges = static_cast<int>(edges.size());
-    RtfInferenceOptions io;
+    QuadraticMrfOptions io;
     io.lambda = lambda;
-    std::vector<RtfInferenceResult> solved(static_cast<std::size_t>(C));
+    std::vector<QuadraticMrfSolution> solved(static_cast<std::size_t>(C));
     tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
       Points3f matched;
       std::vector<float> w(edges.size());
@@ -410,7 +410,7 @@ std::vector<RetrievalHit> RtfIndex::search(const Eigen::Ref<const RowMatrixXf>& 
         for (std::size_t e = 0; e < edges.size(); ++e)
           w[e] = (matched.row(edges[e][0]) - matched.row(edges[e][1])).norm() * inv;
         for (Eigen::Index i = 0; i < descriptors.rows(); ++i) mun[static_cast<std::size_t>(i)] = mu(i, n);
-        solved[static_cast<std::size_t>(c)] = solve_rtf_inference(mun, edges, w, io);
+        solved[static_cast<std::size_t>(c)] = solve_quadratic_mrf(mun, edges, w, io);
       }
     });
     for (int c = 0; c < C; ++c) {

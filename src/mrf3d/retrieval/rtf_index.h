@@ -10,7 +10,7 @@
 //    depth 6) mapping a feature to the voxel of the model where a similar patch lies; the voxel centre is the
 //    matched point vᵢⁿ. Edge weights wⁿ_ij = ‖vᵢⁿ − vⱼⁿ‖ / (bounding-box diagonal of model n), so models of any
 //    size and unit weigh alike (the seed's SHREC models are size-normalised).
-//  * Inference (§2.5.3): (λI + (1 − λ)Dⁿ) yⁿ = λμⁿ per model by conjugate gradient (solve_rtf_inference.h),
+//  * Inference (§2.5.3): (λI + (1 − λ)Dⁿ) yⁿ = λμⁿ per model by conjugate gradient (core/solve_quadratic_mrf.h),
 //    score sₙ = Σ_i yⁿ_i. The unary acts as the index (§2.4.3): the pairwise term re-ranks the
 //    `rerank_candidates` models with the highest unary score Σ_i μ_in; the others follow in unary order.
 //    λ = 1 is RTF-unary (ranking by Σ_i μ_in).
@@ -26,9 +26,9 @@
 #include <vector>
 
 #include "mrf3d/core/forest.h"
+#include "mrf3d/core/solve_quadratic_mrf.h"
 #include "mrf3d/core/split_proposer.h"
 #include "mrf3d/geometry/eigen_types.h"
-#include "mrf3d/retrieval/solve_rtf_inference.h"
 #include "mrf3d/util/random.h"
 
 namespace mrf3d {

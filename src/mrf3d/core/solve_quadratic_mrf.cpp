@@ -1,4 +1,4 @@
-#include "mrf3d/retrieval/solve_rtf_inference.h"
+#include "mrf3d/core/solve_quadratic_mrf.h"
 
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCore>
@@ -10,15 +10,15 @@
 
 namespace mrf3d {
 
-RtfInferenceResult solve_rtf_inference(std::span<const float> mu, std::span<const GraphEdge> edges,
-                                       std::span<const float> weights, const RtfInferenceOptions& options) {
+QuadraticMrfSolution solve_quadratic_mrf(std::span<const float> mu, std::span<const GraphEdge> edges,
+                                         std::span<const float> weights, const QuadraticMrfOptions& options) {
   if (!(options.lambda > 0.0 && options.lambda <= 1.0))
-    throw Error("solve_rtf_inference: lambda must be in (0, 1], got " + std::to_string(options.lambda));
+    throw Error("solve_quadratic_mrf: lambda must be in (0, 1], got " + std::to_string(options.lambda));
   if (weights.size() != edges.size())
-    throw Error("solve_rtf_inference: " + std::to_string(weights.size()) + " weights for " +
+    throw Error("solve_quadratic_mrf: " + std::to_string(weights.size()) + " weights for " +
                 std::to_string(edges.size()) + " edges");
   const auto n = static_cast<Eigen::Index>(mu.size());
-  RtfInferenceResult result;
+  QuadraticMrfSolution result;
   const Eigen::VectorXd c = options.lambda * Eigen::Map<const Eigen::VectorXf>(mu.data(), n).cast<double>();
   std::vector<Eigen::Triplet<double>> triplets;
   triplets.reserve(static_cast<std::size_t>(n) + 2 * edges.size());
@@ -27,10 +27,10 @@ RtfInferenceResult solve_rtf_inference(std::span<const float> mu, std::span<cons
   for (std::size_t e = 0; e < edges.size(); ++e) {
     const auto [i, j] = edges[e];
     if (i < 0 || j < 0 || i >= n || j >= n || i == j)
-      throw Error("solve_rtf_inference: edge " + std::to_string(e) + " (" + std::to_string(i) + ", " +
+      throw Error("solve_quadratic_mrf: edge " + std::to_string(e) + " (" + std::to_string(i) + ", " +
                   std::to_string(j) + ") is out of range or a self loop");
     if (!(weights[e] >= 0.0f) || !std::isfinite(weights[e]))
-      throw Error("solve_rtf_inference: weight of edge " + std::to_string(e) + " is negative or not finite");
+      throw Error("solve_quadratic_mrf: weight of edge " + std::to_string(e) + " is negative or not finite");
     if (pair == 0.0 || weights[e] == 0.0f) continue;
     triplets.emplace_back(i, j, pair * weights[e]);
     triplets.emplace_back(j, i, pair * weights[e]);
