@@ -190,6 +190,9 @@ int run_garment_bench(const GarmentBenchOptions& o) {
   out["kernel"] = hamming_kernel_name();
   out["code_bits"] = layout.bits();
   out["cores"] = tbb::info::default_concurrency();
+  std::vector<HammingMetric> metrics;  // the scans' metrics (--metric)
+  if (o.metric != "weighted") metrics.push_back(HammingMetric::plain);
+  if (o.metric != "plain") metrics.push_back(HammingMetric::weighted);
   // Weights tied over the sectors, as learn_hamming_weights makes them (per cell column).
   std::vector<float> weights(words * 64);
   std::uniform_real_distribution<float> u(0.2f, 2.0f);
@@ -219,7 +222,7 @@ int run_garment_bench(const GarmentBenchOptions& o) {
       for (const int threads : {1, 0}) {
         std::unique_ptr<tbb::global_control> limit;
         if (threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, 1);
-        for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
+        for (const HammingMetric m : metrics)
           for (const bool prune : {false, true})
             for (const bool batched : {true, false}) {
               if (!batched && (!prune || threads != 1)) continue;  // one query per call: the pruned one-core rows
@@ -276,13 +279,13 @@ int run_garment_bench(const GarmentBenchOptions& o) {
       const std::int64_t id = 0;
       single.add(std::span(all.data() + words, words), std::span(&id, 1));
       single.set_weights(weights);
-      for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted}) {
+      for (const HammingMetric m : metrics) {
         const ScanFigures f = scan(single, queries, m);
         out[m == HammingMetric::plain ? "real_query_overhead_cpu_us_plain" : "real_query_overhead_cpu_us_weighted"] =
             1e6 / f.codes_per_cpu_s;  // one code per query: CPU seconds per query
       }
     }
-    for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
+    for (const HammingMetric m : metrics)
       for (const bool prune : {false, true})
         for (const bool batched : {true, false}) {
           if (!batched && !prune) continue;

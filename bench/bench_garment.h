@@ -17,6 +17,7 @@ struct GarmentBenchOptions {
   double voxels_per_metre = 384;  // TSDF resolution; the volume is 1 × 2 × 2 m (seed §4.5.3: 384; the eval: 128)
   int feature_reps = 20;          // repetitions of the volume feature timing (median reported)
   std::vector<std::string> code_indexes;  // real code databases (HammingIndex files): scanned leave-one-out too
+  std::string metric = "both";            // the scans' metric: plain, weighted or both
   bool json = false;                      // print one JSON object
 };
 

@@ -35,6 +35,8 @@ int main(int argc, char** argv) {
   garment_cmd->add_option("--frames", garment.frames, "reconstruction frames (0 = skip)")->check(CLI::Range(0, 10000));
   garment_cmd->add_flag("--known-rotation", garment.known_rotation, "reconstruct with the known turntable rotation");
   garment_cmd->add_flag("--json", garment.json, "print one JSON object");
+  garment_cmd->add_option("--metric", garment.metric, "the scans' metric (profiling one path)")
+      ->check(CLI::IsMember({"plain", "weighted", "both"}));
   garment_cmd->add_option("--voxels-per-metre", garment.voxels_per_metre, "TSDF resolution (volume 1 x 2 x 2 m)")
       ->check(CLI::Range(8.0, 1024.0));
   garment_cmd

@@ -11,6 +11,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <numeric>
+#include <random>
 
 #include "mrf3d/core/retrieval_metrics.h"
 #include "mrf3d/io/read_triangle_mesh.h"
@@ -19,6 +20,7 @@
 #include "mrf3d/retrieval/rtf_index.h"
 #include "mrf3d/sensor/scan_mesh.h"
 #include "mrf3d/util/binary_file.h"
+#include "mrf3d/util/random.h"
 #include "retrieval_common.h"
 
 namespace mrf3d::bench {
@@ -132,23 +134,50 @@ std::vector<ModelFeatures> database_features(const RtfPairwiseBenchOptions& o, c
 float bbox_diagonal(const Points3f& p) { return (p.colwise().maxCoeff() - p.colwise().minCoeff()).norm(); }
 
 // The measures of one candidate: matched points v (model frame) of the query features at positions p.
+// relative: the edges' mean matched distance over that of random pairs of the query's features (1 = no spatial
+// structure; a model whose matches all fall in one place gets 1, not 0); weighted relative: the same with each edge
+// weighted by its ends' unary scores u (does the confident part of the match hold together?).
 struct Measures {
-  double spread = 0, geometric = 0, consistent = 0;
+  double spread = 0, geometric = 0, consistent = 0, relative = 1, weighted_relative = 1;
 };
 Measures measure(const Points3f& v, const Points3f& p, const std::vector<GraphEdge>& edges, double scale,
-                 double diagonal) {
+                 double diagonal, const std::vector<GraphEdge>& random_pairs, const std::vector<double>& u) {
   Measures m;
+  double weighted = 0, weight = 0;
   for (const auto& e : edges) {
     const double dv = (v.row(e[0]) - v.row(e[1])).norm(), dp = scale * (p.row(e[0]) - p.row(e[1])).norm();
     m.spread += dv;
     m.geometric += std::abs(dv - dp);
     m.consistent += std::abs(dv - dp) < 0.5 * dp;
+    const double we = u[static_cast<std::size_t>(e[0])] + u[static_cast<std::size_t>(e[1])];
+    weighted += we * dv;
+    weight += we;
   }
+  double chance = 0;
+  for (const auto& e : random_pairs) chance += (v.row(e[0]) - v.row(e[1])).norm();
+  chance /= static_cast<double>(std::max<std::size_t>(random_pairs.size(), 1));
   const double E = std::max<std::size_t>(edges.size(), 1);
+  if (chance > 0) {
+    m.relative = m.spread / E / chance;
+    if (weight > 0) m.weighted_relative = weighted / weight / chance;
+  }
   m.spread /= E * diagonal;
   m.geometric /= E * diagonal;
   m.consistent /= E;
   return m;
+}
+
+// Seeded random pairs (i ≠ j) of n query features: the chance level of the relative measures.
+std::vector<GraphEdge> random_pairs(int n, std::uint64_t seed) {
+  std::vector<GraphEdge> out;
+  if (n < 2) return out;
+  Rng rng(seed);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  while (out.size() < 4096) {
+    const int i = pick(rng), j = pick(rng);
+    if (i != j) out.push_back({i, j});
+  }
+  return out;
 }
 
 double median(std::vector<double> v) {
@@ -177,7 +206,8 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
   // Matchers: the voxel forests; the exact nearest feature among all of the model's, its mesh's (keypoints and
   // dense), its training scans'. Measures per matcher: spread, geometric (bbox / SISI scale), consistent (bbox).
   const std::vector<std::string> matchers{"voxel", "exact all", "exact mesh", "exact scans"};
-  const std::vector<std::string> measures{"spread", "geometric bbox", "geometric sisi", "consistent bbox"};
+  const std::vector<std::string> measures{"spread",          "geometric bbox", "geometric sisi",
+                                          "consistent bbox", "relative",       "weighted relative"};
   std::vector<std::string> variants;
   for (const auto& m : matchers)
     for (const auto& x : measures) variants.push_back(m + " " + x);
@@ -211,6 +241,7 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
     for (const auto& h : hits) unary_order[q].push_back(h.model);
     for (int n = 0; n < N; ++n) num_relevant[q] += index.model_category(n) == files[q].category;
     const std::vector<GraphEdge> edges = build_knn_graph(f.positions, index.options().neighbours);
+    const std::vector<GraphEdge> pairs = random_pairs(static_cast<int>(f.positions.rows()), derive_rng(o.seed, q)());
     const float query_diag = bbox_diagonal(f.positions);
     RowMatrixXf mu;
     index.unary_scores(f.descriptors, mu);
@@ -227,6 +258,8 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
             std::filesystem::path(index.model_name(n)).stem().string() + "_scan" == files[q].path.stem().string();
         Points3f voxel;
         index.match_points(n, f.descriptors, voxel);
+        std::vector<double> u(static_cast<std::size_t>(f.descriptors.rows()));
+        for (Eigen::Index i = 0; i < f.descriptors.rows(); ++i) u[static_cast<std::size_t>(i)] = mu(i, n);
         // Exact nearest feature: unit descriptors, so the largest dot product.
         const Eigen::MatrixXf dots = match_descriptors * m.descriptors.transpose();
         const double bbox_scale = m.diagonal / std::max(query_diag, 1e-12f);
@@ -263,9 +296,10 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
             cand.value.insert(cand.value.end(), measures.size(), 0.0);
             continue;
           }
-          const Measures b = measure(v, f.positions, edges, bbox_scale, diag);
-          const Measures g = measure(v, f.positions, edges, median(ratio), diag);
-          cand.value.insert(cand.value.end(), {b.spread, b.geometric, g.geometric, -b.consistent});
+          const Measures b = measure(v, f.positions, edges, bbox_scale, diag, pairs, u);
+          const Measures g = measure(v, f.positions, edges, median(ratio), diag, pairs, u);
+          cand.value.insert(cand.value.end(),
+                            {b.spread, b.geometric, g.geometric, -b.consistent, b.relative, b.weighted_relative});
         }
         double lo = 0, hi = 0, prod = 0, sq = 0;
         for (const auto& e : edges) {
