@@ -636,8 +636,9 @@ TEST(HammingIndex, BatchedSearchOverSeveralBlocksEqualsFullScan) {
     queries.insert(queries.end(), c.begin(), c.end());
   }
   const std::size_t nq = queries.size() / static_cast<std::size_t>(l.words());
+  // k + 3 seeds: up to 16 picked by the insertion pass (k = 13 its largest), more by the partial sort (k = 20).
   for (const HammingMetric m : {HammingMetric::plain, HammingMetric::weighted})
-    for (const int k : {1, 5}) {
+    for (const int k : {1, 5, 13, 20}) {
       const std::string what =
           std::string(m == HammingMetric::plain ? "plain" : "weighted") + " k=" + std::to_string(k);
       const auto [full, pruned] = expect_pruned_equals_full(index, queries, nq, k, m, what);

@@ -36,6 +36,9 @@ constexpr int kStageOrder[4] = {2, 1, 3, 0};
 // the start. Real codes, plain, batched: 0 → 3 took shorts 58 → 63, jeans 73 → 76, sweater 48–49 → 51–52 M codes/s
 // (1, 2, 4, 5 and 7 measured no better, 15 worse).
 constexpr std::size_t kExtraSeeds = 3;
+// Seed counts (k + kExtraSeeds) up to this are picked by one insertion pass instead of a partial sort.
+constexpr std::size_t kInsertionSeeds = 16;
+
 // Queries whose profile bounds are computed together, code-major (each code's profile loaded once for all), and
 // queries whose derived forms are held at once.
 constexpr std::size_t kQueryBlock = 8;
@@ -365,11 +368,30 @@ void HammingIndex::search(std::span<const std::uint64_t> queries, int k, std::sp
             const float by = bound[static_cast<std::size_t>(y - first)];
             return bx < by || (bx == by && x < y);
           };
-          sc.seeds.resize(len);
-          std::iota(sc.seeds.begin(), sc.seeds.end(), first);
           const std::size_t nseed = std::min(kk + kExtraSeeds, len);
-          std::partial_sort(sc.seeds.begin(), sc.seeds.begin() + static_cast<std::ptrdiff_t>(nseed), sc.seeds.end(),
-                            before);
+          if (nseed <= kInsertionSeeds) {
+            // One pass keeping the nseed smallest (bound, slot) in order: slots come in ascending order, so a later
+            // code with an equal bound never goes before an earlier one, and most codes cost one comparison with
+            // the largest kept bound.
+            sc.seeds.clear();
+            float largest = std::numeric_limits<float>::infinity();
+            for (std::int64_t i = first; i < end; ++i) {
+              const float b = bound[static_cast<std::size_t>(i - first)];
+              if (sc.seeds.size() == nseed && !(b < largest)) continue;
+              if (sc.seeds.size() == nseed) sc.seeds.pop_back();
+              std::size_t at = sc.seeds.size();
+              sc.seeds.push_back(i);
+              for (; at > 0 && b < bound[static_cast<std::size_t>(sc.seeds[at - 1] - first)]; --at)
+                sc.seeds[at] = sc.seeds[at - 1];
+              sc.seeds[at] = i;
+              if (sc.seeds.size() == nseed) largest = bound[static_cast<std::size_t>(sc.seeds.back() - first)];
+            }
+          } else {
+            sc.seeds.resize(len);
+            std::iota(sc.seeds.begin(), sc.seeds.end(), first);
+            std::partial_sort(sc.seeds.begin(), sc.seeds.begin() + static_cast<std::ptrdiff_t>(nseed), sc.seeds.end(),
+                              before);
+          }
           for (std::size_t t = 0; t < nseed; ++t) score(sc.seeds[t], t >= kk);
           // The seeds are done: their bounds become NaN, which fails every comparison below (also the heap's +inf
           // while it is not full), so the pass skips them without a flag; the k-th best is re-read only after a code
