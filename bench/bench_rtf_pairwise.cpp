@@ -11,16 +11,15 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <numeric>
-#include <random>
 
 #include "mrf3d/core/retrieval_metrics.h"
 #include "mrf3d/io/read_triangle_mesh.h"
 #include "mrf3d/retrieval/build_knn_graph.h"
 #include "mrf3d/retrieval/list_category_folders.h"
+#include "mrf3d/retrieval/relative_edge_weights.h"
 #include "mrf3d/retrieval/rtf_index.h"
 #include "mrf3d/sensor/scan_mesh.h"
 #include "mrf3d/util/binary_file.h"
-#include "mrf3d/util/random.h"
 #include "retrieval_common.h"
 
 namespace mrf3d::bench {
@@ -134,14 +133,14 @@ std::vector<ModelFeatures> database_features(const RtfPairwiseBenchOptions& o, c
 float bbox_diagonal(const Points3f& p) { return (p.colwise().maxCoeff() - p.colwise().minCoeff()).norm(); }
 
 // The measures of one candidate: matched points v (model frame) of the query features at positions p.
-// relative: the edges' mean matched distance over that of random pairs of the query's features (1 = no spatial
-// structure; a model whose matches all fall in one place gets 1, not 0); weighted relative: the same with each edge
-// weighted by its ends' unary scores u (does the confident part of the match hold together?).
+// relative: the edges' mean matched distance over that of all pairs of the query's features' matches (1 = no
+// spatial structure; a model whose matches all fall in one place gets 1, not 0); weighted relative: the same with each
+// edge weighted by its ends' unary scores u (does the confident part of the match hold together?).
 struct Measures {
   double spread = 0, geometric = 0, consistent = 0, relative = 1, weighted_relative = 1;
 };
 Measures measure(const Points3f& v, const Points3f& p, const std::vector<GraphEdge>& edges, double scale,
-                 double diagonal, const std::vector<GraphEdge>& random_pairs, const std::vector<double>& u) {
+                 double diagonal, const std::vector<double>& u) {
   Measures m;
   double weighted = 0, weight = 0;
   for (const auto& e : edges) {
@@ -153,9 +152,7 @@ Measures measure(const Points3f& v, const Points3f& p, const std::vector<GraphEd
     weighted += we * dv;
     weight += we;
   }
-  double chance = 0;
-  for (const auto& e : random_pairs) chance += (v.row(e[0]) - v.row(e[1])).norm();
-  chance /= static_cast<double>(std::max<std::size_t>(random_pairs.size(), 1));
+  const double chance = mean_pair_distance(v);
   const double E = std::max<std::size_t>(edges.size(), 1);
   if (chance > 0) {
     m.relative = m.spread / E / chance;
@@ -165,19 +162,6 @@ Measures measure(const Points3f& v, const Points3f& p, const std::vector<GraphEd
   m.geometric /= E * diagonal;
   m.consistent /= E;
   return m;
-}
-
-// Seeded random pairs (i ≠ j) of n query features: the chance level of the relative measures.
-std::vector<GraphEdge> random_pairs(int n, std::uint64_t seed) {
-  std::vector<GraphEdge> out;
-  if (n < 2) return out;
-  Rng rng(seed);
-  std::uniform_int_distribution<int> pick(0, n - 1);
-  while (out.size() < 4096) {
-    const int i = pick(rng), j = pick(rng);
-    if (i != j) out.push_back({i, j});
-  }
-  return out;
 }
 
 double median(std::vector<double> v) {
@@ -241,7 +225,6 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
     for (const auto& h : hits) unary_order[q].push_back(h.model);
     for (int n = 0; n < N; ++n) num_relevant[q] += index.model_category(n) == files[q].category;
     const std::vector<GraphEdge> edges = build_knn_graph(f.positions, index.options().neighbours);
-    const std::vector<GraphEdge> pairs = random_pairs(static_cast<int>(f.positions.rows()), derive_rng(o.seed, q)());
     const float query_diag = bbox_diagonal(f.positions);
     RowMatrixXf mu;
     index.unary_scores(f.descriptors, mu);
@@ -296,8 +279,8 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
             cand.value.insert(cand.value.end(), measures.size(), 0.0);
             continue;
           }
-          const Measures b = measure(v, f.positions, edges, bbox_scale, diag, pairs, u);
-          const Measures g = measure(v, f.positions, edges, median(ratio), diag, pairs, u);
+          const Measures b = measure(v, f.positions, edges, bbox_scale, diag, u);
+          const Measures g = measure(v, f.positions, edges, median(ratio), diag, u);
           cand.value.insert(cand.value.end(),
                             {b.spread, b.geometric, g.geometric, -b.consistent, b.relative, b.weighted_relative});
         }
@@ -378,7 +361,7 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
     }
     // Re-ranking the candidates by unary · exp(−α · value / (mean value of the query's candidates)).
     nlohmann::json reranked = nlohmann::json::object();
-    for (const double alpha : {0.25, 0.5, 1.0, 2.0, 4.0, 1e6}) {
+    for (const double alpha : {0.02, 0.05, 0.1, 0.25, 0.5, 1.0, 2.0, 4.0, 1e6}) {
       double ap = 0;
       for (std::size_t q = 0; q < files.size(); ++q) {
         const auto& cands = per_query[q];

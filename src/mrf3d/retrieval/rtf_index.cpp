@@ -12,6 +12,7 @@
 #include <random>
 
 #include "mrf3d/retrieval/build_knn_graph.h"
+#include "mrf3d/retrieval/relative_edge_weights.h"
 #include "mrf3d/util/binary_file.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/seconds_since.h"
@@ -398,18 +399,43 @@ std::vector<RetrievalHit> RtfIndex::search(const Eigen::Ref<const RowMatrixXf>& 
     st.edges = static_cast<int>(edges.size());
     QuadraticMrfOptions io;
     io.lambda = lambda;
+    const auto M = static_cast<std::size_t>(descriptors.rows());
+    std::vector<Points3f> matched(static_cast<std::size_t>(C));
+    std::vector<double> chance(static_cast<std::size_t>(C), 0.0);
+    const bool query_chance = pairwise_chance_ == PairwiseChance::query;
+    tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
+      for (int c = r.begin(); c < r.end(); ++c) {
+        match_points(hits[static_cast<std::size_t>(c)].model, descriptors, matched[static_cast<std::size_t>(c)]);
+        if (query_chance)
+          chance[static_cast<std::size_t>(c)] = mean_pair_distance(matched[static_cast<std::size_t>(c)]);
+      }
+    });
+    double rho = 0;  // query chance: the weights' scale, the median of cⁿ times the index's scale
+    if (query_chance) {
+      std::vector<double> scaled;
+      for (int c = 0; c < C; ++c)
+        if (chance[static_cast<std::size_t>(c)] > 0)
+          scaled.push_back(chance[static_cast<std::size_t>(c)] *
+                           edge_scales_[static_cast<std::size_t>(hits[static_cast<std::size_t>(c)].model)]);
+      if (!scaled.empty()) {
+        std::nth_element(scaled.begin(), scaled.begin() + static_cast<std::ptrdiff_t>(scaled.size() / 2), scaled.end());
+        rho = scaled[scaled.size() / 2];
+      }
+    }
     std::vector<QuadraticMrfSolution> solved(static_cast<std::size_t>(C));
     tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
-      Points3f matched;
       std::vector<float> w(edges.size());
-      std::vector<float> mun(static_cast<std::size_t>(descriptors.rows()));
+      std::vector<float> mun(M);
       for (int c = r.begin(); c < r.end(); ++c) {
         const int n = hits[static_cast<std::size_t>(c)].model;
-        match_points(n, descriptors, matched);
-        const float inv = edge_scales_[static_cast<std::size_t>(n)];
-        for (std::size_t e = 0; e < edges.size(); ++e)
-          w[e] = (matched.row(edges[e][0]) - matched.row(edges[e][1])).norm() * inv;
-        for (Eigen::Index i = 0; i < descriptors.rows(); ++i) mun[static_cast<std::size_t>(i)] = mu(i, n);
+        const Points3f& v = matched[static_cast<std::size_t>(c)];
+        if (query_chance) {
+          w = relative_edge_weights(v, edges, chance[static_cast<std::size_t>(c)], rho);
+        } else {
+          const float inv = edge_scales_[static_cast<std::size_t>(n)];
+          for (std::size_t e = 0; e < edges.size(); ++e) w[e] = (v.row(edges[e][0]) - v.row(edges[e][1])).norm() * inv;
+        }
+        for (std::size_t i = 0; i < M; ++i) mun[i] = mu(static_cast<Eigen::Index>(i), n);
         solved[static_cast<std::size_t>(c)] = solve_quadratic_mrf(mun, edges, w, io);
       }
     });

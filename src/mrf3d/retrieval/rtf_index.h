@@ -66,6 +66,18 @@ struct RtfIndexOptions {
                                  // with many keypoints do not collect probability mass from every query (hubs)
 };
 
+// The chance level the pairwise term's matched distances are measured against (edge weights wⁿ_ij).
+enum class PairwiseChance {
+  // The index's per-model scale (edge_scales_: the bounding-box diagonal, or with chance_normalize the mean
+  // distance of two random matches under the model's training voxel histogram).
+  model,
+  // The query's own matches in model n: wⁿ_ij = ‖vᵢⁿ − vⱼⁿ‖ / cⁿ · ρ, cⁿ the mean distance of two of the query's
+  // matched points in n (all pairs), ρ the median over the re-ranked models of cⁿ times the index's scale (so the
+  // weights keep the index's magnitude). A model whose matches all fall in one voxel gets the chance weight ρ on
+  // every edge instead of 0: with the index's scale such a collapsed match looks perfectly consistent.
+  query,
+};
+
 // One ranked database model.
 struct RetrievalHit {
   int model = -1;    // model id (order of add_model)
@@ -129,6 +141,9 @@ class RtfIndex {
   void set_metadata(std::string text) { metadata_ = std::move(text); }
   // Overrides the stored unary floor ε for later searches (0 = plain μ); throws mrf3d::Error unless finite, >= 0.
   void set_unary_floor(double floor);
+  // Where the pairwise term's chance level comes from (see PairwiseChance); a search-time setting, not stored.
+  void set_pairwise_chance(PairwiseChance chance) noexcept { pairwise_chance_ = chance; }
+  PairwiseChance pairwise_chance() const noexcept { return pairwise_chance_; }
 
   // Unary scores μ (n × num_models()): row i = mean leaf histogram of descriptors.row(i) over the unary trees,
   // each column times its model weight, then log(1 + μ / ε) when options().unary_floor = ε > 0.
@@ -151,6 +166,7 @@ class RtfIndex {
   std::vector<float> model_weights_;                 // per model: unary column weight (1, or F̄ / F_n balanced)
   std::vector<float> edge_scales_;                   // per model: factor turning matched-point distances into wⁿ_ij
   std::string metadata_;                             // application text
+  PairwiseChance pairwise_chance_ = PairwiseChance::model;  // search-time: the edge weights' chance level
   // Added features, dropped by build():
   std::vector<RowMatrixXf> pending_descriptors_;        // per model
   std::vector<Points3f> pending_positions_;             // per model
