@@ -96,25 +96,29 @@ TEST(RtfIndex, UnaryFloorPoolsLogScores) {
 TEST(RtfIndex, PairwisePrefersTheSpatiallyConsistentModel) {
   // Model 1 has model 0's descriptors at permuted places: the unary cannot tell them apart; a query from model 0
   // (neighbouring keypoints from neighbouring parts) must rank model 0 above model 1 with the pairwise term.
+  // Both chance levels of the edge weights: the index's per-model scale and the query's own matches.
   Fixture f = make_fixture(6, 16, 16);
-  Rng rng(3);
-  int wins = 0, unary_wins = 0;
-  const int trials = 6;
-  for (int t = 0; t < trials; ++t) {
-    const auto q = test::sample_features(f.models[0], 4, 0.5f, rng);
-    auto score_of = [&](const std::vector<RetrievalHit>& hits, int model) {
-      for (const auto& h : hits)
-        if (h.model == model) return h.score;
-      return -1.0;
-    };
-    const auto rtf = f.index.search(q.descriptors, q.positions, 6, 0.9);
-    const auto unary = f.index.search(q.descriptors, q.positions, 6, 1.0);
-    wins += score_of(rtf, 0) > score_of(rtf, 1);
-    unary_wins += score_of(unary, 0) > score_of(unary, 1);
-    // Relative margin of the pairwise ranking exceeds the unary one.
-    EXPECT_GT(score_of(rtf, 0) / score_of(rtf, 1), score_of(unary, 0) / score_of(unary, 1));
+  for (const PairwiseChance chance : {PairwiseChance::model, PairwiseChance::query}) {
+    f.index.set_pairwise_chance(chance);
+    const char* what = chance == PairwiseChance::model ? "model chance" : "query chance";
+    Rng rng(3);
+    int wins = 0;
+    const int trials = 6;
+    for (int t = 0; t < trials; ++t) {
+      const auto q = test::sample_features(f.models[0], 4, 0.5f, rng);
+      auto score_of = [&](const std::vector<RetrievalHit>& hits, int model) {
+        for (const auto& h : hits)
+          if (h.model == model) return h.score;
+        return -1.0;
+      };
+      const auto rtf = f.index.search(q.descriptors, q.positions, 6, 0.9);
+      const auto unary = f.index.search(q.descriptors, q.positions, 6, 1.0);
+      wins += score_of(rtf, 0) > score_of(rtf, 1);
+      // Relative margin of the pairwise ranking exceeds the unary one.
+      EXPECT_GT(score_of(rtf, 0) / score_of(rtf, 1), score_of(unary, 0) / score_of(unary, 1)) << what;
+    }
+    EXPECT_EQ(wins, trials) << what;
   }
-  EXPECT_EQ(wins, trials);
 }
 
 TEST(RtfIndex, SaveLoadRoundTripAndBadFiles) {
