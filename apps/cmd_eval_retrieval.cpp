@@ -127,7 +127,7 @@ void register_eval_retrieval(Registration r) {
     std::string index, queries, out, methods = "rtf,rtf-unary";
     double lambda = -1;
     double unary_floor = -1;
-    std::string pairwise_chance = "model";
+    std::string pairwise_chance = "query";
   };
   auto args = std::make_shared<Args>();
   CLI::App& group = command_group(r.root, "eval", "Benchmarks with the project's metrics");
@@ -144,8 +144,8 @@ void register_eval_retrieval(Registration r) {
                   "ε of the rtf methods' log(1 + μ/ε) unary (default: the index's; 0 = plain μ)")
       ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--pairwise-chance", args->pairwise_chance,
-                  "The pairwise term's chance level: model (the index's per-model scale) or query (random pairs of "
-                  "the query's own matches in each model)")
+                  "The pairwise term's chance level: query (default: the mean distance of all pairs of the query's own "
+                  "matches in each model) or model (the index's per-model scale, before stop 19)")
       ->check(CLI::IsMember({"model", "query"}));
   sub->add_option("--out", args->out, "Output folder: results.json, per_query.csv, pr_curves.csv, pr_curves.png")
       ->required();

@@ -15,7 +15,7 @@ void register_retrieve(Registration r) {
     int top = 10;
     double lambda = -1;
     double unary_floor = -1;
-    std::string pairwise_chance = "model";
+    std::string pairwise_chance = "query";
   };
   auto args = std::make_shared<Args>();
   CLI::App* sub = r.root.add_subcommand("retrieve", "Retrieve the database models most similar to a query shape");
@@ -27,8 +27,8 @@ void register_retrieve(Registration r) {
                   "ε of the unary's log(1 + μ/ε) (default: the index's; 0 = plain μ)")
       ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--pairwise-chance", args->pairwise_chance,
-                  "The pairwise term's chance level: model (the index's per-model scale) or query (random pairs of "
-                  "the query's own matches in each model)")
+                  "The pairwise term's chance level: query (default: the mean distance of all pairs of the query's own "
+                  "matches in each model) or model (the index's per-model scale, before stop 19)")
       ->check(CLI::IsMember({"model", "query"}));
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {

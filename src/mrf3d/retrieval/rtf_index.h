@@ -71,7 +71,8 @@ enum class PairwiseChance {
   // The index's per-model scale (edge_scales_: the bounding-box diagonal, or with chance_normalize the mean
   // distance of two random matches under the model's training voxel histogram).
   model,
-  // The query's own matches in model n: wⁿ_ij = ‖vᵢⁿ − vⱼⁿ‖ / cⁿ · ρ, cⁿ the mean distance of two of the query's
+  // The query's own matches in model n (the default; split 1 / 2 MeanAP of rtf 0.399 / 0.388 with `model`,
+  // 0.418 / 0.417 with this, rtf-unary 0.432 / 0.430): wⁿ_ij = ‖vᵢⁿ − vⱼⁿ‖ / cⁿ · ρ, cⁿ the mean distance of two of the query's
   // matched points in n (all pairs), ρ the median over the re-ranked models of cⁿ times the index's scale (so the
   // weights keep the index's magnitude). A model whose matches all fall in one voxel gets the chance weight ρ on
   // every edge instead of 0: with the index's scale such a collapsed match looks perfectly consistent.
@@ -166,7 +167,7 @@ class RtfIndex {
   std::vector<float> model_weights_;                 // per model: unary column weight (1, or F̄ / F_n balanced)
   std::vector<float> edge_scales_;                   // per model: factor turning matched-point distances into wⁿ_ij
   std::string metadata_;                             // application text
-  PairwiseChance pairwise_chance_ = PairwiseChance::model;  // search-time: the edge weights' chance level
+  PairwiseChance pairwise_chance_ = PairwiseChance::query;  // search-time: the edge weights' chance level
   // Added features, dropped by build():
   std::vector<RowMatrixXf> pending_descriptors_;        // per model
   std::vector<Points3f> pending_positions_;             // per model
