@@ -143,10 +143,7 @@ void register_eval_retrieval(Registration r) {
   sub->add_option("--unary-floor", args->unary_floor,
                   "ε of the rtf methods' log(1 + μ/ε) unary (default: the index's; 0 = plain μ)")
       ->check(CLI::Range(0.0, 1.0));
-  sub->add_option("--pairwise-chance", args->pairwise_chance,
-                  "The pairwise term's chance level: query (default: the mean distance of all pairs of the query's own "
-                  "matches in each model) or model (the index's per-model scale, before stop 19)")
-      ->check(CLI::IsMember({"model", "query"}));
+  add_pairwise_chance_option(*sub, args->pairwise_chance);
   sub->add_option("--out", args->out, "Output folder: results.json, per_query.csv, pr_curves.csv, pr_curves.png")
       ->required();
   add_common_options(*sub, r.common);
@@ -154,7 +151,7 @@ void register_eval_retrieval(Registration r) {
     run = [args, &common] {
       RtfIndex index = RtfIndex::load(args->index);
       if (args->unary_floor >= 0) index.set_unary_floor(args->unary_floor);
-      index.set_pairwise_chance(args->pairwise_chance == "query" ? PairwiseChance::query : PairwiseChance::model);
+      index.set_pairwise_chance(pairwise_chance_named(args->pairwise_chance));
       const int N = index.num_models();
       const SisiOptions sisi = sisi_options_from_metadata(index.metadata(), args->index);
       std::vector<EvalMethod> methods;

@@ -26,16 +26,13 @@ void register_retrieve(Registration r) {
   sub->add_option("--unary-floor", args->unary_floor,
                   "ε of the unary's log(1 + μ/ε) (default: the index's; 0 = plain μ)")
       ->check(CLI::Range(0.0, 1.0));
-  sub->add_option("--pairwise-chance", args->pairwise_chance,
-                  "The pairwise term's chance level: query (default: the mean distance of all pairs of the query's own "
-                  "matches in each model) or model (the index's per-model scale, before stop 19)")
-      ->check(CLI::IsMember({"model", "query"}));
+  add_pairwise_chance_option(*sub, args->pairwise_chance);
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {
     run = [args, &common] {
       RtfIndex index = RtfIndex::load(args->index);
       if (args->unary_floor >= 0) index.set_unary_floor(args->unary_floor);
-      index.set_pairwise_chance(args->pairwise_chance == "query" ? PairwiseChance::query : PairwiseChance::model);
+      index.set_pairwise_chance(pairwise_chance_named(args->pairwise_chance));
       const QueryShape q =
           read_query_shape(args->query, sisi_options_from_metadata(index.metadata(), args->index), common.seed);
       const auto t0 = std::chrono::steady_clock::now();

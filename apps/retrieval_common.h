@@ -1,6 +1,7 @@
 #pragma once
-// Shared by `mrf3d index build`, `mrf3d retrieve` and `mrf3d eval retrieval`: the feature settings and reading a
-// query shape (mesh or point cloud) into SISI features.
+// Shared by `mrf3d index build`, `mrf3d retrieve` and `mrf3d eval retrieval`: the feature settings, reading a
+// query shape (mesh or point cloud) into SISI features, and the search-time options.
+#include <CLI/CLI.hpp>
 #include <chrono>
 #include <ctime>
 #include <filesystem>
@@ -10,11 +11,23 @@
 
 #include "mrf3d/io/read_mesh_or_point_cloud.h"
 #include "mrf3d/retrieval/compute_sisi_features.h"
+#include "mrf3d/retrieval/rtf_index.h"
 #include "mrf3d/util/error.h"
 #include "mrf3d/util/random.h"
 #include "mrf3d/util/seconds_since.h"
 
 namespace mrf3d::cli {
+
+// `--pairwise-chance query|model` (RtfIndex::set_pairwise_chance) into `name`, whose value is the default.
+inline void add_pairwise_chance_option(CLI::App& sub, std::string& name) {
+  sub.add_option("--pairwise-chance", name,
+                 "The pairwise term's chance level: query (default: the mean distance of all pairs of the query's own "
+                 "matches in each model) or model (the index's per-model scale, before stop 19)")
+      ->check(CLI::IsMember({"model", "query"}));
+}
+inline PairwiseChance pairwise_chance_named(const std::string& name) {
+  return name == "model" ? PairwiseChance::model : PairwiseChance::query;
+}
 
 // Mesh files a database folder may hold, and query files (meshes or clouds).
 inline const std::vector<std::string> kMeshExtensions{".obj", ".ply", ".off", ".stl"};

@@ -135,12 +135,13 @@ float bbox_diagonal(const Points3f& p) { return (p.colwise().maxCoeff() - p.colw
 // The measures of one candidate: matched points v (model frame) of the query features at positions p.
 // relative: the edges' mean matched distance over that of all pairs of the query's features' matches (1 = no
 // spatial structure; a model whose matches all fall in one place gets 1, not 0); weighted relative: the same with each
-// edge weighted by its ends' unary scores u (does the confident part of the match hold together?).
+// edge weighted by its ends' unary scores u (does the confident part of the match hold together?); chance is
+// mean_pair_distance(v).
 struct Measures {
   double spread = 0, geometric = 0, consistent = 0, relative = 1, weighted_relative = 1;
 };
 Measures measure(const Points3f& v, const Points3f& p, const std::vector<GraphEdge>& edges, double scale,
-                 double diagonal, const std::vector<double>& u) {
+                 double diagonal, double chance, const std::vector<double>& u) {
   Measures m;
   double weighted = 0, weight = 0;
   for (const auto& e : edges) {
@@ -152,7 +153,6 @@ Measures measure(const Points3f& v, const Points3f& p, const std::vector<GraphEd
     weighted += we * dv;
     weight += we;
   }
-  const double chance = mean_pair_distance(v);
   const double E = std::max<std::size_t>(edges.size(), 1);
   if (chance > 0) {
     m.relative = m.spread / E / chance;
@@ -279,8 +279,9 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
             cand.value.insert(cand.value.end(), measures.size(), 0.0);
             continue;
           }
-          const Measures b = measure(v, f.positions, edges, bbox_scale, diag, u);
-          const Measures g = measure(v, f.positions, edges, median(ratio), diag, u);
+          const double chance = mean_pair_distance(v);  // of these matches: the relative measures' level
+          const Measures b = measure(v, f.positions, edges, bbox_scale, diag, chance, u);
+          const Measures g = measure(v, f.positions, edges, median(ratio), diag, chance, u);
           cand.value.insert(cand.value.end(),
                             {b.spread, b.geometric, g.geometric, -b.consistent, b.relative, b.weighted_relative});
         }

@@ -30,14 +30,17 @@ double mean_pair_distance(const Points3f& matched) {
   return 2 * sum / (static_cast<double>(n) * static_cast<double>(n - 1));
 }
 
+std::vector<float> scaled_edge_lengths(const Points3f& matched, std::span<const GraphEdge> edges, float scale) {
+  std::vector<float> w(edges.size());
+  for (std::size_t e = 0; e < edges.size(); ++e)
+    w[e] = (matched.row(edges[e][0]) - matched.row(edges[e][1])).norm() * scale;
+  return w;
+}
+
 std::vector<float> relative_edge_weights(const Points3f& matched, std::span<const GraphEdge> edges, double chance,
                                          double rho) {
-  std::vector<float> w(edges.size(), static_cast<float>(rho));
-  if (!(chance > 0)) return w;
-  const auto inv = static_cast<float>(rho / chance);
-  for (std::size_t e = 0; e < edges.size(); ++e)
-    w[e] = (matched.row(edges[e][0]) - matched.row(edges[e][1])).norm() * inv;
-  return w;
+  if (!(chance > 0)) return std::vector<float>(edges.size(), static_cast<float>(rho));
+  return scaled_edge_lengths(matched, edges, static_cast<float>(rho / chance));
 }
 
 }  // namespace mrf3d

@@ -17,6 +17,10 @@ namespace mrf3d {
 // grouped first, so matches to a few voxel centres (d³ = 64 at most) cost O(n log n + distinct²), not O(n²).
 double mean_pair_distance(const Points3f& matched);
 
+// ‖vᵢ − vⱼ‖ · scale per edge (the index's per-model scale, PairwiseChance::model). Inputs: matched (n × 3),
+// edges (ids in [0, n)).
+std::vector<float> scaled_edge_lengths(const Points3f& matched, std::span<const GraphEdge> edges, float scale);
+
 // Inputs: matched (n × 3, one model's matched points), edges (the query graph), chance (cⁿ, from
 //   mean_pair_distance), rho (the scale ρ > 0).
 // Output: one weight per edge, ‖vᵢ − vⱼ‖ / chance · ρ; ρ on every edge when chance is 0 (all matches in one place).

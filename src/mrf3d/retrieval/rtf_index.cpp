@@ -424,17 +424,13 @@ std::vector<RetrievalHit> RtfIndex::search(const Eigen::Ref<const RowMatrixXf>& 
     }
     std::vector<QuadraticMrfSolution> solved(static_cast<std::size_t>(C));
     tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
-      std::vector<float> w(edges.size());
       std::vector<float> mun(M);
       for (int c = r.begin(); c < r.end(); ++c) {
         const int n = hits[static_cast<std::size_t>(c)].model;
         const Points3f& v = matched[static_cast<std::size_t>(c)];
-        if (query_chance) {
-          w = relative_edge_weights(v, edges, chance[static_cast<std::size_t>(c)], rho);
-        } else {
-          const float inv = edge_scales_[static_cast<std::size_t>(n)];
-          for (std::size_t e = 0; e < edges.size(); ++e) w[e] = (v.row(edges[e][0]) - v.row(edges[e][1])).norm() * inv;
-        }
+        const std::vector<float> w = query_chance
+                                         ? relative_edge_weights(v, edges, chance[static_cast<std::size_t>(c)], rho)
+                                         : scaled_edge_lengths(v, edges, edge_scales_[static_cast<std::size_t>(n)]);
         for (std::size_t i = 0; i < M; ++i) mun[i] = mu(static_cast<Eigen::Index>(i), n);
         solved[static_cast<std::size_t>(c)] = solve_quadratic_mrf(mun, edges, w, io);
       }

@@ -72,10 +72,10 @@ enum class PairwiseChance {
   // distance of two random matches under the model's training voxel histogram).
   model,
   // The query's own matches in model n (the default; split 1 / 2 MeanAP of rtf 0.399 / 0.388 with `model`,
-  // 0.418 / 0.417 with this, rtf-unary 0.432 / 0.430): wⁿ_ij = ‖vᵢⁿ − vⱼⁿ‖ / cⁿ · ρ, cⁿ the mean distance of two of the query's
-  // matched points in n (all pairs), ρ the median over the re-ranked models of cⁿ times the index's scale (so the
-  // weights keep the index's magnitude). A model whose matches all fall in one voxel gets the chance weight ρ on
-  // every edge instead of 0: with the index's scale such a collapsed match looks perfectly consistent.
+  // 0.418 / 0.417 with this, rtf-unary 0.432 / 0.430): wⁿ_ij = ‖vᵢⁿ − vⱼⁿ‖ / cⁿ · ρ, cⁿ the mean distance of two of
+  // the query's matched points in n (all pairs), ρ the median over the re-ranked models of cⁿ times the index's
+  // scale (so the weights keep the index's magnitude). A model whose matches all fall in one voxel gets the chance
+  // weight ρ on every edge instead of 0: with the index's scale such a collapsed match looks perfectly consistent.
   query,
 };
 
