@@ -18,6 +18,7 @@
 
 #include "cli_common.h"
 #include "cli_parse.h"
+#include "eval_garment_calibration_draws.h"
 #include "eval_garment_unseen.h"
 #include "garment_cli_common.h"
 #include "mrf3d/garment/build_garment_database.h"
@@ -60,6 +61,7 @@ struct Args {
   double scale = 1.0, spacing = 0.05, settle_speed = 0.01, voxels_per_metre = 384, offset_probability = 1.0;
   int limit_grasps = 0, test_poses = 0, calibration_poses = 5, frames = 300, max_sim_vertices = 3000;
   int max_steps = 20000, views = 36;
+  int calibration_draws = 0;  // --calibration-draws: repeated calibration splits of the same captures (0 = off)
   bool known_rotation = false, no_baseline = false;
   UnseenGarmentOptions unseen;  // --unseen: garments not in the database (seed §4.5.4)
 };
@@ -280,45 +282,8 @@ nlohmann::json cell_mismatch_json(const CellMismatchRates& r, const GarmentCodeL
           {"other_pairs", r.other_pairs}, {"by_layer", by_layer},           {"by_ring", by_ring}};
 }
 
-// Paired comparison of two methods' errors on the same captures (a: the candidate, b: the reference): how many
-// captures each wins, the mean difference a − b and its 95 % percentile-bootstrap interval (2000 resamples of the
-// captures), so that "better" can be told from the noise of a few captures.
-nlohmann::json paired_comparison(const std::vector<double>& a, const std::vector<double>& b, Rng rng) {
-  const std::size_t n = std::min(a.size(), b.size());
-  int better = 0, worse = 0;
-  std::vector<double> diff(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    diff[i] = a[i] - b[i];
-    better += diff[i] < 0;
-    worse += diff[i] > 0;
-  }
-  std::vector<double> means;
-  if (n > 0) {
-    std::uniform_int_distribution<std::size_t> pick(0, n - 1);
-    for (int r = 0; r < 2000; ++r) {
-      double s = 0;
-      for (std::size_t i = 0; i < n; ++i) s += diff[pick(rng)];
-      means.push_back(s / static_cast<double>(n));
-    }
-    std::sort(means.begin(), means.end());
-  }
-  return {{"captures", n},
-          {"better", better},
-          {"worse", worse},
-          {"same", static_cast<int>(n) - better - worse},
-          {"mean_difference_m", mean_of(diff)},
-          {"ci95_m", n > 0 ? nlohmann::json{means[50], means[1949]} : nlohmann::json::array()}};
-}
-
-// A domain-adaptation variant of the table; the first is the one reported as "weighted".
-struct Variant {
-  std::string name;             // as printed
-  LearnWeightsOptions options;  // how the weights are learned
-  bool near_poses;              // pose distances given: positives by geodesic distance from the held point
-};
-
-std::vector<Variant> domain_adaptation_variants(const Args& a) {
-  std::vector<Variant> variants;
+std::vector<DomainAdaptationVariant> domain_adaptation_variants(const Args& a) {
+  std::vector<DomainAdaptationVariant> variants;
   {
     // Default: near poses (≤ 5 cm geodesic) are right answers, towards uniform; the tying (layer, ring, layer + ring,
     // (layer, ring)) and C chosen together by cross-validation over the calibration captures, scored by the held-out
@@ -360,14 +325,15 @@ std::vector<Variant> domain_adaptation_variants(const Args& a) {
   if (!a.svm_c_grid.empty()) {
     for (const double c : a.svm_c_grid)
       if (!(c > 0)) throw UsageError("--svm-c-grid: every C must be positive, got " + std::to_string(c));
-    for (Variant& v : variants)
+    for (DomainAdaptationVariant& v : variants)
       if (!v.options.c_grid.empty()) v.options.c_grid = a.svm_c_grid;
   }
   if (!a.da_variants.empty()) {  // keep the named variants in the given order (the first is reported as weighted)
-    std::vector<Variant> kept;
+    std::vector<DomainAdaptationVariant> kept;
     for (const std::string& name : a.da_variants) {
       if (name.empty()) continue;
-      const auto it = std::find_if(variants.begin(), variants.end(), [&](const Variant& v) { return v.name == name; });
+      const auto it = std::find_if(variants.begin(), variants.end(),
+                                   [&](const DomainAdaptationVariant& v) { return v.name == name; });
       if (it == variants.end()) throw UsageError("--da-variants: unknown variant '" + name + "'");
       kept.push_back(*it);
     }
@@ -411,8 +377,9 @@ int run_eval(const Args& a, const CommonOptions& common) {
     const int x = std::max(8, static_cast<int>(std::lround(1.0 * a.voxels_per_metre)));
     rig.volume_dims = Eigen::Vector3i(x, 2 * x, 2 * x);
   }
-  plan_hanging_capture(rig);                                            // validates the rig
-  const std::vector<Variant> variants = domain_adaptation_variants(a);  // validates --svm-c-grid, --da-variants
+  plan_hanging_capture(rig);  // validates the rig
+  const std::vector<DomainAdaptationVariant> variants =
+      domain_adaptation_variants(a);  // validates --svm-c-grid, --da-variants
   const std::vector<GarmentMaterial> materials = parse_garment_materials(a.materials);
   const fs::path out(a.out);
   // --other-db is read now, so that a bad database fails before anything is simulated or written.
@@ -973,6 +940,27 @@ int run_eval(const Args& a, const CommonOptions& common) {
         {"database",
          cell_mismatch_json(cell_mismatch_rates(index, db_labels, index.codes(), db_labels, self), index.layout())}};
   }
+  if (a.calibration_draws > 0) {
+    // The same gap captures split again and again: which 5 poses calibrate is itself a random choice.
+    CalibrationDrawsInput in;
+    in.index = &index;
+    in.db_labels = db_labels;
+    std::vector<std::uint64_t> codes;
+    for (std::size_t i = 0; i < caps.size(); ++i) {
+      const GapCapture& c = caps[i];
+      codes.insert(codes.end(), c.code.begin(), c.code.end());
+      in.poses.push_back(c.grasp_index);
+      const std::vector<double> dist = c.calibration ? geodesics.from(c.held_rest_vertex) : held_dist[i];
+      for (const GarmentDatabaseEntry& e : db.entries()) {
+        const double d = dist[static_cast<std::size_t>(e.grasp_vertex)];
+        in.pose_distances.push_back(std::isfinite(d) ? static_cast<float>(d) : 1e3f);
+        in.errors.push_back(grasp_error(dist, db.rest_mesh(), e.grasp_vertex, c.held_rest_vertex));
+      }
+    }
+    in.codes = codes;
+    res["calibration_draws"] =
+        evaluate_calibration_draws(in, variants, n_cal, a.calibration_draws, derive_rng(common.seed, 800000)());
+  }
   if (classify) {
     const double n = std::max<double>(1, static_cast<double>(rows.size()));
     nlohmann::json ca{{"plain", category_hits[0] / n},
@@ -1063,6 +1051,10 @@ void register_eval_garment(Registration r) {
   sub->add_option("--da-variants", a->da_variants,
                   "Domain adaptation: run only these variants (NAME,...; the first is reported as weighted)")
       ->delimiter(',');
+  sub->add_option("--calibration-draws", a->calibration_draws,
+                  "Domain adaptation: also split the captures R more times (seeded), each draw's weights learned from "
+                  "--calibration-poses of them and tested on the rest (give --test-poses 0)")
+      ->check(CLI::Range(0, 100000));
   sub->add_option("--views", a->views, "Li et al. 2014 baseline: rendered depth views per database entry")
       ->check(CLI::Range(1, 3600));
   sub->add_flag("--no-baseline", a->no_baseline, "Skip the Li et al. 2014 per-frame baseline");

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -224,6 +225,32 @@ TEST(EvalGarmentCli, TinyEndToEnd) {
   ASSERT_EQ(one["domain_adaptation"].size(), 1u);
   EXPECT_EQ(one["domain_adaptation"][0]["variant"], "cv-uniform-cell");
   EXPECT_EQ(one["mean_error_weighted_m"], one["domain_adaptation"][0]["mean_error_m"]);
+  // --calibration-draws: the 5 cached captures split 6 more times, 2 calibrating and 3 tested in each draw; seeded,
+  // so a second run gives the same table.
+  const std::vector<std::string> draws_args{"--da-variants", "cv-uniform-cell", "--calibration-draws", "6"};
+  const auto dr = cached_run("cache_draws", draws_args);
+  ASSERT_TRUE(dr.contains("calibration_draws"));
+  ASSERT_EQ(dr["calibration_draws"].size(), 1u);
+  const auto& cd = dr["calibration_draws"][0];
+  EXPECT_EQ(cd["variant"], "cv-uniform-cell");
+  EXPECT_EQ(cd["draws"], 6);
+  EXPECT_EQ(cd["captures"], 5);
+  ASSERT_EQ(cd["per_draw"].size(), 6u);
+  double plain_sum = 0;
+  std::set<int> tested;
+  for (const auto& d : cd["per_draw"]) {
+    const std::set<int> cal = d["calibration_captures"].get<std::set<int>>();
+    EXPECT_EQ(cal.size(), 2u);
+    EXPECT_TRUE(*cal.begin() >= 0 && *cal.rbegin() < 5);
+    for (int c = 0; c < 5; ++c)
+      if (!cal.count(c)) tested.insert(c);
+    plain_sum += d["mean_error_plain_m"].get<double>();
+    EXPECT_TRUE(d["mean_error_weighted_m"].get<double>() >= 0 && d["mean_error_weighted_m"].get<double>() <= 0.43);
+  }
+  EXPECT_NEAR(cd["mean_error_plain_m"].get<double>(), plain_sum / 6, 1e-12);
+  EXPECT_LE(cd["draws_better"].get<int>() + cd["draws_worse"].get<int>(), 6);
+  EXPECT_EQ(cd["per_capture"]["captures"].get<std::size_t>(), tested.size());
+  EXPECT_EQ(cached_run("cache_draws_again", draws_args)["calibration_draws"], dr["calibration_draws"]);
   // An unknown variant or a non-positive C is a usage error before anything runs or is written.
   for (const std::vector<std::string>& bad : {std::vector<std::string>{"--da-variants", "no-such-variant"},
                                               std::vector<std::string>{"--svm-c-grid", "0,1"}}) {
