@@ -321,6 +321,13 @@ std::vector<DomainAdaptationVariant> domain_adaptation_variants(const Args& a) {
     geo_graded.relevant_radius = 0.10;
     geo_graded.graded_margin = 0.05;
     variants.push_back({"cv-geodesic-tyings-graded", geo_graded, true});
+    // The database's own materials as training queries too (LearnWeightsOptions::database_queries).
+    LearnWeightsOptions db_geo = geo;
+    db_geo.database_queries = true;
+    variants.push_back({"db-cv-geodesic-tyings-near5cm", db_geo, true});
+    LearnWeightsOptions db_exact = exact;
+    db_exact.database_queries = true;
+    variants.push_back({"db-cv-uniform-cell", db_exact, false});
   }
   if (!a.svm_c_grid.empty()) {
     for (const double c : a.svm_c_grid)

@@ -97,6 +97,42 @@ TEST(LearnHammingWeights, TowardsUniformKeepsUnitWeightsAtSmallC) {
   EXPECT_EQ(cv.cv_rank_weighted, *std::min_element(cv.cv_rank_per_c.begin(), cv.cv_rank_per_c.end()));
 }
 
+// Database queries: each pose is stored twice ("materials" that differ in the bottom 4 layers), and only 2
+// calibration captures exist. With database_queries the entries of each pose teach that the bottom layers change
+// with the material: the top layers must outweigh them. A database with one entry per pose gives its queries no
+// positive (an entry is not its own match), so they add no pair.
+TEST(LearnHammingWeights, DatabaseQueriesLearnTheMaterialGapFromTheDatabase) {
+  const GarmentCodeLayout l;
+  Rng rng(21);
+  HammingIndex poses(l);
+  std::vector<std::int64_t> pose_labels;
+  const std::vector<GarmentCode> base = test::random_pose_database(l, 20, rng, poses, pose_labels);
+  std::vector<std::uint64_t> entries, queries;
+  std::vector<std::int64_t> labels, query_labels;
+  test::noisy_pose_queries(base, l, 40, 12, 15, 0.0, rng, entries, labels);
+  test::noisy_pose_queries(base, l, 2, 12, 15, 0.01, rng, queries, query_labels);
+  HammingIndex db(l);
+  db.add(entries, labels);
+  LearnWeightsOptions o;
+  o.c_grid.clear();
+  o.database_queries = true;
+  const LearnedWeights w = learn_hamming_weights(db, labels, queries, query_labels, o);
+  o.database_queries = false;
+  const LearnedWeights calibration_only = learn_hamming_weights(db, labels, queries, query_labels, o);
+  EXPECT_GT(w.pairs, calibration_only.pairs);
+  double top = 0, bottom = 0;
+  for (int ring = 0; ring < l.rings; ++ring) {
+    for (int layer = 0; layer < 4; ++layer) top += w.weights[l.weight_index(layer, ring, 0)];
+    for (int layer = 12; layer < 16; ++layer) bottom += w.weights[l.weight_index(layer, ring, 0)];
+  }
+  EXPECT_GT(top, 2 * bottom) << "top " << top << " bottom " << bottom;
+
+  o.database_queries = true;
+  const LearnedWeights single = learn_hamming_weights(poses, pose_labels, queries, query_labels, o);
+  o.database_queries = false;
+  EXPECT_EQ(single.pairs, learn_hamming_weights(poses, pose_labels, queries, query_labels, o).pairs);
+}
+
 // Queries whose bottom half of layers mimics the next pose (a systematic, pose-confusing gap): the plain distance
 // prefers the wrong pose; with poses on a line (pose distance 1 cm per index step), the cross-validation over
 // tyings scored by the held-out queries' pose distance, and graded pairs, must pick a tying that can weight

@@ -89,6 +89,7 @@ struct QueryFeatures {
   std::vector<signed char> positive;  // n: 1 relevant (same pose / near), 0 a negative, −1 neither (ignored)
   std::vector<int> plain;             // n: plain distance at the best shift
   std::vector<float> dist;            // n: pose distance of each entry (empty without pose_distances)
+  int max_negatives = 0;              // per positive, the hardest negatives kept (0 = all)
 };
 
 // s of the towards-uniform feature: its value is s·Σ_j d_j, so a uniform part α·1 of w needs only the feature
@@ -119,7 +120,7 @@ std::vector<double> train_weights(const std::vector<QueryFeatures>& qs, const st
       std::size_t used = 0;
       for (const std::size_t k : all_negatives) {
         if (graded && !(q.dist[k] >= q.dist[i] + o.graded_margin)) continue;
-        if (o.max_negatives > 0 && used >= static_cast<std::size_t>(o.max_negatives)) break;
+        if (q.max_negatives > 0 && used >= static_cast<std::size_t>(q.max_negatives)) break;
         ++used;
         // The negative must be farther than the positive: d = (x̂_k ⊕ q) − (x̂_i ⊕ q), wᵀd > 0.
         const float* fk = q.features.data() + k * dims;
@@ -202,8 +203,13 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
     slots.add(database.codes(), ids);
   }
 
-  // Per query and database code: the best plain shift, its distance, and relevance (shared by every tying).
-  const std::size_t nq = query_labels.size();
+  // Per query and database code: the best plain shift, its distance, and relevance (shared by every tying). The
+  // calibration queries come first (nr of them), then, with database_queries, one per database entry.
+  const std::size_t nr = query_labels.size(), nq = nr + (options.database_queries ? n : 0);
+  const std::span<const std::uint64_t> db_codes(database.codes());
+  auto query_code = [&](std::size_t j) {
+    return j < nr ? queries.subspan(j * w, w) : db_codes.subspan((j - nr) * w, w);
+  };
   std::vector<QueryFeatures> base(nq);
   std::vector<std::vector<int>> best_shift(nq, std::vector<int>(n));
   std::vector<int> all_shifts(static_cast<std::size_t>(l.sectors));
@@ -212,10 +218,22 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
                      : options.graded_margin > 0 ? options.relevant_radius + options.graded_margin
                                                  : 2 * options.relevant_radius;
   for (std::size_t j = 0; j < nq; ++j) {
-    const GarmentCode q2 = double_code(queries.subspan(j * w, w));
+    const GarmentCode q2 = double_code(query_code(j));
     QueryFeatures& qf = base[j];
     qf.positive.resize(n);
     qf.plain.resize(n);
+    qf.max_negatives = j < nr ? options.max_negatives : options.database_negatives;
+    if (j >= nr) {  // a database entry: its own slot is neither, its pose's other entries are the positives
+      const std::size_t self = j - nr;
+      for (std::size_t i = 0; i < n; ++i) {
+        hamming_all_shifts(database.codes().data() + i * w, q2.data(), l, all_shifts.data());
+        const auto best = std::min_element(all_shifts.begin(), all_shifts.end());
+        qf.plain[i] = *best;
+        best_shift[j][i] = static_cast<int>(best - all_shifts.begin());
+        qf.positive[i] = i == self ? -1 : database_labels[i] == database_labels[self] ? 1 : 0;
+      }
+      continue;  // a pose with one entry has no positive: its query adds no pair
+    }
     if (!pose_distances.empty())
       qf.dist.assign(pose_distances.begin() + static_cast<std::ptrdiff_t>(j * n),
                      pose_distances.begin() + static_cast<std::ptrdiff_t>((j + 1) * n));
@@ -245,7 +263,7 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
     std::vector<float> f(g.dims);
     std::vector<int> columns(static_cast<std::size_t>(l.bits_per_sector()));
     for (std::size_t j = 0; j < nq; ++j) {
-      const std::span<const std::uint64_t> q = queries.subspan(j * w, w);
+      const std::span<const std::uint64_t> q = query_code(j);
       qs[j].features.resize(n * g.dims);
       for (std::size_t i = 0; i < n; ++i) {
         xor_features(database.codes().data() + i * w, q, l, best_shift[j][i], g.group, g.group2, columns, f);
@@ -264,15 +282,15 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
     const WeightGroups g = weight_groups(l, WeightTying::layer);
     const std::vector<QueryFeatures> qs = features_for(g);
     const std::vector<double> unit(g.dims, 1.0);
-    for (const QueryFeatures& q : qs) {
-      const HeldOutScore sc = held_out_score(q, unit, g.dims);
-      result.cv_rank_plain += sc.rank / static_cast<double>(nq);
-      result.cv_error_plain += sc.error / static_cast<double>(nq);
+    for (std::size_t j = 0; j < nr; ++j) {
+      const HeldOutScore sc = held_out_score(qs[j], unit, g.dims);
+      result.cv_rank_plain += sc.rank / static_cast<double>(nr);
+      result.cv_error_plain += sc.error / static_cast<double>(nr);
     }
   }
   std::vector<WeightTying> tyings = options.tying_grid;
   if (tyings.empty()) tyings.push_back(options.tying);
-  if (!options.c_grid.empty() && nq >= 2) {
+  if (!options.c_grid.empty() && nr >= 2) {
     // Strictly better beyond rounding: equal ranks summed in another order differ in the last bits (measured: a
     // per-layer setting "beat" unit weights at 2.2 vs 2.2).
     auto better = [](double a, double b) { return a < b - 1e-9 * std::max(1.0, std::abs(a)); };
@@ -281,25 +299,26 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
       const WeightGroups g = weight_groups(l, tying);
       const std::vector<QueryFeatures> qs = features_for(g);
       std::vector<double> ranks;
-      // Query j is held out in fold j mod folds (leave-one-out up to kMaxFolds queries). Every (C, fold) is trained
-      // on its own thread; the held-out scores are then summed in (C, fold, query) order, as one thread would.
-      const std::size_t folds = std::min(nq, kMaxFolds);
+      // Calibration query j is held out in fold j mod folds (leave-one-out up to kMaxFolds queries; database queries
+      // always train). Every (C, fold) is trained on its own thread; the held-out scores are then summed in
+      // (C, fold, query) order, as one thread would.
+      const std::size_t folds = std::min(nr, kMaxFolds);
       const std::size_t runs = options.c_grid.size() * folds;
       std::vector<std::vector<HeldOutScore>> held_out(runs);
       tbb::parallel_for(std::size_t{0}, runs, std::size_t{1}, [&](std::size_t t) {
         const std::size_t fold = t % folds;
         std::vector<char> use(nq, 1);
-        for (std::size_t j = fold; j < nq; j += folds) use[j] = 0;
+        for (std::size_t j = fold; j < nr; j += folds) use[j] = 0;
         const std::vector<double> wf = train_weights(qs, use, g.dims, options, options.c_grid[t / folds], nullptr);
-        for (std::size_t j = fold; j < nq; j += folds) held_out[t].push_back(held_out_score(qs[j], wf, g.dims));
+        for (std::size_t j = fold; j < nr; j += folds) held_out[t].push_back(held_out_score(qs[j], wf, g.dims));
       });
       for (std::size_t ci = 0; ci < options.c_grid.size(); ++ci) {
         const double c = options.c_grid[ci];
         CvSetting st{tying, c, 0, 0};
         for (std::size_t fold = 0; fold < folds; ++fold)
           for (const HeldOutScore& sc : held_out[ci * folds + fold]) {
-            st.rank += sc.rank / static_cast<double>(nq);
-            st.error += sc.error / static_cast<double>(nq);
+            st.rank += sc.rank / static_cast<double>(nr);
+            st.error += sc.error / static_cast<double>(nr);
           }
         result.cv_settings.push_back(st);
         ranks.push_back(st.rank);

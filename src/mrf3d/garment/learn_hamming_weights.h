@@ -73,6 +73,12 @@ struct LearnWeightsOptions {
   // With pose_distances and > 0: graded pairs in place of the relevance sets — every entry i within
   // relevant_radius against every entry k at least graded_margin farther from the query's pose than i.
   double graded_margin = 0;
+  // The database's own entries as training queries too (never held out, never scored): each entry against the
+  // others, the entries of its pose (other materials) as positives and its database_negatives hardest other poses
+  // as negatives. The materials of the database then teach which cells a change of material flips, which a few
+  // calibration captures alone cannot (the gap captures' materials lie between the database's).
+  bool database_queries = false;
+  int database_negatives = 20;  // per database query and positive (0 = all)
 };
 
 // One (tying, C) setting of the cross-validation and its held-out scores.
