@@ -328,6 +328,12 @@ std::vector<DomainAdaptationVariant> domain_adaptation_variants(const Args& a) {
     LearnWeightsOptions db_exact = exact;
     db_exact.database_queries = true;
     variants.push_back({"db-cv-uniform-cell", db_exact, false});
+    LearnWeightsOptions db_ring = db_exact;
+    db_ring.tying = WeightTying::ring;
+    variants.push_back({"db-cv-uniform-ring", db_ring, false});
+    LearnWeightsOptions db_layer_ring = db_exact;
+    db_layer_ring.tying = WeightTying::layer_ring;
+    variants.push_back({"db-cv-uniform-layer-ring", db_layer_ring, false});
   }
   if (!a.svm_c_grid.empty()) {
     for (const double c : a.svm_c_grid)

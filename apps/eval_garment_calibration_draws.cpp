@@ -150,6 +150,8 @@ nlohmann::json evaluate_calibration_draws(const CalibrationDrawsInput& in,
                    {"draw_difference_ci95_m", by_draw["ci95_m"]},
                    {"kept_unit_draws", kept_unit},
                    {"per_capture", paired_comparison(capture_weighted, capture_plain, derive_rng(seed, 720000 + v))},
+                   {"capture_error_plain_m", capture_plain},  // the captures tested at least once, in order
+                   {"capture_error_weighted_m", capture_weighted},
                    {"per_draw", per_draw}});
   }
   return out;

@@ -43,7 +43,8 @@ nlohmann::json paired_comparison(const std::vector<double>& a, const std::vector
 
 // Runs `draws` splits per variant: each a seeded choice of `calibration_poses` captures whose weights are learned
 // as the variant says, then every other capture recognised with the plain and the weighted distance (nearest
-// entry). Returns one JSON object per variant. Throws mrf3d::Error (from the weight learning) on inconsistent input,
+// entry). Returns one JSON object per variant (with, per capture tested at least once, its plain error and its
+// weighted error averaged over the draws, for pooling over runs). Throws mrf3d::Error (from the weight learning) on inconsistent input,
 // and when there are not more captures than calibration_poses.
 nlohmann::json evaluate_calibration_draws(const CalibrationDrawsInput& input,
                                           std::span<const DomainAdaptationVariant> variants, int calibration_poses,

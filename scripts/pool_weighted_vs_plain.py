@@ -1,20 +1,38 @@
 #!/usr/bin/env python3
 """Pooled paired comparison of the weighted and plain Hamming metrics over several `mrf3d eval garment` runs.
 
-Usage: scripts/pool_weighted_vs_plain.py OUT1 [OUT2 ...]
-Reads OUTk/captures.csv (columns error_plain_m, error_weighted_m) of every run and prints, over all their test
-captures: the mean of weighted − plain geodesic error, its 95 % percentile-bootstrap interval (4000 resamples, seeded)
+Usage: scripts/pool_weighted_vs_plain.py [--draws VARIANT] OUT1 [OUT2 ...]
+Reads OUTk/captures.csv (columns error_plain_m, error_weighted_m) of every run, or with --draws the run's
+result.json (`--calibration-draws`: per capture its plain error and its weighted error under VARIANT averaged over
+the draws that tested it), and prints, over all their test captures: the mean of weighted − plain geodesic error, its 95 % percentile-bootstrap interval (4000 resamples, seeded)
 and a two-sided sign test over the captures where the two differ. Standard library only.
 """
 import csv
+import json
 import math
 import random
 import sys
 
 
-def main(dirs):
+def draw_diffs(d, variant):
+    path = d.rstrip("/") + "/result.json"
+    try:
+        with open(path) as f:
+            result = json.load(f)
+    except (OSError, ValueError) as e:
+        sys.exit(f"{path}: {e}")
+    for v in result.get("calibration_draws", []):
+        if v.get("variant") == variant:
+            return [w - p for p, w in zip(v["capture_error_plain_m"], v["capture_error_weighted_m"])]
+    sys.exit(f"{path}: no calibration_draws entry for variant {variant}")
+
+
+def main(dirs, variant=None):
     diffs = []
     for d in dirs:
+        if variant:
+            diffs.extend(draw_diffs(d, variant))
+            continue
         path = d.rstrip("/") + "/captures.csv"
         try:
             with open(path, newline="") as f:
@@ -41,6 +59,12 @@ def main(dirs):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 2:
+    args = sys.argv[1:]
+    variant = None
+    if args[:1] == ["--draws"]:
+        if len(args) < 2:
+            sys.exit(__doc__)
+        variant, args = args[1], args[2:]
+    if not args:
         sys.exit(__doc__)
-    main(sys.argv[1:])
+    main(args, variant)
