@@ -223,25 +223,22 @@ LearnedWeights learn_hamming_weights(const HammingIndex& database, std::span<con
     qf.positive.resize(n);
     qf.plain.resize(n);
     qf.max_negatives = j < nr ? options.max_negatives : options.database_negatives;
+    for (std::size_t i = 0; i < n; ++i) {
+      hamming_all_shifts(database.codes().data() + i * w, q2.data(), l, all_shifts.data());
+      const auto best = std::min_element(all_shifts.begin(), all_shifts.end());
+      qf.plain[i] = *best;
+      best_shift[j][i] = static_cast<int>(best - all_shifts.begin());
+    }
     if (j >= nr) {  // a database entry: its own slot is neither, its pose's other entries are the positives
       const std::size_t self = j - nr;
-      for (std::size_t i = 0; i < n; ++i) {
-        hamming_all_shifts(database.codes().data() + i * w, q2.data(), l, all_shifts.data());
-        const auto best = std::min_element(all_shifts.begin(), all_shifts.end());
-        qf.plain[i] = *best;
-        best_shift[j][i] = static_cast<int>(best - all_shifts.begin());
+      for (std::size_t i = 0; i < n; ++i)
         qf.positive[i] = i == self ? -1 : database_labels[i] == database_labels[self] ? 1 : 0;
-      }
       continue;  // a pose with one entry has no positive: its query adds no pair
     }
     if (!pose_distances.empty())
       qf.dist.assign(pose_distances.begin() + static_cast<std::ptrdiff_t>(j * n),
                      pose_distances.begin() + static_cast<std::ptrdiff_t>((j + 1) * n));
     for (std::size_t i = 0; i < n; ++i) {
-      hamming_all_shifts(database.codes().data() + i * w, q2.data(), l, all_shifts.data());
-      const auto best = std::min_element(all_shifts.begin(), all_shifts.end());
-      qf.plain[i] = *best;
-      best_shift[j][i] = static_cast<int>(best - all_shifts.begin());
       qf.positive[i] = database_labels[i] == query_labels[j];
       if (!qf.dist.empty()) {  // relevance by distance: near = positive, far = negative, between = ignored
         const float dist = qf.dist[i];
