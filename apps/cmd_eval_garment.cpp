@@ -285,9 +285,9 @@ nlohmann::json cell_mismatch_json(const CellMismatchRates& r, const GarmentCodeL
 std::vector<DomainAdaptationVariant> domain_adaptation_variants(const Args& a) {
   std::vector<DomainAdaptationVariant> variants;
   {
-    // Default: near poses (≤ 5 cm geodesic) are right answers, towards uniform; the tying (layer, ring, layer + ring,
-    // (layer, ring)) and C chosen together by cross-validation over the calibration captures, scored by the held-out
-    // capture's geodesic error; unit weights unless that error improves on theirs.
+    // The previous default (stops 16–19): near poses (≤ 5 cm geodesic) are right answers, towards uniform; the tying
+    // (layer, ring, layer + ring, (layer, ring)) and C chosen together by cross-validation over the calibration
+    // captures, scored by the held-out capture's geodesic error; unit weights unless that error improves on theirs.
     const std::vector<WeightTying> tyings{WeightTying::layer, WeightTying::ring, WeightTying::layer_ring,
                                           WeightTying::cell_column};
     LearnWeightsOptions geo;
@@ -295,8 +295,8 @@ std::vector<DomainAdaptationVariant> domain_adaptation_variants(const Args& a) {
     geo.tying_grid = tyings;
     geo.criterion = CvCriterion::geodesic;
     variants.push_back({"cv-geodesic-tyings-near5cm", geo, true});
-    // The previous default: near poses (≤ 5 cm geodesic) are right answers, towards uniform, C by cross-validation,
-    // unit weights unless the cross-validation improves on them, one weight per (layer, ring).
+    // The default before that: near poses (≤ 5 cm geodesic) are right answers, towards uniform, C by
+    // cross-validation, unit weights unless the cross-validation improves on them, one weight per (layer, ring).
     LearnWeightsOptions o;
     o.relevant_radius = 0.05;
     variants.push_back({"cv-uniform-cell-near5cm", o, true});
@@ -335,6 +335,13 @@ std::vector<DomainAdaptationVariant> domain_adaptation_variants(const Args& a) {
     db_layer_ring.tying = WeightTying::layer_ring;
     variants.push_back({"db-cv-uniform-layer-ring", db_layer_ring, false});
   }
+  // Default (stop 20): db-cv-uniform-cell — the calibration captures plus the database's own entries as training
+  // queries, exact pose, towards uniform, C by cross-validation over the captures, one weight per (layer, ring).
+  // Chosen over --calibration-draws 12 on every pose of the sweater and shorts (the best mean of the variants on
+  // both), then confirmed on the jeans, held out (11 of 12 draws better than unit weights, none worse).
+  const auto chosen = std::find_if(variants.begin(), variants.end(),
+                                   [](const DomainAdaptationVariant& v) { return v.name == "db-cv-uniform-cell"; });
+  std::rotate(variants.begin(), chosen, chosen + 1);  // to the front, the others in their order
   if (!a.svm_c_grid.empty()) {
     for (const double c : a.svm_c_grid)
       if (!(c > 0)) throw UsageError("--svm-c-grid: every C must be positive, got " + std::to_string(c));
