@@ -308,12 +308,12 @@ std::vector<DomainAdaptationVariant> domain_adaptation_variants(const Args& a) {
     seed.C = 10;
     seed.toward_uniform = false;
     variants.push_back({"seed-C10-cell", seed, false});
-    LearnWeightsOptions layer = exact;
-    layer.tying = WeightTying::layer;
-    variants.push_back({"cv-uniform-layer", layer, false});
-    LearnWeightsOptions ring = exact;
-    ring.tying = WeightTying::ring;
-    variants.push_back({"cv-uniform-ring", ring, false});
+    auto tied = [](LearnWeightsOptions t, WeightTying tying) {
+      t.tying = tying;
+      return t;
+    };
+    variants.push_back({"cv-uniform-layer", tied(exact, WeightTying::layer), false});
+    variants.push_back({"cv-uniform-ring", tied(exact, WeightTying::ring), false});
     LearnWeightsOptions ungated = o;  // the previous default without the fallback to unit weights
     ungated.keep_unit_unless_better = false;
     variants.push_back({"cv-uniform-cell-near5cm-ungated", ungated, true});
@@ -322,18 +322,15 @@ std::vector<DomainAdaptationVariant> domain_adaptation_variants(const Args& a) {
     geo_graded.graded_margin = 0.05;
     variants.push_back({"cv-geodesic-tyings-graded", geo_graded, true});
     // The database's own materials as training queries too (LearnWeightsOptions::database_queries).
-    LearnWeightsOptions db_geo = geo;
-    db_geo.database_queries = true;
-    variants.push_back({"db-cv-geodesic-tyings-near5cm", db_geo, true});
-    LearnWeightsOptions db_exact = exact;
-    db_exact.database_queries = true;
+    auto with_database = [](LearnWeightsOptions t) {
+      t.database_queries = true;
+      return t;
+    };
+    variants.push_back({"db-cv-geodesic-tyings-near5cm", with_database(geo), true});
+    const LearnWeightsOptions db_exact = with_database(exact);
     variants.push_back({"db-cv-uniform-cell", db_exact, false});
-    LearnWeightsOptions db_ring = db_exact;
-    db_ring.tying = WeightTying::ring;
-    variants.push_back({"db-cv-uniform-ring", db_ring, false});
-    LearnWeightsOptions db_layer_ring = db_exact;
-    db_layer_ring.tying = WeightTying::layer_ring;
-    variants.push_back({"db-cv-uniform-layer-ring", db_layer_ring, false});
+    variants.push_back({"db-cv-uniform-ring", tied(db_exact, WeightTying::ring), false});
+    variants.push_back({"db-cv-uniform-layer-ring", tied(db_exact, WeightTying::layer_ring), false});
   }
   // Default (stop 20): db-cv-uniform-cell — the calibration captures plus the database's own entries as training
   // queries, exact pose, towards uniform, C by cross-validation over the captures, one weight per (layer, ring).
