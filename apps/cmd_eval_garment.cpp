@@ -702,17 +702,21 @@ int run_eval(const Args& a, const CommonOptions& common) {
       cal_labels.push_back(c.grasp_index);
     }
   const GeodesicDistances geodesics(db.rest_mesh());
-  // Geodesic distance from each calibration capture's held point to every entry's grasp vertex (for the variant
-  // that counts near poses as right answers).
-  std::vector<float> cal_pose_distances;
-  for (const GapCapture& c : caps)
-    if (c.calibration) {
-      const std::vector<double> dist = geodesics.from(c.held_rest_vertex);
-      for (const GarmentDatabaseEntry& e : db.entries()) {
-        const double d = dist[static_cast<std::size_t>(e.grasp_vertex)];
-        cal_pose_distances.push_back(std::isfinite(d) ? static_cast<float>(d) : 1e3f);
-      }
+  // Geodesic distances from each capture's held point (computed once: the weight learning, every method and variant
+  // and the calibration draws use them).
+  std::vector<std::vector<double>> held_dist(caps.size());
+  for (std::size_t i = 0; i < caps.size(); ++i) held_dist[i] = geodesics.from(caps[i].held_rest_vertex);
+  // Capture i's geodesic distance to every entry's grasp vertex, appended to `out` (1e3 where unreachable): what the
+  // variants that count near poses as right answers learn from.
+  auto append_pose_distances = [&](std::size_t i, std::vector<float>& out) {
+    for (const GarmentDatabaseEntry& e : db.entries()) {
+      const double d = held_dist[i][static_cast<std::size_t>(e.grasp_vertex)];
+      out.push_back(std::isfinite(d) ? static_cast<float>(d) : 1e3f);
     }
+  };
+  std::vector<float> cal_pose_distances;
+  for (std::size_t i = 0; i < caps.size(); ++i)
+    if (caps[i].calibration) append_pose_distances(i, cal_pose_distances);
   // The variants are independent (each its own cross-validation on one thread): learned in parallel.
   std::vector<LearnedWeights> learned(variants.size());
   tbb::parallel_for(std::size_t{0}, variants.size(), std::size_t{1}, [&](std::size_t v) {
@@ -746,10 +750,6 @@ int run_eval(const Args& a, const CommonOptions& common) {
     double search_plain_ms, search_weighted_ms;
     double error_li;  // Li et al. 2014 baseline's geodesic error [m]
   };
-  // Geodesic distances from each test capture's held point (computed once: every method and variant uses them).
-  std::vector<std::vector<double>> held_dist(caps.size());
-  for (std::size_t i = 0; i < caps.size(); ++i)
-    if (!caps[i].calibration) held_dist[i] = geodesics.from(caps[i].held_rest_vertex);
   std::vector<Row> rows;
   for (std::size_t i = 0; i < caps.size(); ++i) {
     if (caps[i].calibration) continue;
@@ -967,12 +967,9 @@ int run_eval(const Args& a, const CommonOptions& common) {
       const GapCapture& c = caps[i];
       codes.insert(codes.end(), c.code.begin(), c.code.end());
       in.poses.push_back(c.grasp_index);
-      const std::vector<double> dist = c.calibration ? geodesics.from(c.held_rest_vertex) : held_dist[i];
-      for (const GarmentDatabaseEntry& e : db.entries()) {
-        const double d = dist[static_cast<std::size_t>(e.grasp_vertex)];
-        in.pose_distances.push_back(std::isfinite(d) ? static_cast<float>(d) : 1e3f);
-        in.errors.push_back(grasp_error(dist, db.rest_mesh(), e.grasp_vertex, c.held_rest_vertex));
-      }
+      append_pose_distances(i, in.pose_distances);
+      for (const GarmentDatabaseEntry& e : db.entries())
+        in.errors.push_back(grasp_error(held_dist[i], db.rest_mesh(), e.grasp_vertex, c.held_rest_vertex));
     }
     in.codes = codes;
     res["calibration_draws"] =
