@@ -127,7 +127,7 @@ void register_eval_retrieval(Registration r) {
     std::string index, queries, out, methods = "rtf,rtf-unary";
     double lambda = -1;
     double unary_floor = -1;
-    std::string pairwise_chance = "query";
+    PairwiseSearchArgs pairwise;
   };
   auto args = std::make_shared<Args>();
   CLI::App& group = command_group(r.root, "eval", "Benchmarks with the project's metrics");
@@ -143,7 +143,7 @@ void register_eval_retrieval(Registration r) {
   sub->add_option("--unary-floor", args->unary_floor,
                   "ε of the rtf methods' log(1 + μ/ε) unary (default: the index's; 0 = plain μ)")
       ->check(CLI::Range(0.0, 1.0));
-  add_pairwise_chance_option(*sub, args->pairwise_chance);
+  args->pairwise.add_options(*sub);
   sub->add_option("--out", args->out, "Output folder: results.json, per_query.csv, pr_curves.csv, pr_curves.png")
       ->required();
   add_common_options(*sub, r.common);
@@ -151,7 +151,7 @@ void register_eval_retrieval(Registration r) {
     run = [args, &common] {
       RtfIndex index = RtfIndex::load(args->index);
       if (args->unary_floor >= 0) index.set_unary_floor(args->unary_floor);
-      index.set_pairwise_chance(pairwise_chance_named(args->pairwise_chance));
+      args->pairwise.apply(index);
       const int N = index.num_models();
       const SisiOptions sisi = sisi_options_from_metadata(index.metadata(), args->index);
       std::vector<EvalMethod> methods;
@@ -228,7 +228,7 @@ void register_eval_retrieval(Registration r) {
                             {"queries", Q},
                             {"database_models", N},
                             {"unary_floor", index.options().unary_floor},
-                            {"pairwise_chance", args->pairwise_chance},
+                            {"pairwise", args->pairwise.to_json(index)},
                             {"mean_feature_seconds", mean_feature},
                             {"mean_feature_cpu_seconds", mean_feature_cpu},
                             {"methods", table},

@@ -15,7 +15,7 @@ void register_retrieve(Registration r) {
     int top = 10;
     double lambda = -1;
     double unary_floor = -1;
-    std::string pairwise_chance = "query";
+    PairwiseSearchArgs pairwise;
   };
   auto args = std::make_shared<Args>();
   CLI::App* sub = r.root.add_subcommand("retrieve", "Retrieve the database models most similar to a query shape");
@@ -26,13 +26,13 @@ void register_retrieve(Registration r) {
   sub->add_option("--unary-floor", args->unary_floor,
                   "ε of the unary's log(1 + μ/ε) (default: the index's; 0 = plain μ)")
       ->check(CLI::Range(0.0, 1.0));
-  add_pairwise_chance_option(*sub, args->pairwise_chance);
+  args->pairwise.add_options(*sub);
   add_common_options(*sub, r.common);
   sub->callback([args, &run = r.run, &common = r.common] {
     run = [args, &common] {
       RtfIndex index = RtfIndex::load(args->index);
       if (args->unary_floor >= 0) index.set_unary_floor(args->unary_floor);
-      index.set_pairwise_chance(pairwise_chance_named(args->pairwise_chance));
+      args->pairwise.apply(index);
       const QueryShape q =
           read_query_shape(args->query, sisi_options_from_metadata(index.metadata(), args->index), common.seed);
       const auto t0 = std::chrono::steady_clock::now();

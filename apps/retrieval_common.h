@@ -18,16 +18,40 @@
 
 namespace mrf3d::cli {
 
-// `--pairwise-chance query|model` (RtfIndex::set_pairwise_chance) into `name`, whose value is the default.
-inline void add_pairwise_chance_option(CLI::App& sub, std::string& name) {
-  sub.add_option("--pairwise-chance", name,
-                 "The pairwise term's chance level: query (default: the mean distance of all pairs of the query's own "
-                 "matches in each model) or model (the index's per-model scale, before stop 19)")
-      ->check(CLI::IsMember({"model", "query"}));
-}
-inline PairwiseChance pairwise_chance_named(const std::string& name) {
-  return name == "model" ? PairwiseChance::model : PairwiseChance::query;
-}
+// The search-time settings of the pairwise term, shared by `mrf3d retrieve` and `mrf3d eval retrieval`.
+struct PairwiseSearchArgs {
+  std::string term = "agreement";  // --pairwise: agreement (PairwiseTerm::distance_agreement) or spread (the seed's)
+  std::string chance = "query";    // --pairwise-chance (spread only): query or model
+  double weight = -1;              // --pairwise-weight κ (agreement; < 0: the library's default)
+  int rerank = -1;                 // --rerank: models re-ranked (< 0: the index's; 0 = all)
+
+  void add_options(CLI::App& sub) {
+    sub.add_option("--pairwise", term,
+                   "The pairwise term: agreement (default: rewards models whose matched points keep the query's "
+                   "pairwise distances, all pairs) or spread (the seed's eq. 2.7 over the 8-nearest-keypoint graph)")
+        ->check(CLI::IsMember({"agreement", "spread"}));
+    sub.add_option("--pairwise-chance", chance,
+                   "spread only: the chance level, query (default: the mean distance of all pairs of the query's "
+                   "own matches in each model) or model (the index's per-model scale, before stop 19)")
+        ->check(CLI::IsMember({"model", "query"}));
+    sub.add_option("--pairwise-weight", weight, "agreement only: the term's weight κ (default 4)")
+        ->check(CLI::Range(0.0, 1000.0));
+    sub.add_option("--rerank", rerank, "Models re-ranked by the pairwise term (default: the index's; 0 = all)")
+        ->check(CLI::Range(0, 1000000));
+  }
+  void apply(RtfIndex& index) const {
+    index.set_pairwise_term(term == "spread" ? PairwiseTerm::spread : PairwiseTerm::distance_agreement);
+    index.set_pairwise_chance(chance == "model" ? PairwiseChance::model : PairwiseChance::query);
+    if (weight >= 0) index.set_agreement_weight(weight);
+    if (rerank >= 0) index.set_rerank_candidates(rerank);
+  }
+  nlohmann::json to_json(const RtfIndex& index) const {
+    return {{"term", term},
+            {"chance", chance},
+            {"weight", index.agreement_weight()},
+            {"rerank_candidates", index.options().rerank_candidates}};
+  }
+};
 
 // Mesh files a database folder may hold, and query files (meshes or clouds).
 inline const std::vector<std::string> kMeshExtensions{".obj", ".ply", ".off", ".stl"};

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <limits>
 #include <random>
 
 #include "mrf3d/core/solve_quadratic_mrf.h"
@@ -69,6 +70,46 @@ TEST(SolveQuadraticMrf, RejectsBadInput) {
   QuadraticMrfOptions bad;
   bad.lambda = 0.0;
   EXPECT_THROW(solve_quadratic_mrf(mu, ok, one, bad), Error);
+}
+
+TEST(SolveQuadraticMrf, DenseWeightsWithNegativeEntriesEqualADenseSolve) {
+  Rng rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int n = 30;
+  Eigen::MatrixXd W(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j <= i; ++j) W(i, j) = W(j, i) = (i == j ? 5.0 : 0.1 * u(rng));  // the diagonal is ignored
+  std::vector<float> mu(n);
+  for (auto& x : mu) x = static_cast<float>(u(rng) + 1.5);
+  for (double lambda : {0.9, 0.6}) {
+    QuadraticMrfOptions o;
+    o.lambda = lambda;
+    o.tolerance = 1e-12;
+    const QuadraticMrfSolution r = solve_quadratic_mrf(mu, W, o);
+    Eigen::MatrixXd H = (1 - lambda) * W;
+    H.diagonal().setConstant(lambda);
+    const Eigen::VectorXd c = lambda * Eigen::Map<Eigen::VectorXf>(mu.data(), n).cast<double>();
+    const Eigen::VectorXd dense = H.partialPivLu().solve(c);
+    EXPECT_LT((r.y - dense).norm(), 1e-8 * dense.norm()) << "lambda " << lambda;
+    EXPECT_NEAR(r.score, dense.sum(), 1e-8 * std::abs(dense.sum()));
+  }
+  // Non-negative weights: the dense form gives the sparse form's answer on the same graph.
+  const std::vector<GraphEdge> edges{{0, 1}, {1, 2}, {2, 3}, {0, 3}};
+  const std::vector<float> w{0.3f, 0.1f, 0.7f, 0.2f}, mu4{0.5f, 0.4f, 0.6f, 0.5f};
+  Eigen::MatrixXd D = Eigen::MatrixXd::Zero(4, 4);
+  for (std::size_t e = 0; e < edges.size(); ++e) D(edges[e][0], edges[e][1]) = D(edges[e][1], edges[e][0]) = w[e];
+  QuadraticMrfOptions tight;
+  tight.tolerance = 1e-12;
+  EXPECT_NEAR(solve_quadratic_mrf(mu4, D, tight).score, solve_quadratic_mrf(mu4, edges, w, tight).score, 1e-6);
+  // λ = 1: y = μ; bad input is refused.
+  QuadraticMrfOptions one;
+  one.lambda = 1.0;
+  const auto r1 = solve_quadratic_mrf(mu4, D, one);
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(r1.y[i], mu4[static_cast<std::size_t>(i)], 1e-7);
+  EXPECT_THROW(solve_quadratic_mrf(mu4, Eigen::MatrixXd::Zero(3, 3)), Error);
+  Eigen::MatrixXd nan = D;
+  nan(1, 2) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(solve_quadratic_mrf(mu4, nan), Error);
 }
 
 }  // namespace

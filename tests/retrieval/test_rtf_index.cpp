@@ -96,11 +96,19 @@ TEST(RtfIndex, UnaryFloorPoolsLogScores) {
 TEST(RtfIndex, PairwisePrefersTheSpatiallyConsistentModel) {
   // Model 1 has model 0's descriptors at permuted places: the unary cannot tell them apart; a query from model 0
   // (neighbouring keypoints from neighbouring parts) must rank model 0 above model 1 with the pairwise term.
-  // Both chance levels of the edge weights: the index's per-model scale and the query's own matches.
+  // Every form: distance agreement (the default), and the seed's spread against both chance levels.
   Fixture f = make_fixture(6, 16, 16);
-  for (const PairwiseChance chance : {PairwiseChance::model, PairwiseChance::query}) {
-    f.index.set_pairwise_chance(chance);
-    const char* what = chance == PairwiseChance::model ? "model chance" : "query chance";
+  ASSERT_EQ(f.index.pairwise_term(), PairwiseTerm::distance_agreement);
+  struct Form {
+    PairwiseTerm term;
+    PairwiseChance chance;
+    const char* what;
+  };
+  for (const Form form : {Form{PairwiseTerm::distance_agreement, PairwiseChance::query, "distance agreement"},
+                          Form{PairwiseTerm::spread, PairwiseChance::model, "spread, model chance"},
+                          Form{PairwiseTerm::spread, PairwiseChance::query, "spread, query chance"}}) {
+    f.index.set_pairwise_term(form.term);
+    f.index.set_pairwise_chance(form.chance);
     Rng rng(3);
     int wins = 0;
     const int trials = 6;
@@ -115,9 +123,22 @@ TEST(RtfIndex, PairwisePrefersTheSpatiallyConsistentModel) {
       const auto unary = f.index.search(q.descriptors, q.positions, 6, 1.0);
       wins += score_of(rtf, 0) > score_of(rtf, 1);
       // Relative margin of the pairwise ranking exceeds the unary one.
-      EXPECT_GT(score_of(rtf, 0) / score_of(rtf, 1), score_of(unary, 0) / score_of(unary, 1)) << what;
+      EXPECT_GT(score_of(rtf, 0) / score_of(rtf, 1), score_of(unary, 0) / score_of(unary, 1)) << form.what;
     }
-    EXPECT_EQ(wins, trials) << what;
+    EXPECT_EQ(wins, trials) << form.what;
+  }
+  f.index.set_pairwise_term(PairwiseTerm::distance_agreement);
+  EXPECT_THROW(f.index.set_agreement_weight(-1.0), Error);
+  EXPECT_THROW(f.index.set_rerank_candidates(-1), Error);
+  // κ = 0: the agreement term adds nothing, the scores are the unary's.
+  f.index.set_agreement_weight(0.0);
+  Rng rng(4);
+  const auto q = test::sample_features(f.models[2], 4, 0.5f, rng);
+  const auto flat = f.index.search(q.descriptors, q.positions, 6, 0.9),
+             unary = f.index.search(q.descriptors, q.positions, 6, 1.0);
+  for (std::size_t i = 0; i < flat.size(); ++i) {
+    EXPECT_EQ(flat[i].model, unary[i].model);
+    EXPECT_NEAR(flat[i].score, unary[i].score, 1e-6 * std::abs(unary[i].score));
   }
 }
 

@@ -53,4 +53,36 @@ QuadraticMrfSolution solve_quadratic_mrf(std::span<const float> mu, std::span<co
   return result;
 }
 
+QuadraticMrfSolution solve_quadratic_mrf(std::span<const float> mu, Eigen::MatrixXd weights,
+                                         const QuadraticMrfOptions& options) {
+  if (!(options.lambda > 0.0 && options.lambda <= 1.0))
+    throw Error("solve_quadratic_mrf: lambda must be in (0, 1], got " + std::to_string(options.lambda));
+  const auto n = static_cast<Eigen::Index>(mu.size());
+  if (weights.rows() != n || weights.cols() != n)
+    throw Error("solve_quadratic_mrf: a " + std::to_string(weights.rows()) + " x " + std::to_string(weights.cols()) +
+                " weight matrix for " + std::to_string(n) + " nodes");
+  if (!weights.allFinite()) throw Error("solve_quadratic_mrf: the weight matrix has a non-finite entry");
+  QuadraticMrfSolution result;
+  const Eigen::VectorXd c = options.lambda * Eigen::Map<const Eigen::VectorXf>(mu.data(), n).cast<double>();
+  const double pair = 1.0 - options.lambda;
+  if (pair == 0.0 || n == 0) {  // H = λI: y = μ exactly
+    result.y = c / options.lambda;
+    result.score = result.y.sum();
+    return result;
+  }
+  Eigen::MatrixXd& H = weights;  // taken by value: H is built in its place (move the weights in to avoid a copy)
+  H *= pair;
+  H.diagonal().setConstant(options.lambda);
+  // H's diagonal is the constant λ, so a diagonal preconditioner would change nothing.
+  Eigen::ConjugateGradient<Eigen::MatrixXd, Eigen::Lower | Eigen::Upper, Eigen::IdentityPreconditioner> cg;
+  cg.setTolerance(options.tolerance);
+  cg.setMaxIterations(options.max_iterations);
+  cg.compute(H);
+  result.y = cg.solve(c);
+  result.iterations = static_cast<int>(cg.iterations());
+  result.error = cg.error();
+  result.score = result.y.sum();
+  return result;
+}
+
 }  // namespace mrf3d

@@ -45,4 +45,15 @@ struct QuadraticMrfSolution {
 QuadraticMrfSolution solve_quadratic_mrf(std::span<const float> mu, std::span<const GraphEdge> edges,
                                          std::span<const float> weights, const QuadraticMrfOptions& options = {});
 
+// The same system over a complete graph, W given densely: (λ I + (1 − λ) W) y = λ μ by conjugate gradient.
+// Weights may be negative here (a pairwise term that rewards as well as penalises); H then need not be positive
+// definite, and `error` says how far CG got within its iteration cap.
+// Inputs:
+//   mu       unary values of the nodes (|mu| = n)
+//   weights  n × n symmetric edge weights, finite (the diagonal is ignored); moved in, H is built in its place
+//   options  λ and the CG stopping rule
+// Throws mrf3d::Error on λ outside (0, 1], a non-square or mismatched matrix, or a non-finite weight.
+QuadraticMrfSolution solve_quadratic_mrf(std::span<const float> mu, Eigen::MatrixXd weights,
+                                         const QuadraticMrfOptions& options = {});
+
 }  // namespace mrf3d

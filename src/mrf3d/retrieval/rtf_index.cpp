@@ -12,6 +12,7 @@
 #include <random>
 
 #include "mrf3d/retrieval/build_knn_graph.h"
+#include "mrf3d/retrieval/distance_agreement_weights.h"
 #include "mrf3d/retrieval/relative_edge_weights.h"
 #include "mrf3d/util/binary_file.h"
 #include "mrf3d/util/error.h"
@@ -302,6 +303,17 @@ void RtfIndex::set_unary_floor(double floor) {
   options_ = o;
 }
 
+void RtfIndex::set_agreement_weight(double kappa) {
+  if (!(kappa >= 0) || !std::isfinite(kappa))
+    throw Error("RtfIndex: the agreement weight must be finite and >= 0, got " + std::to_string(kappa));
+  agreement_weight_ = kappa;
+}
+
+void RtfIndex::set_rerank_candidates(int candidates) {
+  if (candidates < 0) throw Error("RtfIndex: rerank candidates must be >= 0, got " + std::to_string(candidates));
+  options_.rerank_candidates = candidates;
+}
+
 void RtfIndex::unary_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, RowMatrixXf& mu) const {
   const int N = num_models();
   const Eigen::Index M = descriptors.rows();
@@ -361,6 +373,48 @@ void RtfIndex::match_points(int n, const Eigen::Ref<const RowMatrixXf>& descript
   }
 }
 
+void RtfIndex::spread_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions,
+                             const RowMatrixXf& mu, const std::vector<RetrievalHit>& hits, int C,
+                             const QuadraticMrfOptions& io, RtfSearchStats& st,
+                             std::vector<QuadraticMrfSolution>& solved) const {
+  const std::vector<GraphEdge> edges = build_knn_graph(positions, options_.neighbours);
+  st.edges = static_cast<int>(edges.size());
+  const auto M = static_cast<std::size_t>(descriptors.rows());
+  std::vector<Points3f> matched(static_cast<std::size_t>(C));
+  std::vector<double> chance(static_cast<std::size_t>(C), 0.0);
+  const bool query_chance = pairwise_chance_ == PairwiseChance::query;
+  tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
+    for (int c = r.begin(); c < r.end(); ++c) {
+      match_points(hits[static_cast<std::size_t>(c)].model, descriptors, matched[static_cast<std::size_t>(c)]);
+      if (query_chance) chance[static_cast<std::size_t>(c)] = mean_pair_distance(matched[static_cast<std::size_t>(c)]);
+    }
+  });
+  double rho = 0;  // query chance: the weights' scale, the median of cⁿ times the index's scale
+  if (query_chance) {
+    std::vector<double> scaled;
+    for (int c = 0; c < C; ++c)
+      if (chance[static_cast<std::size_t>(c)] > 0)
+        scaled.push_back(chance[static_cast<std::size_t>(c)] *
+                         edge_scales_[static_cast<std::size_t>(hits[static_cast<std::size_t>(c)].model)]);
+    if (!scaled.empty()) {
+      std::nth_element(scaled.begin(), scaled.begin() + static_cast<std::ptrdiff_t>(scaled.size() / 2), scaled.end());
+      rho = scaled[scaled.size() / 2];
+    }
+  }
+  tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
+    std::vector<float> mun(M);
+    for (int c = r.begin(); c < r.end(); ++c) {
+      const int n = hits[static_cast<std::size_t>(c)].model;
+      const Points3f& v = matched[static_cast<std::size_t>(c)];
+      const std::vector<float> w = query_chance
+                                       ? relative_edge_weights(v, edges, chance[static_cast<std::size_t>(c)], rho)
+                                       : scaled_edge_lengths(v, edges, edge_scales_[static_cast<std::size_t>(n)]);
+      for (std::size_t i = 0; i < M; ++i) mun[i] = mu(static_cast<Eigen::Index>(i), n);
+      solved[static_cast<std::size_t>(c)] = solve_quadratic_mrf(mun, edges, w, io);
+    }
+  });
+}
+
 std::vector<RetrievalHit> RtfIndex::search(const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions,
                                            int k, double lambda, RtfSearchStats* stats) const {
   if (!built()) throw Error("RtfIndex: the index is empty (build or load it first)");
@@ -395,46 +449,27 @@ std::vector<RetrievalHit> RtfIndex::search(const Eigen::Ref<const RowMatrixXf>& 
   if (lambda < 1.0) {
     const auto t1 = std::chrono::steady_clock::now();
     const int C = options_.rerank_candidates > 0 ? std::min(N, options_.rerank_candidates) : N;
-    const std::vector<GraphEdge> edges = build_knn_graph(positions, options_.neighbours);
-    st.edges = static_cast<int>(edges.size());
     QuadraticMrfOptions io;
     io.lambda = lambda;
     const auto M = static_cast<std::size_t>(descriptors.rows());
-    std::vector<Points3f> matched(static_cast<std::size_t>(C));
-    std::vector<double> chance(static_cast<std::size_t>(C), 0.0);
-    const bool query_chance = pairwise_chance_ == PairwiseChance::query;
-    tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
-      for (int c = r.begin(); c < r.end(); ++c) {
-        match_points(hits[static_cast<std::size_t>(c)].model, descriptors, matched[static_cast<std::size_t>(c)]);
-        if (query_chance)
-          chance[static_cast<std::size_t>(c)] = mean_pair_distance(matched[static_cast<std::size_t>(c)]);
-      }
-    });
-    double rho = 0;  // query chance: the weights' scale, the median of cⁿ times the index's scale
-    if (query_chance) {
-      std::vector<double> scaled;
-      for (int c = 0; c < C; ++c)
-        if (chance[static_cast<std::size_t>(c)] > 0)
-          scaled.push_back(chance[static_cast<std::size_t>(c)] *
-                           edge_scales_[static_cast<std::size_t>(hits[static_cast<std::size_t>(c)].model)]);
-      if (!scaled.empty()) {
-        std::nth_element(scaled.begin(), scaled.begin() + static_cast<std::ptrdiff_t>(scaled.size() / 2), scaled.end());
-        rho = scaled[scaled.size() / 2];
-      }
-    }
     std::vector<QuadraticMrfSolution> solved(static_cast<std::size_t>(C));
-    tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
-      std::vector<float> mun(M);
-      for (int c = r.begin(); c < r.end(); ++c) {
-        const int n = hits[static_cast<std::size_t>(c)].model;
-        const Points3f& v = matched[static_cast<std::size_t>(c)];
-        const std::vector<float> w = query_chance
-                                         ? relative_edge_weights(v, edges, chance[static_cast<std::size_t>(c)], rho)
-                                         : scaled_edge_lengths(v, edges, edge_scales_[static_cast<std::size_t>(n)]);
-        for (std::size_t i = 0; i < M; ++i) mun[i] = mu(static_cast<Eigen::Index>(i), n);
-        solved[static_cast<std::size_t>(c)] = solve_quadratic_mrf(mun, edges, w, io);
-      }
-    });
+    if (pairwise_term_ == PairwiseTerm::distance_agreement) {
+      st.edges = static_cast<int>(M * (M - 1) / 2);  // the complete graph
+      const Eigen::MatrixXd query_z = standardized_pair_distances(positions);
+      tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
+        std::vector<float> mun(M);
+        Points3f v;
+        for (int c = r.begin(); c < r.end(); ++c) {
+          const int n = hits[static_cast<std::size_t>(c)].model;
+          match_points(n, descriptors, v);
+          for (std::size_t i = 0; i < M; ++i) mun[i] = mu(static_cast<Eigen::Index>(i), n);
+          solved[static_cast<std::size_t>(c)] =
+              solve_quadratic_mrf(mun, distance_agreement_weights(query_z, v, agreement_weight_), io);
+        }
+      });
+    } else {
+      spread_scores(descriptors, positions, mu, hits, C, io, st, solved);
+    }
     for (int c = 0; c < C; ++c) {
       hits[static_cast<std::size_t>(c)].score = solved[static_cast<std::size_t>(c)].score;
       st.max_cg_iterations = std::max(st.max_cg_iterations, solved[static_cast<std::size_t>(c)].iterations);

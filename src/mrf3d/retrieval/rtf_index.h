@@ -6,13 +6,16 @@
 //  * Unary (§2.4): one Forest of oblique-split trees (core/forest.h; default 128 trees, depth 14) trained by
 //    information gain on every database feature labelled by its model id; a leaf holds the sparse normalised
 //    histogram over the N models (eq. 2.6); μ_i = mean over the trees of the leaves x_i reaches.
-//  * Pairwise (§2.5): per model, its bounding box split into d³ voxels (d = 4) and a small Forest (4 trees,
-//    depth 6) mapping a feature to the voxel of the model where a similar patch lies; the voxel centre is the
-//    matched point vᵢⁿ. Edge weights wⁿ_ij = ‖vᵢⁿ − vⱼⁿ‖ / (bounding-box diagonal of model n), so models of any
-//    size and unit weigh alike (the seed's SHREC models are size-normalised).
-//  * Inference (§2.5.3): (λI + (1 − λ)Dⁿ) yⁿ = λμⁿ per model by conjugate gradient (core/solve_quadratic_mrf.h),
-//    score sₙ = Σ_i yⁿ_i. The unary acts as the index (§2.4.3): the pairwise term re-ranks the
-//    `rerank_candidates` models with the highest unary score Σ_i μ_in; the others follow in unary order.
+//  * Pairwise (§2.5): per model, its bounding box split into d³ voxels (d = 8; the seed's 4) and a small Forest
+//    (8 trees, depth 8; the seed's 4 and 6) mapping a feature to the voxel of the model where a similar patch
+//    lies; the voxel centre is the matched point vᵢⁿ. Two forms of the edge weights (PairwiseTerm): the default
+//    rewards agreement of the matched points' distances with the query's over all pairs of query patches
+//    (retrieval/distance_agreement_weights.h); `spread` is the seed's eq. 2.7, wⁿ_ij = ‖vᵢⁿ − vⱼⁿ‖ over the
+//    k-nearest-keypoint graph against a chance level (PairwiseChance).
+//  * Inference (§2.5.3): (λI + (1 − λ)Wⁿ) yⁿ = λμⁿ per model by conjugate gradient (core/solve_quadratic_mrf.h),
+//    score sₙ = Σ_i yⁿ_i. The unary can act as the index (§2.4.3): the pairwise term re-ranks the
+//    `rerank_candidates` models with the highest unary score Σ_i μ_in (0 = all, the default); the others follow
+//    in unary order.
 //    λ = 1 is RTF-unary (ranking by Σ_i μ_in).
 //
 // Files: format "mrf3d.rtf_index" (util/binary_file.h, versioned, CRC-32): the options, the model table, and the
@@ -36,9 +39,10 @@ namespace mrf3d {
 struct RtfIndexOptions {
   int unary_trees = 128;  // trees of the unary forest
   int unary_depth = 14;   // their depth (12 in the seed; 14 measured better with 8 training scans per model)
-  int voxel_grid = 4;     // d: voxels per side of a model's bounding box (d³ voxels)
-  int voxel_trees = 4;    // trees of each model's voxel forest
-  int voxel_depth = 6;    // their depth
+  int voxel_grid = 8;     // d: voxels per side of a model's bounding box (d³ voxels; the seed's 4 places most of a
+                          // query's 8-neighbourhood in one voxel, 8 measured better with the agreement term)
+  int voxel_trees = 8;    // trees of each model's voxel forest (the seed: 4)
+  int voxel_depth = 8;    // their depth (the seed: 6)
   RandomObliqueSplitOptions split{.num_directions = 32,
                                   .thresholds_per_direction = 1,
                                   .nonzeros = 8,
@@ -52,13 +56,14 @@ struct RtfIndexOptions {
   bool voxel_dense = true;         // the voxel forests also learn from the dense features (seed §2.5.2: all of
                                    // the model's patches), not only from its keypoints
   // Query-time defaults (search() may override λ):
-  double lambda = 0.9;         // λ of H = λI + (1 − λ)V
-  double unary_floor = 1e-4;   // ε: each patch's forest score μ_in enters as log(1 + μ_in / ε), the log-likelihood
-                               // ratio of model n against a floor of about one leaf vote (naive-Bayes pooling
-                               // of patches, as NBNN), so that a model is supported by many patches rather than
-                               // a few confident ones; 0 = the seed's plain μ_in (MeanAP 0.376 → 0.432 at 1e-4)
-  int neighbours = 8;          // k of the query's k-nearest-keypoint graph
-  int rerank_candidates = 32;  // models re-ranked by the pairwise term (0 = all)
+  double lambda = 0.9;        // λ of H = λI + (1 − λ)V
+  double unary_floor = 1e-4;  // ε: each patch's forest score μ_in enters as log(1 + μ_in / ε), the log-likelihood
+                              // ratio of model n against a floor of about one leaf vote (naive-Bayes pooling
+                              // of patches, as NBNN), so that a model is supported by many patches rather than
+                              // a few confident ones; 0 = the seed's plain μ_in (MeanAP 0.376 → 0.432 at 1e-4)
+  int neighbours = 8;         // k of the query's k-nearest-keypoint graph
+  int rerank_candidates = 0;  // models re-ranked by the pairwise term (0 = all, as the seed; the index files before
+                              // stop 21 store 32)
   bool chance_normalize = true;  // divide model n's edge weights by the mean distance of two random matches in it
                                  // (its voxel histogram; times the database mean, so the scale stays), so models
                                  // whose patches fill few voxels are not favoured by chance
@@ -77,6 +82,16 @@ enum class PairwiseChance {
   // scale (so the weights keep the index's magnitude). A model whose matches all fall in one voxel gets the chance
   // weight ρ on every edge instead of 0: with the index's scale such a collapsed match looks perfectly consistent.
   query,
+};
+
+// The form of the pairwise term (a search-time setting).
+enum class PairwiseTerm {
+  // The default: over all pairs of the query's patches, rewards models in which the matched points' distances
+  // agree with the query's (retrieval/distance_agreement_weights.h), wⁿ_ij = −κ z(‖pᵢ − pⱼ‖) z(‖vᵢⁿ − vⱼⁿ‖) / (n − 1).
+  distance_agreement,
+  // The seed's eq. 2.7: wⁿ_ij = the matched points' distance ‖vᵢⁿ − vⱼⁿ‖ over the k-nearest-keypoint graph's edges,
+  // against the chance level of PairwiseChance.
+  spread,
 };
 
 // One ranked database model.
@@ -145,6 +160,14 @@ class RtfIndex {
   // Where the pairwise term's chance level comes from (see PairwiseChance); a search-time setting, not stored.
   void set_pairwise_chance(PairwiseChance chance) noexcept { pairwise_chance_ = chance; }
   PairwiseChance pairwise_chance() const noexcept { return pairwise_chance_; }
+  // The pairwise term's form and, for distance_agreement, its weight κ (search-time settings, not stored).
+  // set_agreement_weight throws mrf3d::Error unless κ is finite and >= 0.
+  void set_pairwise_term(PairwiseTerm term) noexcept { pairwise_term_ = term; }
+  PairwiseTerm pairwise_term() const noexcept { return pairwise_term_; }
+  void set_agreement_weight(double kappa);
+  double agreement_weight() const noexcept { return agreement_weight_; }
+  // Overrides the stored number of re-ranked models (0 = all); throws mrf3d::Error when negative.
+  void set_rerank_candidates(int candidates);
 
   // Unary scores μ (n × num_models()): row i = mean leaf histogram of descriptors.row(i) over the unary trees,
   // each column times its model weight, then log(1 + μ / ε) when options().unary_floor = ε > 0.
@@ -155,6 +178,10 @@ class RtfIndex {
  private:
   // load()'s version-3 trees: per tree a raw size and a zstd frame, decompressed and read in parallel.
   static void read_tree_frames(BinaryReader& in, RtfIndex& idx, int voxels);
+  // search()'s PairwiseTerm::spread: the solutions of the first C hits' systems over the k-nearest-keypoint graph.
+  void spread_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions, const RowMatrixXf& mu,
+                     const std::vector<RetrievalHit>& hits, int C, const QuadraticMrfOptions& io, RtfSearchStats& st,
+                     std::vector<QuadraticMrfSolution>& solved) const;
 
   RtfIndexOptions options_;                          // as built
   int dim_ = 0;                                      // descriptor dimension
@@ -167,7 +194,9 @@ class RtfIndex {
   std::vector<float> model_weights_;                 // per model: unary column weight (1, or F̄ / F_n balanced)
   std::vector<float> edge_scales_;                   // per model: factor turning matched-point distances into wⁿ_ij
   std::string metadata_;                             // application text
-  PairwiseChance pairwise_chance_ = PairwiseChance::query;  // search-time: the edge weights' chance level
+  PairwiseChance pairwise_chance_ = PairwiseChance::query;         // search-time: the edge weights' chance level
+  PairwiseTerm pairwise_term_ = PairwiseTerm::distance_agreement;  // search-time: the pairwise term's form
+  double agreement_weight_ = 4.0;  // search-time: κ of distance_agreement (chosen on split 1 of the benchmark)
   // Added features, dropped by build():
   std::vector<RowMatrixXf> pending_descriptors_;        // per model
   std::vector<Points3f> pending_positions_;             // per model
