@@ -358,15 +358,41 @@ void RtfIndex::match_points(int n, const Eigen::Ref<const RowMatrixXf>& descript
   std::vector<std::int32_t> leaves(trees.size() * M);
   for (std::size_t t = 0; t < trees.size(); ++t)
     trees[t].leaf_indices_unchecked(descriptors.data(), descriptors.outerStride(), M, leaves.data() + t * M);
-  std::vector<float> hist(static_cast<std::size_t>(voxels));
+  // The leaves' histograms are sparse (a few voxels each of d³ = 512): only the voxels they touch are summed,
+  // compared and cleared, instead of three passes over all d³ per feature.
+  std::vector<float> hist(static_cast<std::size_t>(voxels), 0.0f);
+  std::vector<std::int32_t> touched;
+  // Each model's leaves are cold: their offsets are fetched 2·kAhead features ahead, their contents kAhead ahead.
+  constexpr std::size_t kAhead = 4;
+  const std::size_t T = trees.size();
+  for (std::size_t i = 0; i < std::min(2 * kAhead, M); ++i)
+    for (std::size_t t = 0; t < T; ++t) trees[t].prefetch_leaf(leaves[t * M + i]);
+  for (std::size_t i = 0; i < std::min(kAhead, M); ++i)
+    for (std::size_t t = 0; t < T; ++t) trees[t].prefetch_leaf_data(leaves[t * M + i]);
   for (std::size_t i = 0; i < M; ++i) {
-    std::fill(hist.begin(), hist.end(), 0.0f);
+    if (i + 2 * kAhead < M)
+      for (std::size_t t = 0; t < T; ++t) trees[t].prefetch_leaf(leaves[t * M + i + 2 * kAhead]);
+    if (i + kAhead < M)
+      for (std::size_t t = 0; t < T; ++t) trees[t].prefetch_leaf_data(leaves[t * M + i + kAhead]);
+    touched.clear();
     for (std::size_t t = 0; t < trees.size(); ++t) {
       const LeafDistribution leaf = trees[t].leaf_distribution(leaves[t * M + i]);
-      for (std::size_t c = 0; c < leaf.classes.size(); ++c)
-        hist[static_cast<std::size_t>(leaf.classes[c])] += leaf.probabilities[c];
+      for (std::size_t c = 0; c < leaf.classes.size(); ++c) {
+        float& h = hist[static_cast<std::size_t>(leaf.classes[c])];
+        if (h == 0.0f) touched.push_back(leaf.classes[c]);
+        h += leaf.probabilities[c];
+      }
     }
-    const int best = static_cast<int>(std::max_element(hist.begin(), hist.end()) - hist.begin());
+    int best = 0;  // the largest sum, ties to the lowest voxel id (voxel 0 when nothing is positive)
+    float best_sum = 0.0f;
+    for (const std::int32_t v : touched) {
+      const float h = hist[static_cast<std::size_t>(v)];
+      if (h > best_sum || (h == best_sum && h > 0.0f && v < best)) {
+        best_sum = h;
+        best = v;
+      }
+      hist[static_cast<std::size_t>(v)] = 0.0f;
+    }
     matched.row(static_cast<Eigen::Index>(i)) =
         voxel_centre(best, box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d)
             .transpose();
