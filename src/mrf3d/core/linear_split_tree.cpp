@@ -538,6 +538,24 @@ int LinearSplitTree::leaf_index(std::span<const float> x) const {
   return leaf_index_unchecked(x.data());
 }
 
+namespace {
+template <class T>
+void prefetch_array(const std::vector<T>& v) noexcept {
+  const char* p = reinterpret_cast<const char*>(v.data());
+  const std::size_t bytes = v.size() * sizeof(T);
+  for (std::size_t b = 0; b < bytes; b += 64) __builtin_prefetch(p + b);
+}
+}  // namespace
+
+void LinearSplitTree::prefetch_all() const noexcept {
+  prefetch_array(route_);
+  prefetch_array(route_entries_);
+  prefetch_array(dense_weights_);
+  prefetch_array(leaf_offsets_);
+  prefetch_array(leaf_classes_);
+  prefetch_array(leaf_probs_);
+}
+
 LeafDistribution LinearSplitTree::leaf_distribution(int leaf) const {
   if (leaf < 0 || leaf >= num_leaves())
     throw Error("LinearSplitTree: leaf " + std::to_string(leaf) + " outside [0, " + std::to_string(num_leaves()) + ")");

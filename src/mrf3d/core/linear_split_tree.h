@@ -95,6 +95,10 @@ class LinearSplitTree {
   void prefetch_leaf(int leaf) const noexcept {
     __builtin_prefetch(leaf_offsets_.data() + static_cast<std::size_t>(leaf));
   }
+  // A cache hint for routing a batch through the whole tree: streams its routing arrays and leaves into the cache
+  // (one sequential pass, where routing alone would miss on every deep node). For small trees used many times per
+  // query from cold memory, e.g. the RTF index's per-model voxel forests.
+  void prefetch_all() const noexcept;
   // The second hint, once the leaf's offsets are cached (after prefetch_leaf): fetches its classes and
   // probabilities.
   void prefetch_leaf_data(int leaf) const noexcept {

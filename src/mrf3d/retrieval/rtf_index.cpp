@@ -356,6 +356,7 @@ void RtfIndex::match_points(int n, const Eigen::Ref<const RowMatrixXf>& descript
   const auto M = static_cast<std::size_t>(descriptors.rows());
   matched.resize(descriptors.rows(), 3);
   std::vector<std::int32_t> leaves(trees.size() * M);
+  for (const auto& tree : trees) tree.prefetch_all();  // cold: one streaming pass instead of a miss per deep node
   for (std::size_t t = 0; t < trees.size(); ++t)
     trees[t].leaf_indices_unchecked(descriptors.data(), descriptors.outerStride(), M, leaves.data() + t * M);
   // The leaves' histograms are sparse (a few voxels each of d³ = 512): only the voxels they touch are summed,

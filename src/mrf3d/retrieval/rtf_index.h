@@ -14,7 +14,7 @@
 //    k-nearest-keypoint graph against a chance level (PairwiseChance).
 //  * Inference (§2.5.3): (λI + (1 − λ)Wⁿ) yⁿ = λμⁿ per model by conjugate gradient (core/solve_quadratic_mrf.h),
 //    score sₙ = Σ_i yⁿ_i. The unary can act as the index (§2.4.3): the pairwise term re-ranks the
-//    `rerank_candidates` models with the highest unary score Σ_i μ_in (0 = all, the default); the others follow
+//    `rerank_candidates` models with the highest unary score Σ_i μ_in (default 64; 0 = all); the others follow
 //    in unary order.
 //    λ = 1 is RTF-unary (ranking by Σ_i μ_in).
 //
@@ -56,14 +56,14 @@ struct RtfIndexOptions {
   bool voxel_dense = true;         // the voxel forests also learn from the dense features (seed §2.5.2: all of
                                    // the model's patches), not only from its keypoints
   // Query-time defaults (search() may override λ):
-  double lambda = 0.9;        // λ of H = λI + (1 − λ)V
-  double unary_floor = 1e-4;  // ε: each patch's forest score μ_in enters as log(1 + μ_in / ε), the log-likelihood
-                              // ratio of model n against a floor of about one leaf vote (naive-Bayes pooling
-                              // of patches, as NBNN), so that a model is supported by many patches rather than
-                              // a few confident ones; 0 = the seed's plain μ_in (MeanAP 0.376 → 0.432 at 1e-4)
-  int neighbours = 8;         // k of the query's k-nearest-keypoint graph
-  int rerank_candidates = 0;  // models re-ranked by the pairwise term (0 = all, as the seed; the index files before
-                              // stop 21 store 32)
+  double lambda = 0.9;         // λ of H = λI + (1 − λ)V
+  double unary_floor = 1e-4;   // ε: each patch's forest score μ_in enters as log(1 + μ_in / ε), the log-likelihood
+                               // ratio of model n against a floor of about one leaf vote (naive-Bayes pooling
+                               // of patches, as NBNN), so that a model is supported by many patches rather than
+                               // a few confident ones; 0 = the seed's plain μ_in (MeanAP 0.376 → 0.432 at 1e-4)
+  int neighbours = 8;          // k of the query's k-nearest-keypoint graph
+  int rerank_candidates = 64;  // models re-ranked by the pairwise term (0 = all, as the seed: +1 % MeanAP on the
+                               // benchmark for 3× the pairwise time; index files before stop 21 store 32)
   bool chance_normalize = true;  // divide model n's edge weights by the mean distance of two random matches in it
                                  // (its voxel histogram; times the database mean, so the scale stays), so models
                                  // whose patches fill few voxels are not favoured by chance
