@@ -10,6 +10,23 @@
 
 namespace mrf3d {
 
+namespace {
+// CG on H y = c (H symmetric, both triangles stored) with the options' stopping rule.
+template <class Solver, class Matrix>
+QuadraticMrfSolution solve_by_cg(const Matrix& H, const Eigen::VectorXd& c, const QuadraticMrfOptions& options) {
+  Solver cg;
+  cg.setTolerance(options.tolerance);
+  cg.setMaxIterations(options.max_iterations);
+  cg.compute(H);
+  QuadraticMrfSolution result;
+  result.y = cg.solve(c);
+  result.iterations = static_cast<int>(cg.iterations());
+  result.error = cg.error();
+  result.score = result.y.sum();
+  return result;
+}
+}  // namespace
+
 QuadraticMrfSolution solve_quadratic_mrf(std::span<const float> mu, std::span<const GraphEdge> edges,
                                          std::span<const float> weights, const QuadraticMrfOptions& options) {
   if (!(options.lambda > 0.0 && options.lambda <= 1.0))
@@ -42,15 +59,7 @@ QuadraticMrfSolution solve_quadratic_mrf(std::span<const float> mu, std::span<co
   }
   Eigen::SparseMatrix<double> H(n, n);
   H.setFromTriplets(triplets.begin(), triplets.end());  // duplicate edges add up
-  Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg;
-  cg.setTolerance(options.tolerance);
-  cg.setMaxIterations(options.max_iterations);
-  cg.compute(H);
-  result.y = cg.solve(c);
-  result.iterations = static_cast<int>(cg.iterations());
-  result.error = cg.error();
-  result.score = result.y.sum();
-  return result;
+  return solve_by_cg<Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper>>(H, c, options);
 }
 
 QuadraticMrfSolution solve_quadratic_mrf(std::span<const float> mu, Eigen::MatrixXd weights,
@@ -74,15 +83,9 @@ QuadraticMrfSolution solve_quadratic_mrf(std::span<const float> mu, Eigen::Matri
   H *= pair;
   H.diagonal().setConstant(options.lambda);
   // H's diagonal is the constant λ, so a diagonal preconditioner would change nothing.
-  Eigen::ConjugateGradient<Eigen::MatrixXd, Eigen::Lower | Eigen::Upper, Eigen::IdentityPreconditioner> cg;
-  cg.setTolerance(options.tolerance);
-  cg.setMaxIterations(options.max_iterations);
-  cg.compute(H);
-  result.y = cg.solve(c);
-  result.iterations = static_cast<int>(cg.iterations());
-  result.error = cg.error();
-  result.score = result.y.sum();
-  return result;
+  return solve_by_cg<
+      Eigen::ConjugateGradient<Eigen::MatrixXd, Eigen::Lower | Eigen::Upper, Eigen::IdentityPreconditioner>>(H, c,
+                                                                                                             options);
 }
 
 }  // namespace mrf3d
