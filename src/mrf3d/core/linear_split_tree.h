@@ -99,13 +99,6 @@ class LinearSplitTree {
   // (one sequential pass, where routing alone would miss on every deep node). For small trees used many times per
   // query from cold memory, e.g. the RTF index's per-model voxel forests.
   void prefetch_all() const noexcept;
-  // The second hint, once the leaf's offsets are cached (after prefetch_leaf): fetches its classes and
-  // probabilities.
-  void prefetch_leaf_data(int leaf) const noexcept {
-    const auto b = static_cast<std::size_t>(leaf_offsets_[static_cast<std::size_t>(leaf)]);
-    __builtin_prefetch(leaf_classes_.data() + b);
-    __builtin_prefetch(leaf_probs_.data() + b);
-  }
 
   // Batch routing: out[i] = leaf_index(X.row(i)); parallel over rows. out.size() must be X.rows().
   void leaf_indices(const Eigen::Ref<const RowMatrixXf>& X, std::span<std::int32_t> out) const;

@@ -355,28 +355,18 @@ void RtfIndex::match_points(int n, const Eigen::Ref<const RowMatrixXf>& descript
   const int d = options_.voxel_grid, voxels = d * d * d;
   const auto M = static_cast<std::size_t>(descriptors.rows());
   matched.resize(descriptors.rows(), 3);
-  std::vector<std::int32_t> leaves(trees.size() * M);
+  const std::size_t T = trees.size();
+  std::vector<std::int32_t> leaves(T * M);
   for (const auto& tree : trees) tree.prefetch_all();  // cold: one streaming pass instead of a miss per deep node
-  for (std::size_t t = 0; t < trees.size(); ++t)
+  for (std::size_t t = 0; t < T; ++t)
     trees[t].leaf_indices_unchecked(descriptors.data(), descriptors.outerStride(), M, leaves.data() + t * M);
   // The leaves' histograms are sparse (a few voxels each of d³ = 512): only the voxels they touch are summed,
   // compared and cleared, instead of three passes over all d³ per feature.
   std::vector<float> hist(static_cast<std::size_t>(voxels), 0.0f);
   std::vector<std::int32_t> touched;
-  // Each model's leaves are cold: their offsets are fetched 2·kAhead features ahead, their contents kAhead ahead.
-  constexpr std::size_t kAhead = 4;
-  const std::size_t T = trees.size();
-  for (std::size_t i = 0; i < std::min(2 * kAhead, M); ++i)
-    for (std::size_t t = 0; t < T; ++t) trees[t].prefetch_leaf(leaves[t * M + i]);
-  for (std::size_t i = 0; i < std::min(kAhead, M); ++i)
-    for (std::size_t t = 0; t < T; ++t) trees[t].prefetch_leaf_data(leaves[t * M + i]);
   for (std::size_t i = 0; i < M; ++i) {
-    if (i + 2 * kAhead < M)
-      for (std::size_t t = 0; t < T; ++t) trees[t].prefetch_leaf(leaves[t * M + i + 2 * kAhead]);
-    if (i + kAhead < M)
-      for (std::size_t t = 0; t < T; ++t) trees[t].prefetch_leaf_data(leaves[t * M + i + kAhead]);
     touched.clear();
-    for (std::size_t t = 0; t < trees.size(); ++t) {
+    for (std::size_t t = 0; t < T; ++t) {
       const LeafDistribution leaf = trees[t].leaf_distribution(leaves[t * M + i]);
       for (std::size_t c = 0; c < leaf.classes.size(); ++c) {
         float& h = hist[static_cast<std::size_t>(leaf.classes[c])];
@@ -398,6 +388,26 @@ void RtfIndex::match_points(int n, const Eigen::Ref<const RowMatrixXf>& descript
         voxel_centre(best, box_min_[static_cast<std::size_t>(n)], box_size_[static_cast<std::size_t>(n)], d)
             .transpose();
   }
+}
+
+void RtfIndex::agreement_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions,
+                                const RowMatrixXf& mu, const std::vector<RetrievalHit>& hits, int C,
+                                const QuadraticMrfOptions& io, RtfSearchStats& st,
+                                std::vector<QuadraticMrfSolution>& solved) const {
+  const auto M = static_cast<std::size_t>(descriptors.rows());
+  st.edges = static_cast<int>(M * (M - 1) / 2);  // the complete graph
+  const Eigen::MatrixXd query_z = standardized_pair_distances(positions);
+  tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
+    std::vector<float> mun(M);
+    Points3f v;
+    for (int c = r.begin(); c < r.end(); ++c) {
+      const int n = hits[static_cast<std::size_t>(c)].model;
+      match_points(n, descriptors, v);
+      for (std::size_t i = 0; i < M; ++i) mun[i] = mu(static_cast<Eigen::Index>(i), n);
+      solved[static_cast<std::size_t>(c)] =
+          solve_quadratic_mrf(mun, distance_agreement_weights(query_z, v, agreement_weight_), io);
+    }
+  });
 }
 
 void RtfIndex::spread_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions,
@@ -478,25 +488,11 @@ std::vector<RetrievalHit> RtfIndex::search(const Eigen::Ref<const RowMatrixXf>& 
     const int C = options_.rerank_candidates > 0 ? std::min(N, options_.rerank_candidates) : N;
     QuadraticMrfOptions io;
     io.lambda = lambda;
-    const auto M = static_cast<std::size_t>(descriptors.rows());
     std::vector<QuadraticMrfSolution> solved(static_cast<std::size_t>(C));
-    if (pairwise_term_ == PairwiseTerm::distance_agreement) {
-      st.edges = static_cast<int>(M * (M - 1) / 2);  // the complete graph
-      const Eigen::MatrixXd query_z = standardized_pair_distances(positions);
-      tbb::parallel_for(tbb::blocked_range<int>(0, C, 1), [&](const tbb::blocked_range<int>& r) {
-        std::vector<float> mun(M);
-        Points3f v;
-        for (int c = r.begin(); c < r.end(); ++c) {
-          const int n = hits[static_cast<std::size_t>(c)].model;
-          match_points(n, descriptors, v);
-          for (std::size_t i = 0; i < M; ++i) mun[i] = mu(static_cast<Eigen::Index>(i), n);
-          solved[static_cast<std::size_t>(c)] =
-              solve_quadratic_mrf(mun, distance_agreement_weights(query_z, v, agreement_weight_), io);
-        }
-      });
-    } else {
+    if (pairwise_term_ == PairwiseTerm::distance_agreement)
+      agreement_scores(descriptors, positions, mu, hits, C, io, st, solved);
+    else
       spread_scores(descriptors, positions, mu, hits, C, io, st, solved);
-    }
     for (int c = 0; c < C; ++c) {
       hits[static_cast<std::size_t>(c)].score = solved[static_cast<std::size_t>(c)].score;
       st.max_cg_iterations = std::max(st.max_cg_iterations, solved[static_cast<std::size_t>(c)].iterations);

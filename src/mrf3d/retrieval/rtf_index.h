@@ -178,7 +178,12 @@ class RtfIndex {
  private:
   // load()'s version-3 trees: per tree a raw size and a zstd frame, decompressed and read in parallel.
   static void read_tree_frames(BinaryReader& in, RtfIndex& idx, int voxels);
-  // search()'s PairwiseTerm::spread: the solutions of the first C hits' systems over the k-nearest-keypoint graph.
+  // search()'s pairwise terms: the solutions of the first C hits' systems, over the complete graph with the
+  // distance-agreement weights (PairwiseTerm::distance_agreement) or over the k-nearest-keypoint graph (spread).
+  void agreement_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions,
+                        const RowMatrixXf& mu, const std::vector<RetrievalHit>& hits, int C,
+                        const QuadraticMrfOptions& io, RtfSearchStats& st,
+                        std::vector<QuadraticMrfSolution>& solved) const;
   void spread_scores(const Eigen::Ref<const RowMatrixXf>& descriptors, const Points3f& positions, const RowMatrixXf& mu,
                      const std::vector<RetrievalHit>& hits, int C, const QuadraticMrfOptions& io, RtfSearchStats& st,
                      std::vector<QuadraticMrfSolution>& solved) const;
