@@ -15,6 +15,7 @@
 #include "mrf3d/core/retrieval_metrics.h"
 #include "mrf3d/io/read_triangle_mesh.h"
 #include "mrf3d/retrieval/build_knn_graph.h"
+#include "mrf3d/retrieval/distance_agreement_weights.h"
 #include "mrf3d/retrieval/list_category_folders.h"
 #include "mrf3d/retrieval/relative_edge_weights.h"
 #include "mrf3d/retrieval/rtf_index.h"
@@ -186,12 +187,13 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
   const int M = std::min(o.top, N);
 
   // Per (matcher, measure) variant: a name and, per query, per candidate, its value (lower = more consistent,
-  // `consistent` is negated).
+  // `consistent` and `agreement` are negated).
   // Matchers: the voxel forests; the exact nearest feature among all of the model's, its mesh's (keypoints and
-  // dense), its training scans'. Measures per matcher: spread, geometric (bbox / SISI scale), consistent (bbox).
+  // dense), its training scans'. Measures per matcher: spread, geometric (bbox / SISI scale), consistent (bbox),
+  // relative (plain and unary-weighted) over the edges; agreement over all pairs.
   const std::vector<std::string> matchers{"voxel", "exact all", "exact mesh", "exact scans"};
-  const std::vector<std::string> measures{"spread",          "geometric bbox", "geometric sisi",
-                                          "consistent bbox", "relative",       "weighted relative"};
+  const std::vector<std::string> measures{"spread",   "geometric bbox",    "geometric sisi", "consistent bbox",
+                                          "relative", "weighted relative", "agreement"};
   std::vector<std::string> variants;
   for (const auto& m : matchers)
     for (const auto& x : measures) variants.push_back(m + " " + x);
@@ -226,6 +228,7 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
     for (int n = 0; n < N; ++n) num_relevant[q] += index.model_category(n) == files[q].category;
     const std::vector<GraphEdge> edges = build_knn_graph(f.positions, index.options().neighbours);
     const float query_diag = bbox_diagonal(f.positions);
+    const Eigen::MatrixXd query_z = standardized_pair_distances(f.positions);  // for the agreement measure
     RowMatrixXf mu;
     index.unary_scores(f.descriptors, mu);
     per_query[q].resize(static_cast<std::size_t>(M));
@@ -282,8 +285,14 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
           const double chance = mean_pair_distance(v);  // of these matches: the relative measures' level
           const Measures b = measure(v, f.positions, edges, bbox_scale, diag, chance, u);
           const Measures g = measure(v, f.positions, edges, median(ratio), diag, chance, u);
-          cand.value.insert(cand.value.end(),
-                            {b.spread, b.geometric, g.geometric, -b.consistent, b.relative, b.weighted_relative});
+          // agreement: the Pearson correlation of the query's and the matches' pair distances over all pairs (the
+          // default pairwise term's statistic, distance_agreement_weights.h), negated.
+          const auto n_pts = static_cast<double>(v.rows());
+          const double agreement =
+              n_pts > 1 ? (query_z.array() * standardized_pair_distances(v).array()).sum() / (n_pts * (n_pts - 1))
+                        : 0.0;
+          cand.value.insert(cand.value.end(), {b.spread, b.geometric, g.geometric, -b.consistent, b.relative,
+                                               b.weighted_relative, -agreement});
         }
         double lo = 0, hi = 0, prod = 0, sq = 0;
         for (const auto& e : edges) {

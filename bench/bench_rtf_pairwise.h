@@ -10,6 +10,8 @@
 //   spread      ‖v_i − v_j‖,
 //   geometric   |‖v_i − v_j‖ − s‖p_i − p_j‖| with the scale s from the bounding boxes or the SISI scales,
 //   consistent  the fraction of edges with |‖v_i − v_j‖ − s‖p_i − p_j‖| < 0.5·s‖p_i − p_j‖ (higher = more),
+//   agreement   over all pairs of query patches (not the edges), the Pearson correlation of the query's and the
+//               matched points' pair distances, the statistic of the default pairwise term (higher = more),
 // and, without matched points, the support coherence of model n's pooled unary scores u over the edges,
 //   jaccard     Σ min(u_i, u_j) / Σ max(u_i, u_j),   cosine   Σ u_i u_j / Σ (u_i² + u_j²)/2,
 // reported as relevant / irrelevant means, the per-query AUC (probability that a relevant candidate beats an
