@@ -165,6 +165,14 @@ Measures measure(const Points3f& v, const Points3f& p, const std::vector<GraphEd
   return m;
 }
 
+// The agreement measure: the Pearson correlation of the query's and the matched points' distances over all pairs,
+// the statistic of the default pairwise term (distance_agreement_weights.h). query_z: standardized_pair_distances of
+// the query's positions; v: the matched points (same rows).
+double agreement(const Eigen::MatrixXd& query_z, const Points3f& v) {
+  const auto n = static_cast<double>(v.rows());
+  return n > 1 ? (query_z.array() * standardized_pair_distances(v).array()).sum() / (n * (n - 1)) : 0.0;
+}
+
 double median(std::vector<double> v) {
   if (v.empty()) return 1;
   std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
@@ -285,14 +293,8 @@ int run_rtf_pairwise_bench(const RtfPairwiseBenchOptions& o) {
           const double chance = mean_pair_distance(v);  // of these matches: the relative measures' level
           const Measures b = measure(v, f.positions, edges, bbox_scale, diag, chance, u);
           const Measures g = measure(v, f.positions, edges, median(ratio), diag, chance, u);
-          // agreement: the Pearson correlation of the query's and the matches' pair distances over all pairs (the
-          // default pairwise term's statistic, distance_agreement_weights.h), negated.
-          const auto n_pts = static_cast<double>(v.rows());
-          const double agreement =
-              n_pts > 1 ? (query_z.array() * standardized_pair_distances(v).array()).sum() / (n_pts * (n_pts - 1))
-                        : 0.0;
           cand.value.insert(cand.value.end(), {b.spread, b.geometric, g.geometric, -b.consistent, b.relative,
-                                               b.weighted_relative, -agreement});
+                                               b.weighted_relative, -agreement(query_z, v)});
         }
         double lo = 0, hi = 0, prod = 0, sq = 0;
         for (const auto& e : edges) {
