@@ -10,6 +10,7 @@
 #include <cmath>
 #include <numeric>
 #include <random>
+#include <span>
 
 #include "mrf3d/retrieval/build_knn_graph.h"
 #include "mrf3d/retrieval/distance_agreement_weights.h"
@@ -362,21 +363,24 @@ void RtfIndex::match_points(int n, const Eigen::Ref<const RowMatrixXf>& descript
     trees[t].leaf_indices_unchecked(descriptors.data(), descriptors.outerStride(), M, leaves.data() + t * M);
   // The leaves' histograms are sparse (a few voxels each of d³ = 512): only the voxels they touch are summed,
   // compared and cleared, instead of three passes over all d³ per feature.
+  // A voxel enters `touched` on its first vote without a branch (the slot is written every time, the count moves
+  // only then): the branch on h == 0 was mispredicted about half the time.
   std::vector<float> hist(static_cast<std::size_t>(voxels), 0.0f);
-  std::vector<std::int32_t> touched;
+  std::vector<std::int32_t> touched(static_cast<std::size_t>(voxels) + 1);
   for (std::size_t i = 0; i < M; ++i) {
-    touched.clear();
+    std::size_t num_touched = 0;
     for (std::size_t t = 0; t < T; ++t) {
       const LeafDistribution leaf = trees[t].leaf_distribution(leaves[t * M + i]);
       for (std::size_t c = 0; c < leaf.classes.size(); ++c) {
         float& h = hist[static_cast<std::size_t>(leaf.classes[c])];
-        if (h == 0.0f) touched.push_back(leaf.classes[c]);
+        touched[num_touched] = leaf.classes[c];
+        num_touched += h == 0.0f ? 1 : 0;
         h += leaf.probabilities[c];
       }
     }
     int best = 0;  // the largest sum, ties to the lowest voxel id (voxel 0 when nothing is positive)
     float best_sum = 0.0f;
-    for (const std::int32_t v : touched) {
+    for (const std::int32_t v : std::span(touched.data(), num_touched)) {
       const float h = hist[static_cast<std::size_t>(v)];
       if (h > best_sum || (h == best_sum && h > 0.0f && v < best)) {
         best_sum = h;
