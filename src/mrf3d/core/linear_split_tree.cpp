@@ -505,9 +505,10 @@ int LinearSplitTree::leaf_index_unchecked(const float* x) const noexcept {
 
 void LinearSplitTree::leaf_indices_unchecked(const float* X, std::ptrdiff_t stride, std::size_t rows,
                                              std::int32_t* out) const noexcept {
-  // 8 rows descend together, level by level: their dot products and node loads are independent, so they overlap
-  // instead of each waiting on its own chain (with the branch-free child choice of route_step).
-  constexpr std::size_t kGroup = 8;
+  // 16 rows descend together, level by level: their dot products and node loads are independent, so they overlap
+  // instead of each waiting on its own chain (with the branch-free child choice of route_step). 16 rather than 8:
+  // the retrieval unary search 10.9 -> 9.7 ms per query (issue 4 benchmark, 2 threads); 32 measured the same as 16.
+  constexpr std::size_t kGroup = 16;
   for (std::size_t g = 0; g < rows; g += kGroup) {
     const std::size_t n = std::min(kGroup, rows - g);
     std::int32_t code[kGroup];
