@@ -5,6 +5,7 @@
 #include <tbb/parallel_invoke.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -428,26 +429,63 @@ void LinearSplitTree::train_unchecked(const Eigen::Ref<const RowMatrixXf>& X, st
   link_route_nodes();
 }
 
+bool LinearSplitTree::stores_dense(std::size_t nonzeros) const noexcept {
+  // Sparse only where it pays (and stays in int32 offsets); dense directions keep the plain dot product.
+  return nonzeros * 4 > static_cast<std::size_t>(dim_) ||
+         route_entries_.size() + nonzeros > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max());
+}
+
 void LinearSplitTree::add_route_node(std::size_t c, const float* w, std::vector<RouteEntry>& nz) {
   const std::size_t d = static_cast<std::size_t>(dim_);
   const std::size_t d8 = d / 8 * 8;
-  const auto lane = [d8](std::size_t j) { return j < d8 ? j % 8 : 8; };  // dot_fixed's accumulator of coordinate j
   nz.clear();
   for (std::size_t j = 0; j < d; ++j)
-    if (w[j] != 0.0f) nz.push_back({static_cast<std::uint32_t>(j), static_cast<std::uint32_t>(lane(j)), w[j]});
+    if (w[j] != 0.0f)
+      nz.push_back({static_cast<std::uint32_t>(j), static_cast<std::uint32_t>(j < d8 ? j % 8 : 8),
+                    w[j]});  // lane: dot_fixed's accumulator
+  add_route_node_from_nonzeros(c, w, nz);
+}
+
+void LinearSplitTree::add_sparse_route_node(std::size_t c, const std::uint32_t* coordinates, const float* values,
+                                            std::size_t count, std::vector<RouteEntry>& nz,
+                                            std::vector<float>& dense_row) {
+  const std::size_t d = static_cast<std::size_t>(dim_);
+  const std::size_t d8 = d / 8 * 8;
+  nz.clear();
+  for (std::size_t k = 0; k < count; ++k)
+    if (values[k] != 0.0f) {
+      const std::uint32_t j = coordinates[k];
+      nz.push_back({j, j < d8 ? j % 8 : 8u, values[k]});
+    }
+  if (!stores_dense(nz.size())) {
+    add_route_node_from_nonzeros(c, nullptr, nz);
+    return;
+  }
+  dense_row.assign(d, 0.0f);  // a dense direction keeps its full row
+  for (std::size_t k = 0; k < count; ++k) dense_row[coordinates[k]] = values[k];
+  add_route_node_from_nonzeros(c, dense_row.data(), nz);
+}
+
+void LinearSplitTree::add_route_node_from_nonzeros(std::size_t c, const float* w, const std::vector<RouteEntry>& nz) {
+  const std::size_t d = static_cast<std::size_t>(dim_);
   RouteNode node{0.0f, 0, 0, 0, -1};  // bias and children: link_route_nodes()
-  // Sparse only where it pays (and stays in int32 offsets); dense directions keep the plain dot product.
-  if (nz.size() * 4 > d ||
-      route_entries_.size() + nz.size() > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max())) {
+  if (stores_dense(nz.size())) {
+    if (w == nullptr) throw Error("LinearSplitTree: a dense split without its row");  // internal invariant
     node.begin = static_cast<std::int32_t>(dense_weights_.size() / d);
     dense_weights_.insert(dense_weights_.end(), w, w + d);
   } else {
     // Lane by lane, each in increasing coordinate order: dot_fixed's summation order with the zero products left
-    // out (adding ±0 to an accumulator that starts at +0 changes no bit).
-    std::stable_sort(nz.begin(), nz.end(), [](const RouteEntry& a, const RouteEntry& b) { return a.lane < b.lane; });
-    node.begin = static_cast<std::int32_t>(route_entries_.size());
+    // out (adding ±0 to an accumulator that starts at +0 changes no bit). nz is in coordinate order, so a counting
+    // placement by lane is the stable sort by lane (std::stable_sort's buffer allocation per split took a large
+    // share of loading a retrieval index).
+    std::array<std::size_t, 10> start{};  // entries of lanes below l: start[l] (then the next free slot of lane l)
+    for (const RouteEntry& e : nz) ++start[e.lane + 1];
+    for (std::size_t l = 0; l + 1 < start.size(); ++l) start[l + 1] += start[l];
+    const std::size_t begin = route_entries_.size();
+    route_entries_.resize(begin + nz.size());
+    for (const RouteEntry& e : nz) route_entries_[begin + start[e.lane]++] = e;
+    node.begin = static_cast<std::int32_t>(begin);
     node.count = static_cast<std::int32_t>(nz.size());
-    route_entries_.insert(route_entries_.end(), nz.begin(), nz.end());
   }
   if (route_.size() != c) throw Error("LinearSplitTree: split nodes out of order");  // internal invariant
   route_.push_back(node);
@@ -654,7 +692,7 @@ LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where
     const auto coordinates = in.read_vector<std::uint32_t>(-1, at_position(where, "split coordinates"));
     const auto values = in.read_vector<float>(-1, at_position(where, "split values"));
     std::size_t next_coordinate = 0, next_value = 0;
-    std::vector<float> row(dim, 0.0f);
+    std::vector<float> row;
     std::vector<RouteEntry> scratch;
     for (std::size_t i = 0; i < ns; ++i) {
       const auto split = [i] { return "split " + std::to_string(i); };  // built only for a message
@@ -672,13 +710,10 @@ LinearSplitTree LinearSplitTree::read(BinaryReader& in, const std::string& where
       if (count > coordinates.size() - next_coordinate) fail(split(), "split coordinates run out");
       const std::uint32_t* c = coordinates.data() + next_coordinate;
       next_coordinate += count;
-      for (std::size_t k = 0; k < count; ++k) {
+      for (std::size_t k = 0; k < count; ++k)
         if (c[k] >= dim || (k > 0 && c[k] <= c[k - 1]))
           fail(split(), "coordinate " + std::to_string(c[k]) + " is out of range or out of order");
-        row[c[k]] = v[k];
-      }
-      t.add_route_node(i, row.data(), scratch);
-      for (std::size_t k = 0; k < count; ++k) row[c[k]] = 0.0f;
+      t.add_sparse_route_node(i, c, v, count, scratch, row);  // no dense row for a sparse split
     }
     if (next_coordinate != coordinates.size() || next_value != values.size())
       fail("split values", "more coordinates or values than the splits use");

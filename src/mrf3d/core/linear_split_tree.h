@@ -182,6 +182,16 @@ class LinearSplitTree {
   std::vector<float> dense_weights_;       // the dense splits' rows, dim() floats each
   // Appends split `c`'s routing node from its dense normal w (dim() floats); biases_, left_, right_ hold c already.
   void add_route_node(std::size_t c, const float* w, std::vector<RouteEntry>& scratch);
+  // The same from a split's non-zeros as a file stores them (count coordinates in increasing order, their values),
+  // without a dense row unless the direction is dense (dense_row: scratch for that case).
+  void add_sparse_route_node(std::size_t c, const std::uint32_t* coordinates, const float* values, std::size_t count,
+                             std::vector<RouteEntry>& scratch, std::vector<float>& dense_row);
+  // Appends split c's routing node from its non-zeros nz (coordinate order, lanes set); w: its dense row (needed
+  // only when the node is stored dense, else may be null).
+  void add_route_node_from_nonzeros(std::size_t c, const float* w, const std::vector<RouteEntry>& nz);
+  // Whether a split with this many non-zeros keeps a dense row (it would not pay as sparse entries, or they would
+  // overflow the int32 offsets).
+  bool stores_dense(std::size_t nonzeros) const noexcept;
   // Writes a split's dense normal (dim() floats) into row.
   void dense_split_row(const RouteNode& node, float* row) const;
   // Copies biases_, left_ and right_ into the routing nodes (read() knows the children only after the normals).
