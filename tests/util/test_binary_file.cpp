@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <array>
+#include <cstring>
 #include <fstream>
 #include <iterator>
 
@@ -127,4 +129,50 @@ TEST(BinaryFile, InMemoryContainer) {
   EXPECT_EQ(r.remaining(), w.bytes().size());
   EXPECT_THROW(encode_binary_container("", 1, w.bytes()), Error);
   EXPECT_THROW(decode_binary_container(std::span(c).first(10), "buffer", "mrf3d.test", 9), InputError);
+}
+
+namespace {
+// Reference CRC-32 (IEEE 802.3, reflected, as zlib's crc32), byte by byte from its table.
+std::uint32_t reference_crc32(std::uint32_t crc, const std::uint8_t* data, std::size_t size) {
+  static const auto table = [] {
+    std::array<std::uint32_t, 256> t{};
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  crc = ~crc;
+  for (std::size_t i = 0; i < size; ++i) crc = table[(crc ^ data[i]) & 0xFFu] ^ (crc >> 8);
+  return ~crc;
+}
+}  // namespace
+
+// A payload over 32 MB is checksummed in parallel chunks joined by crc32_combine: the stored CRC must be the plain
+// serial CRC of the header fields and payload, and damage inside any chunk must be caught.
+TEST(BinaryFile, LargePayloadChecksumIsTheSerialCrc) {
+  std::vector<std::uint8_t> payload((std::size_t{40} << 20) + 12345);
+  std::uint64_t state = 0x9E3779B97F4A7C15ull;
+  for (auto& b : payload) {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    b = static_cast<std::uint8_t>(state >> 56);
+  }
+  const std::string format = "mrf3d.test";
+  const std::uint32_t version = 4;
+  const std::vector<std::uint8_t> c = encode_binary_container(format, version, payload);
+  const std::size_t header = 8 + 4 + format.size() + 4 + 8;  // magic, name length, name, version, length
+  ASSERT_EQ(c.size(), header + 4 + payload.size());
+  std::uint32_t stored = 0;
+  std::memcpy(&stored, c.data() + header, 4);
+  // The CRC covers the header from the name length on (not the magic), then the payload.
+  std::uint32_t crc = reference_crc32(0, c.data() + 8, header - 8);
+  crc = reference_crc32(crc, payload.data(), payload.size());
+  EXPECT_EQ(stored, crc);
+  EXPECT_EQ(decode_binary_container(c, "buffer", format, version).remaining(), payload.size());
+  for (const std::size_t at : {std::size_t{0}, std::size_t{17} << 20, payload.size() - 1}) {
+    std::vector<std::uint8_t> bad = c;
+    bad[header + 4 + at] ^= 0x10;
+    EXPECT_THROW(decode_binary_container(bad, "buffer", format, version), InputError) << "byte " << at;
+  }
 }

@@ -1,9 +1,12 @@
 #include "mrf3d/util/binary_file.h"
 
+#include <tbb/parallel_for.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <fstream>
 #include <limits>
+#include <vector>
 
 #include "mrf3d/util/atomic_write.h"
 #include "mrf3d/util/error.h"
@@ -46,7 +49,21 @@ std::uint32_t container_crc(std::string_view format, std::uint32_t version, std:
   crc = crc_update(crc, format.data(), format.size());
   crc = crc_update(crc, &version, sizeof(version));
   crc = crc_update(crc, &length, sizeof(length));
-  return crc_update(crc, payload, static_cast<std::size_t>(length));
+  // Large payloads (a retrieval index: 186 MB) in parallel chunks, joined by crc32_combine: the same checksum.
+  constexpr std::uint64_t kChunk = std::uint64_t{16} << 20;
+  if (length < 2 * kChunk) return crc_update(crc, payload, static_cast<std::size_t>(length));
+  const std::size_t chunks = static_cast<std::size_t>((length + kChunk - 1) / kChunk);
+  std::vector<std::uint32_t> part(chunks);
+  tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t c) {
+    const std::uint64_t begin = c * kChunk, size = std::min(kChunk, length - begin);
+    part[c] =
+        crc_update(static_cast<std::uint32_t>(crc32_z(0L, Z_NULL, 0)), payload + begin, static_cast<std::size_t>(size));
+  });
+  for (std::size_t c = 0; c < chunks; ++c) {
+    const std::uint64_t size = std::min(kChunk, length - c * kChunk);
+    crc = static_cast<std::uint32_t>(crc32_combine64(crc, part[c], static_cast<z_off64_t>(size)));
+  }
+  return crc;
 }
 }  // namespace
 
