@@ -435,58 +435,58 @@ bool LinearSplitTree::stores_dense(std::size_t nonzeros) const noexcept {
          route_entries_.size() + nonzeros > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max());
 }
 
+LinearSplitTree::RouteEntry LinearSplitTree::route_entry(std::uint32_t j, float weight) const noexcept {
+  const auto d8 = static_cast<std::uint32_t>(dim_ / 8 * 8);
+  return {j, j < d8 ? j % 8 : 8u, weight};  // lane: dot_fixed's accumulator of coordinate j (8: its tail)
+}
+
 void LinearSplitTree::add_route_node(std::size_t c, const float* w, std::vector<RouteEntry>& nz) {
-  const std::size_t d = static_cast<std::size_t>(dim_);
-  const std::size_t d8 = d / 8 * 8;
   nz.clear();
-  for (std::size_t j = 0; j < d; ++j)
-    if (w[j] != 0.0f)
-      nz.push_back({static_cast<std::uint32_t>(j), static_cast<std::uint32_t>(j < d8 ? j % 8 : 8),
-                    w[j]});  // lane: dot_fixed's accumulator
-  add_route_node_from_nonzeros(c, w, nz);
+  for (std::size_t j = 0; j < static_cast<std::size_t>(dim_); ++j)
+    if (w[j] != 0.0f) nz.push_back(route_entry(static_cast<std::uint32_t>(j), w[j]));
+  if (stores_dense(nz.size()))
+    append_dense_route_node(c, w);
+  else
+    append_sparse_route_node(c, nz);
 }
 
 void LinearSplitTree::add_sparse_route_node(std::size_t c, const std::uint32_t* coordinates, const float* values,
                                             std::size_t count, std::vector<RouteEntry>& nz,
                                             std::vector<float>& dense_row) {
-  const std::size_t d = static_cast<std::size_t>(dim_);
-  const std::size_t d8 = d / 8 * 8;
   nz.clear();
   for (std::size_t k = 0; k < count; ++k)
-    if (values[k] != 0.0f) {
-      const std::uint32_t j = coordinates[k];
-      nz.push_back({j, j < d8 ? j % 8 : 8u, values[k]});
-    }
+    if (values[k] != 0.0f) nz.push_back(route_entry(coordinates[k], values[k]));
   if (!stores_dense(nz.size())) {
-    add_route_node_from_nonzeros(c, nullptr, nz);
+    append_sparse_route_node(c, nz);
     return;
   }
-  dense_row.assign(d, 0.0f);  // a dense direction keeps its full row
+  dense_row.assign(static_cast<std::size_t>(dim_), 0.0f);  // a dense direction keeps its full row
   for (std::size_t k = 0; k < count; ++k) dense_row[coordinates[k]] = values[k];
-  add_route_node_from_nonzeros(c, dense_row.data(), nz);
+  append_dense_route_node(c, dense_row.data());
 }
 
-void LinearSplitTree::add_route_node_from_nonzeros(std::size_t c, const float* w, const std::vector<RouteEntry>& nz) {
+void LinearSplitTree::append_dense_route_node(std::size_t c, const float* w) {
   const std::size_t d = static_cast<std::size_t>(dim_);
-  RouteNode node{0.0f, 0, 0, 0, -1};  // bias and children: link_route_nodes()
-  if (stores_dense(nz.size())) {
-    if (w == nullptr) throw Error("LinearSplitTree: a dense split without its row");  // internal invariant
-    node.begin = static_cast<std::int32_t>(dense_weights_.size() / d);
-    dense_weights_.insert(dense_weights_.end(), w, w + d);
-  } else {
-    // Lane by lane, each in increasing coordinate order: dot_fixed's summation order with the zero products left
-    // out (adding ±0 to an accumulator that starts at +0 changes no bit). nz is in coordinate order, so a counting
-    // placement by lane is the stable sort by lane (std::stable_sort's buffer allocation per split took a large
-    // share of loading a retrieval index).
-    std::array<std::size_t, 10> start{};  // entries of lanes below l: start[l] (then the next free slot of lane l)
-    for (const RouteEntry& e : nz) ++start[e.lane + 1];
-    for (std::size_t l = 0; l + 1 < start.size(); ++l) start[l + 1] += start[l];
-    const std::size_t begin = route_entries_.size();
-    route_entries_.resize(begin + nz.size());
-    for (const RouteEntry& e : nz) route_entries_[begin + start[e.lane]++] = e;
-    node.begin = static_cast<std::int32_t>(begin);
-    node.count = static_cast<std::int32_t>(nz.size());
-  }
+  RouteNode node{0.0f, 0, 0, static_cast<std::int32_t>(dense_weights_.size() / d), -1};  // children: link_route_nodes()
+  dense_weights_.insert(dense_weights_.end(), w, w + d);
+  push_route_node(c, node);
+}
+
+void LinearSplitTree::append_sparse_route_node(std::size_t c, const std::vector<RouteEntry>& nz) {
+  // Lane by lane, each in increasing coordinate order: dot_fixed's summation order with the zero products left
+  // out (adding ±0 to an accumulator that starts at +0 changes no bit). nz is in coordinate order, so a counting
+  // placement by lane is the stable sort by lane (std::stable_sort's buffer allocation per split took a large
+  // share of loading a retrieval index).
+  std::array<std::size_t, 10> start{};  // entries of lanes below l: start[l] (then the next free slot of lane l)
+  for (const RouteEntry& e : nz) ++start[e.lane + 1];
+  for (std::size_t l = 0; l + 1 < start.size(); ++l) start[l + 1] += start[l];
+  const std::size_t begin = route_entries_.size();
+  route_entries_.resize(begin + nz.size());
+  for (const RouteEntry& e : nz) route_entries_[begin + start[e.lane]++] = e;
+  push_route_node(c, {0.0f, 0, 0, static_cast<std::int32_t>(begin), static_cast<std::int32_t>(nz.size())});
+}
+
+void LinearSplitTree::push_route_node(std::size_t c, const RouteNode& node) {
   if (route_.size() != c) throw Error("LinearSplitTree: split nodes out of order");  // internal invariant
   route_.push_back(node);
 }

@@ -186,12 +186,15 @@ class LinearSplitTree {
   // without a dense row unless the direction is dense (dense_row: scratch for that case).
   void add_sparse_route_node(std::size_t c, const std::uint32_t* coordinates, const float* values, std::size_t count,
                              std::vector<RouteEntry>& scratch, std::vector<float>& dense_row);
-  // Appends split c's routing node from its non-zeros nz (coordinate order, lanes set); w: its dense row (needed
-  // only when the node is stored dense, else may be null).
-  void add_route_node_from_nonzeros(std::size_t c, const float* w, const std::vector<RouteEntry>& nz);
   // Whether a split with this many non-zeros keeps a dense row (it would not pay as sparse entries, or they would
   // overflow the int32 offsets).
   bool stores_dense(std::size_t nonzeros) const noexcept;
+  // The routing entry of coordinate j with its weight, in dot_fixed's lane of j.
+  RouteEntry route_entry(std::uint32_t j, float weight) const noexcept;
+  // Append split c's routing node: its dense row w (dim() floats), or its non-zeros nz in coordinate order.
+  void append_dense_route_node(std::size_t c, const float* w);
+  void append_sparse_route_node(std::size_t c, const std::vector<RouteEntry>& nz);
+  void push_route_node(std::size_t c, const RouteNode& node);  // checks that c is the next split
   // Writes a split's dense normal (dim() floats) into row.
   void dense_split_row(const RouteNode& node, float* row) const;
   // Copies biases_, left_ and right_ into the routing nodes (read() knows the children only after the normals).

@@ -53,16 +53,13 @@ std::uint32_t container_crc(std::string_view format, std::uint32_t version, std:
   constexpr std::uint64_t kChunk = std::uint64_t{16} << 20;
   if (length < 2 * kChunk) return crc_update(crc, payload, static_cast<std::size_t>(length));
   const std::size_t chunks = static_cast<std::size_t>((length + kChunk - 1) / kChunk);
+  const auto chunk_size = [&](std::size_t c) { return std::min(kChunk, length - c * kChunk); };
   std::vector<std::uint32_t> part(chunks);
   tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t c) {
-    const std::uint64_t begin = c * kChunk, size = std::min(kChunk, length - begin);
-    part[c] =
-        crc_update(static_cast<std::uint32_t>(crc32_z(0L, Z_NULL, 0)), payload + begin, static_cast<std::size_t>(size));
+    part[c] = crc_update(0, payload + c * kChunk, static_cast<std::size_t>(chunk_size(c)));  // 0: crc32's start
   });
-  for (std::size_t c = 0; c < chunks; ++c) {
-    const std::uint64_t size = std::min(kChunk, length - c * kChunk);
-    crc = static_cast<std::uint32_t>(crc32_combine64(crc, part[c], static_cast<z_off64_t>(size)));
-  }
+  for (std::size_t c = 0; c < chunks; ++c)
+    crc = static_cast<std::uint32_t>(crc32_combine64(crc, part[c], static_cast<z_off64_t>(chunk_size(c))));
   return crc;
 }
 }  // namespace
